@@ -1,0 +1,13 @@
+//! recoat: the ReCoAt motion-prediction model (Huang, Mo and Lv, 2021) and everything around it for
+//! the Waymo Open Motion Dataset: reading, synthesising, features, rasters, training, prediction
+//! and the official metrics.
+
+pub mod data;
+pub mod features;
+pub mod metrics;
+pub mod model;
+pub mod predict;
+pub mod raster;
+pub mod synth;
+pub mod train;
+pub mod womd;

@@ -1,0 +1,84 @@
+//! WOMD reading and writing: TFRecord framing, the prost types generated from `proto/`, and the
+//! compact typed [`Scenario`] view every later stage works on. Knows nothing of tensors or images.
+
+pub mod inputs;
+pub mod scenario;
+pub mod tfrecord;
+
+pub use inputs::expand_inputs;
+pub use scenario::*;
+pub use tfrecord::{RecordError, TfRecordReader, TfRecordWriter};
+
+/// The prost types of package `waymo.open_dataset`.
+#[allow(clippy::all, missing_docs)]
+pub mod proto {
+    include!(concat!(env!("OUT_DIR"), "/waymo.open_dataset.rs"));
+}
+
+use std::path::{Path, PathBuf};
+
+/// Everything that can go wrong reading WOMD data; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum WomdError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {source}")]
+    Record { path: PathBuf, source: RecordError },
+    #[error("{path}: record {index} (byte offset {offset}): not a Scenario proto: {reason}")]
+    Decode { path: PathBuf, index: u64, offset: u64, reason: String },
+    #[error("{0}: no such file, directory or glob match")]
+    Missing(PathBuf),
+    #[error("bad glob pattern {pattern}: {reason}")]
+    Pattern { pattern: String, reason: String },
+}
+
+/// One scenario read from a file, with where it came from.
+#[derive(Debug, Clone)]
+pub struct ScenarioRecord {
+    pub path: PathBuf,
+    pub index: u64,
+    pub offset: u64,
+    pub scenario: Scenario,
+}
+
+/// Streams the scenarios of one TFRecord file, decoding each record as a `Scenario` proto.
+pub struct ScenarioReader {
+    path: PathBuf,
+    records: TfRecordReader<std::io::BufReader<std::fs::File>>,
+}
+
+impl ScenarioReader {
+    pub fn open(path: &Path) -> Result<Self, WomdError> {
+        let file = std::fs::File::open(path)
+            .map_err(|source| WomdError::Io { path: path.to_owned(), source })?;
+        Ok(Self { path: path.to_owned(), records: TfRecordReader::new(std::io::BufReader::new(file)) })
+    }
+}
+
+impl Iterator for ScenarioReader {
+    type Item = Result<ScenarioRecord, WomdError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let (index, offset) = (self.records.index(), self.records.offset());
+        let payload = match self.records.next()? {
+            Ok(payload) => payload,
+            Err(source) => return Some(Err(WomdError::Record { path: self.path.clone(), source })),
+        };
+        Some(
+            Scenario::decode(&payload)
+                .map(|scenario| ScenarioRecord { path: self.path.clone(), index, offset, scenario })
+                .map_err(|reason| WomdError::Decode { path: self.path.clone(), index, offset, reason }),
+        )
+    }
+}
+
+/// Streams every scenario of every input (files, directories or globs), in order.
+pub fn read_scenarios(
+    inputs: &[PathBuf],
+) -> Result<impl Iterator<Item = Result<ScenarioRecord, WomdError>>, WomdError> {
+    let files = expand_inputs(inputs)?;
+    Ok(files.into_iter().flat_map(|path| match ScenarioReader::open(&path) {
+        Ok(reader) => Box::new(reader) as Box<dyn Iterator<Item = _>>,
+        Err(e) => Box::new(std::iter::once(Err(e))),
+    }))
+}
