@@ -3,10 +3,12 @@
 
 pub mod inputs;
 pub mod scenario;
+pub mod stats;
 pub mod tfrecord;
 
 pub use inputs::expand_inputs;
 pub use scenario::*;
+pub use stats::{InspectReport, ScenarioSummary, TotalSummary};
 pub use tfrecord::{RecordError, TfRecordReader, TfRecordWriter};
 
 /// The prost types of package `waymo.open_dataset`.
@@ -26,6 +28,8 @@ pub enum WomdError {
     Record { path: PathBuf, source: RecordError },
     #[error("{path}: record {index} (byte offset {offset}): not a Scenario proto: {reason}")]
     Decode { path: PathBuf, index: u64, offset: u64, reason: String },
+    #[error("{0}: empty file (no records)")]
+    Empty(PathBuf),
     #[error("{0}: no such file, directory or glob match")]
     Missing(PathBuf),
     #[error("bad glob pattern {pattern}: {reason}")]
@@ -41,17 +45,19 @@ pub struct ScenarioRecord {
     pub scenario: Scenario,
 }
 
-/// Streams the scenarios of one TFRecord file, decoding each record as a `Scenario` proto.
+/// Streams the scenarios of one TFRecord file, decoding each record as a `Scenario` proto. A
+/// file without any record is an error (an empty shard is always a mistake in WOMD data).
 pub struct ScenarioReader {
     path: PathBuf,
     records: TfRecordReader<std::io::BufReader<std::fs::File>>,
+    yielded: bool,
 }
 
 impl ScenarioReader {
     pub fn open(path: &Path) -> Result<Self, WomdError> {
         let file = std::fs::File::open(path)
             .map_err(|source| WomdError::Io { path: path.to_owned(), source })?;
-        Ok(Self { path: path.to_owned(), records: TfRecordReader::new(std::io::BufReader::new(file)) })
+        Ok(Self { path: path.to_owned(), records: TfRecordReader::new(std::io::BufReader::new(file)), yielded: false })
     }
 }
 
@@ -60,9 +66,12 @@ impl Iterator for ScenarioReader {
 
     fn next(&mut self) -> Option<Self::Item> {
         let (index, offset) = (self.records.index(), self.records.offset());
-        let payload = match self.records.next()? {
-            Ok(payload) => payload,
-            Err(source) => return Some(Err(WomdError::Record { path: self.path.clone(), source })),
+        let first = !std::mem::replace(&mut self.yielded, true);
+        let payload = match self.records.next() {
+            None if first => return Some(Err(WomdError::Empty(self.path.clone()))),
+            None => return None,
+            Some(Ok(payload)) => payload,
+            Some(Err(source)) => return Some(Err(WomdError::Record { path: self.path.clone(), source })),
         };
         Some(
             Scenario::decode(&payload)
@@ -81,4 +90,20 @@ pub fn read_scenarios(
         Ok(reader) => Box::new(reader) as Box<dyn Iterator<Item = _>>,
         Err(e) => Box::new(std::iter::once(Err(e))),
     }))
+}
+
+/// Reads every input and counts what `recoat inspect` reports; stops at the first bad record.
+pub fn inspect(inputs: &[PathBuf]) -> Result<InspectReport, WomdError> {
+    let mut report = InspectReport::default();
+    for path in expand_inputs(inputs)? {
+        let mut file_total = TotalSummary::default();
+        for record in ScenarioReader::open(&path)? {
+            let summary = ScenarioSummary::of(&record?.scenario);
+            file_total += &summary;
+            report.scenarios.push(summary);
+        }
+        report.total += &file_total;
+        report.files.push(stats::FileSummary { path: path.display().to_string(), total: file_total });
+    }
+    Ok(report)
 }

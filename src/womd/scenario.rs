@@ -423,6 +423,14 @@ impl Scenario {
         self.tracks_to_predict.iter().filter_map(|r| self.tracks.get(r.track_index).map(|t| (r, t)))
     }
 
+    /// A copy that asks to predict only the tracks `keep` accepts (e.g. one agent type, for
+    /// scoring a type-specific model).
+    pub fn with_tracks_to_predict(&self, keep: impl Fn(&Track) -> bool) -> Scenario {
+        let mut copy = self.clone();
+        copy.tracks_to_predict.retain(|r| keep(&self.tracks[r.track_index]));
+        copy
+    }
+
     /// Decodes one serialized `Scenario` proto and checks what later stages rely on.
     pub fn decode(bytes: &[u8]) -> Result<Self, String> {
         let proto = proto::Scenario::decode(bytes).map_err(|e| e.to_string())?;
@@ -437,6 +445,11 @@ impl Scenario {
         if p.scenario_id.as_deref().unwrap_or("").is_empty() && p.tracks.is_empty() {
             return Err("no scenario_id and no tracks".into());
         }
+        let current = p.current_time_index();
+        if current < 0 {
+            return Err(format!("field current_time_index: negative ({current})"));
+        }
+        let sdc_track_index = p.sdc_track_index().max(0) as usize;
         let tracks: Vec<Track> = p
             .tracks
             .into_iter()
@@ -460,10 +473,6 @@ impl Scenario {
                 Ok(RequiredPrediction { track_index: index as usize, difficulty: r.difficulty.unwrap_or(0) })
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let current = p.current_time_index();
-        if current < 0 {
-            return Err(format!("field current_time_index: negative ({current})"));
-        }
         let mut map = RoadMap::default();
         for feature in p.map_features {
             add_feature(&mut map, feature);
@@ -486,7 +495,7 @@ impl Scenario {
             id: p.scenario_id.unwrap_or_default(),
             timestamps: p.timestamps_seconds,
             current_time_index: current as usize,
-            sdc_track_index: p.sdc_track_index().max(0) as usize,
+            sdc_track_index,
             tracks,
             tracks_to_predict,
             objects_of_interest: p.objects_of_interest,

@@ -39,7 +39,8 @@ pub enum RecordErrorKind {
     Io(#[from] io::Error),
 }
 
-/// Reads records one by one; after the first error it yields nothing more.
+/// Reads records one by one. After a framing error (bad length CRC, truncation) it yields nothing
+/// more; a payload CRC error skips just that record.
 pub struct TfRecordReader<R> {
     inner: R,
     index: u64,
@@ -62,6 +63,7 @@ impl<R: Read> TfRecordReader<R> {
         self.offset
     }
 
+    /// A framing error: the stream cannot be resynchronised, so nothing more is read.
     fn error(&mut self, kind: RecordErrorKind) -> RecordError {
         self.failed = true;
         RecordError { index: self.index, offset: self.offset, kind }
@@ -100,12 +102,16 @@ impl<R: Read> TfRecordReader<R> {
         self.fill(&mut payload, "payload", false)?;
         let mut footer = [0u8; 4];
         self.fill(&mut footer, "payload CRC", false)?;
-        if masked_crc32c(&payload) != u32::from_le_bytes(footer) {
-            return Err(self.error(RecordErrorKind::PayloadCrc));
-        }
+        let error = (masked_crc32c(&payload) != u32::from_le_bytes(footer))
+            .then(|| RecordError { index: self.index, offset: self.offset, kind: RecordErrorKind::PayloadCrc });
         self.index += 1;
         self.offset += 16 + len;
-        Ok(Some(payload))
+        // The length was intact, so a corrupt payload leaves the framing in step: the caller may
+        // skip this record and read on.
+        match error {
+            Some(e) => Err(e),
+            None => Ok(Some(payload)),
+        }
     }
 }
 
@@ -180,6 +186,16 @@ mod tests {
         assert_eq!((err.index, err.offset), (1, 19));
         assert!(matches!(err.kind, RecordErrorKind::PayloadCrc));
         assert!(reader.next().is_none());
+    }
+
+    #[test]
+    fn corrupt_payload_is_skipped_and_reading_goes_on() {
+        let mut bytes = encode(&[b"abc", b"defgh", b"ij"]);
+        bytes[16 + 3 + 12] ^= 0x01;
+        let results: Vec<_> = TfRecordReader::new(&bytes[..]).collect();
+        assert_eq!(results.len(), 3);
+        assert!(matches!(results[1].as_ref().unwrap_err().kind, RecordErrorKind::PayloadCrc));
+        assert_eq!(results[2].as_ref().unwrap(), b"ij");
     }
 
     #[test]

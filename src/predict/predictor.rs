@@ -1,0 +1,143 @@
+//! Runs type-specific models (or baselines) over scenarios: examples are built in parallel with
+//! the same feature and raster code as training, batched through the model, and mapped back to
+//! global coordinates. Training validation and `recoat predict` share this path.
+
+use super::AgentPrediction;
+use super::baseline::Baseline;
+use crate::data::{Example, build_examples, make_input};
+use crate::model::{ModelOutput, ReCoAt};
+use crate::raster::Rasterizer;
+use crate::womd::{AgentType, Scenario};
+use burn::tensor::Device;
+use rayon::prelude::*;
+use std::collections::{BTreeMap, BTreeSet};
+
+/// Models by agent type, on one device, plus what to do for types without a model.
+pub struct Predictor {
+    pub models: BTreeMap<AgentType, ReCoAt>,
+    pub fallback: Option<Baseline>,
+    /// Leave out agents that can be neither modelled nor handled by the fallback, instead of
+    /// failing (validation scores only what the model can predict).
+    pub skip_unpredictable: bool,
+    pub device: Device,
+    pub batch_size: usize,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PredictError {
+    #[error("scenario {scenario}: track {track} ({agent_type}) has no model (give --models for it or --fallback)")]
+    NoModel { scenario: String, track: i32, agent_type: &'static str },
+    #[error("scenario {scenario}: track {track} cannot be predicted: {reason}")]
+    Unpredictable { scenario: String, track: i32, reason: String },
+}
+
+/// The predictions of one scenario and the examples (with rasters) they came from.
+pub struct ScenarioOutput {
+    pub predictions: Vec<AgentPrediction>,
+    pub examples: Vec<Example>,
+}
+
+impl Predictor {
+    /// Predicts every track to predict of every scenario; order: scenarios, then tracks to
+    /// predict as the scenario lists them.
+    pub fn predict(&self, scenarios: &[Scenario]) -> Result<Vec<ScenarioOutput>, PredictError> {
+        let built: Vec<Vec<Example>> = scenarios
+            .par_iter()
+            .map_init(Rasterizer::new, |r, s| {
+                self.models.keys().flat_map(|&t| build_examples(s, Some(t), r).0).collect()
+            })
+            .collect();
+        let mut outputs = Vec::with_capacity(scenarios.len());
+        for (scenario, examples) in scenarios.iter().zip(built) {
+            let mut by_track: BTreeMap<i32, AgentPrediction> = BTreeMap::new();
+            for agent_type in self.models.keys() {
+                let of_type: Vec<&Example> = examples.iter().filter(|e| e.sample.agent_type == *agent_type).collect();
+                for chunk in of_type.chunks(self.batch_size.max(1)) {
+                    for p in self.run_model(&self.models[agent_type], chunk) {
+                        by_track.insert(p.track_id, p);
+                    }
+                }
+            }
+            let mut predictions = Vec::with_capacity(scenario.tracks_to_predict.len());
+            for (_, track) in scenario.predicted_tracks() {
+                if let Some(p) = by_track.remove(&track.id) {
+                    predictions.push(p);
+                    continue;
+                }
+                match self.fall_back(scenario, track.id) {
+                    Ok(p) => predictions.push(p),
+                    Err(PredictError::Unpredictable { .. }) if self.skip_unpredictable => {}
+                    Err(e) => return Err(e),
+                }
+            }
+            outputs.push(ScenarioOutput { predictions, examples });
+        }
+        Ok(outputs)
+    }
+
+    fn fall_back(&self, scenario: &Scenario, track_id: i32) -> Result<AgentPrediction, PredictError> {
+        let index = scenario.tracks.iter().position(|t| t.id == track_id).expect("a track of the scenario");
+        let track = &scenario.tracks[index];
+        let has_model = self.models.contains_key(&track.agent_type);
+        match self.fallback {
+            Some(baseline) => baseline.predict(scenario, index).ok_or_else(|| PredictError::Unpredictable {
+                scenario: scenario.id.clone(),
+                track: track_id,
+                reason: "its current state is invalid".into(),
+            }),
+            None if has_model => Err(PredictError::Unpredictable {
+                scenario: scenario.id.clone(),
+                track: track_id,
+                reason: "no features (invalid current state or coordinates); --fallback predicts it with a baseline".into(),
+            }),
+            None => Err(PredictError::NoModel {
+                scenario: scenario.id.clone(),
+                track: track_id,
+                agent_type: track.agent_type.name(),
+            }),
+        }
+    }
+
+    fn run_model(&self, model: &ReCoAt, examples: &[&Example]) -> Vec<AgentPrediction> {
+        let samples: Vec<_> = examples.iter().map(|e| &e.sample).collect();
+        let images: Vec<&[u8]> = examples.iter().map(|e| &e.image[..]).collect();
+        let output = model.forward(make_input(&samples, &images, &self.device));
+        to_predictions(&output, examples)
+    }
+}
+
+/// Model outputs (agent frame) to global-coordinate predictions.
+fn to_predictions(output: &ModelOutput, examples: &[&Example]) -> Vec<AgentPrediction> {
+    let [_, modes, points, _] = output.trajectories.dims();
+    let trajectories: Vec<f32> = output.trajectories.to_data().try_to_vec().expect("f32 trajectories");
+    let probabilities: Vec<f32> = output.probabilities.to_data().try_to_vec().expect("f32 probabilities");
+    examples
+        .iter()
+        .enumerate()
+        .map(|(b, e)| {
+            let s = &e.sample;
+            AgentPrediction {
+                scenario_id: s.scenario_id.clone(),
+                track_id: s.track_id,
+                agent_type: s.agent_type,
+                trajectories: (0..modes)
+                    .map(|k| {
+                        (0..points)
+                            .map(|t| {
+                                let at = ((b * modes + k) * points + t) * 2;
+                                let global = s.frame.to_global([trajectories[at], trajectories[at + 1]]);
+                                [global[0] as f32, global[1] as f32]
+                            })
+                            .collect()
+                    })
+                    .collect(),
+                probabilities: probabilities[b * modes..(b + 1) * modes].to_vec(),
+            }
+        })
+        .collect()
+}
+
+/// The ids of the tracks a set of predictions covers.
+pub fn predicted_ids(predictions: &[AgentPrediction]) -> BTreeSet<i32> {
+    predictions.iter().map(|p| p.track_id).collect()
+}

@@ -1,0 +1,148 @@
+//! `recoat predict`: models or a baseline over scenario files, written as JSONL, a submission
+//! proto and archive, and pictures.
+
+use super::baseline::Baseline;
+use super::predictor::{PredictError, Predictor};
+use super::records::{AgentPrediction, group_by_scenario, write_predictions_jsonl};
+use super::submission::{
+    SubmissionError, SubmissionMetadata, build_submission, format_parameter_count, write_atomically,
+    write_submission, write_submission_tar,
+};
+use crate::model::{DeviceKind, device};
+use crate::train::checkpoint::{self, CheckpointError};
+use crate::womd::{AgentType, Scenario, WomdError, read_scenarios};
+use burn::module::Module;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+pub struct PredictOptions {
+    pub inputs: Vec<PathBuf>,
+    /// Run or checkpoint directories, one per agent type.
+    pub models: Vec<PathBuf>,
+    pub baseline: Option<Baseline>,
+    pub fallback: Option<Baseline>,
+    pub device: DeviceKind,
+    pub batch_size: usize,
+    pub jsonl: PathBuf,
+    pub submission: Option<PathBuf>,
+    pub submission_tar: Option<PathBuf>,
+    pub png: Option<PathBuf>,
+    pub metadata: SubmissionMetadata,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Womd(#[from] WomdError),
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Predict(#[from] PredictError),
+    #[error(transparent)]
+    Submission(#[from] SubmissionError),
+    #[error(transparent)]
+    Picture(#[from] super::pictures::PictureError),
+    #[error("device: {0}")]
+    Device(String),
+    #[error("{0} and {1} are both {2} models: give one model per agent type")]
+    DuplicateType(PathBuf, PathBuf, &'static str),
+    #[error("no scenarios in the given files")]
+    NoScenarios,
+}
+
+/// What was predicted.
+pub struct PredictSummary {
+    pub scenarios: usize,
+    pub agents: usize,
+    pub written: Vec<PathBuf>,
+}
+
+impl std::fmt::Display for PredictSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "predicted {} agents in {} scenarios", self.agents, self.scenarios)?;
+        for path in &self.written {
+            write!(f, "\n  {}", path.display())?;
+        }
+        Ok(())
+    }
+}
+
+/// Scenarios processed together (examples are built in parallel over a chunk).
+const CHUNK_SCENARIOS: usize = 16;
+
+pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
+    let device = device(options.device).map_err(|e| RunError::Device(e.to_string()))?;
+    let mut models = BTreeMap::new();
+    let mut sources: BTreeMap<AgentType, PathBuf> = BTreeMap::new();
+    let mut parameters = 0;
+    for path in &options.models {
+        let dir = checkpoint::resolve(path)?;
+        let config = checkpoint::load_config(&dir)?;
+        let agent_type = config.data.agent_type;
+        if let Some(previous) = sources.insert(agent_type, path.clone()) {
+            return Err(RunError::DuplicateType(previous, path.clone(), agent_type.name()));
+        }
+        let model = checkpoint::load_model(&dir, &config, &device)?;
+        parameters += model.num_params();
+        models.insert(agent_type, model);
+    }
+    let predictor = Predictor {
+        models,
+        fallback: options.baseline.or(options.fallback),
+        skip_unpredictable: false,
+        device,
+        batch_size: options.batch_size,
+    };
+
+    let bar = crate::progress::spinner("predicting scenarios");
+    let mut predictions: Vec<AgentPrediction> = Vec::new();
+    let mut scenarios = 0;
+    let mut chunk: Vec<Scenario> = Vec::new();
+    let mut pictures = Vec::new();
+    let mut flush = |chunk: &mut Vec<Scenario>, predictions: &mut Vec<AgentPrediction>| -> Result<(), RunError> {
+        for (scenario, output) in chunk.iter().zip(predictor.predict(chunk)?) {
+            if let Some(dir) = &options.png {
+                pictures.extend(super::pictures::draw_scenario(dir, scenario, &output)?);
+            }
+            predictions.extend(output.predictions);
+        }
+        bar.inc(chunk.len() as u64);
+        chunk.clear();
+        Ok(())
+    };
+    for record in read_scenarios(&options.inputs)? {
+        chunk.push(record?.scenario);
+        scenarios += 1;
+        if chunk.len() == CHUNK_SCENARIOS {
+            flush(&mut chunk, &mut predictions)?;
+        }
+    }
+    flush(&mut chunk, &mut predictions)?;
+    bar.finish_and_clear();
+    if scenarios == 0 {
+        return Err(RunError::NoScenarios);
+    }
+
+    let mut written = vec![options.jsonl.clone()];
+    let mut jsonl = Vec::new();
+    write_predictions_jsonl(&mut jsonl, &predictions).expect("writing to memory");
+    write_atomically(&options.jsonl, &jsonl)?;
+    let agents = predictions.len();
+    if options.submission.is_some() || options.submission_tar.is_some() {
+        let metadata = SubmissionMetadata {
+            num_model_parameters: format_parameter_count(parameters),
+            ..options.metadata.clone()
+        };
+        let submission = build_submission(&group_by_scenario(predictions), &metadata);
+        if let Some(path) = &options.submission {
+            write_submission(path, &submission)?;
+            written.push(path.clone());
+        }
+        if let Some(path) = &options.submission_tar {
+            write_submission_tar(path, &submission)?;
+            written.push(path.clone());
+        }
+    }
+    written.extend(pictures);
+    Ok(PredictSummary { scenarios, agents, written })
+}

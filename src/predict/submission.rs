@@ -1,0 +1,360 @@
+//! The Waymo motion-challenge submission: `MotionChallengeSubmission` protos, the `.tar.gz`
+//! archive the server takes, and the server's checks.
+
+use crate::metrics::{ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
+use crate::womd::proto;
+use crate::womd::proto::challenge_scenario_predictions::PredictionSet as PredictionKind;
+use crate::womd::{Scenario, WomdError, read_scenarios};
+use prost::Message;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// The server takes at most this many trajectories per object.
+pub const MAX_TRAJECTORIES: usize = 6;
+/// Points per trajectory (2 Hz over 8 s).
+pub const TRAJECTORY_POINTS: usize = 16;
+
+/// The submission's header, from command-line flags.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SubmissionMetadata {
+    pub account_name: String,
+    pub method_name: String,
+    pub authors: Vec<String>,
+    pub affiliation: String,
+    pub description: String,
+    pub method_link: String,
+    pub uses_lidar_data: bool,
+    pub uses_camera_data: bool,
+    pub uses_public_model_pretraining: bool,
+    pub public_model_names: Vec<String>,
+    /// As the server wants it, e.g. "200K" or "3M".
+    pub num_model_parameters: String,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SubmissionError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: not a MotionChallengeSubmission proto: {reason}")]
+    Decode { path: PathBuf, reason: String },
+    #[error("{path}: scenario {scenario_id} holds a joint (interaction) prediction; only motion predictions are supported")]
+    Joint { path: PathBuf, scenario_id: String },
+    #[error(transparent)]
+    Scenarios(#[from] WomdError),
+    #[error("the submission does not fit the scenarios:\n{}", .0.join("\n"))]
+    Invalid(Vec<String>),
+}
+
+/// Formats a parameter count the way the server's examples do ("200K", "3.1M").
+pub fn format_parameter_count(n: usize) -> String {
+    match n {
+        n if n >= 1_000_000 => format!("{:.1}M", n as f64 / 1e6),
+        n if n >= 1_000 => format!("{}K", n / 1_000),
+        n => n.to_string(),
+    }
+}
+
+/// Builds the submission proto from per-scenario predictions (scenario-id order).
+pub fn build_submission(
+    predictions: &BTreeMap<String, ScenarioPrediction>,
+    meta: &SubmissionMetadata,
+) -> proto::MotionChallengeSubmission {
+    let scenario_predictions = predictions
+        .values()
+        .map(|s| proto::ChallengeScenarioPredictions {
+            scenario_id: Some(s.scenario_id.clone()),
+            prediction_set: Some(PredictionKind::SinglePredictions(proto::PredictionSet {
+                predictions: s
+                    .objects
+                    .iter()
+                    .map(|o| proto::SingleObjectPrediction {
+                        object_id: Some(o.object_id),
+                        trajectories: o
+                            .trajectories
+                            .iter()
+                            .map(|t| proto::ScoredTrajectory {
+                                trajectory: Some(proto::Trajectory {
+                                    center_x: t.points.iter().map(|p| p[0]).collect(),
+                                    center_y: t.points.iter().map(|p| p[1]).collect(),
+                                }),
+                                confidence: Some(t.confidence),
+                            })
+                            .collect(),
+                    })
+                    .collect(),
+            })),
+        })
+        .collect();
+    proto::MotionChallengeSubmission {
+        account_name: Some(meta.account_name.clone()),
+        unique_method_name: Some(meta.method_name.clone()),
+        authors: meta.authors.clone(),
+        affiliation: Some(meta.affiliation.clone()),
+        description: Some(meta.description.clone()),
+        method_link: Some(meta.method_link.clone()),
+        submission_type: Some(proto::motion_challenge_submission::SubmissionType::MotionPrediction as i32),
+        uses_lidar_data: Some(meta.uses_lidar_data),
+        uses_camera_data: Some(meta.uses_camera_data),
+        uses_public_model_pretraining: Some(meta.uses_public_model_pretraining),
+        public_model_names: meta.public_model_names.clone(),
+        num_model_parameters: Some(meta.num_model_parameters.clone()),
+        scenario_predictions,
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename, so no partial file is left.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), SubmissionError> {
+    let io = |source| SubmissionError::Io { path: path.to_owned(), source };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
+    std::io::Write::write_all(&mut tmp, bytes).map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+pub fn write_submission(path: &Path, submission: &proto::MotionChallengeSubmission) -> Result<(), SubmissionError> {
+    write_atomically(path, &submission.encode_to_vec())
+}
+
+/// The archive form the server takes: a gzipped tar holding the serialized submission.
+pub fn write_submission_tar(path: &Path, submission: &proto::MotionChallengeSubmission) -> Result<(), SubmissionError> {
+    let io = |source| SubmissionError::Io { path: path.to_owned(), source };
+    let bytes = submission.encode_to_vec();
+    let mut header = tar::Header::new_gnu();
+    header.set_size(bytes.len() as u64);
+    header.set_mode(0o644);
+    header.set_cksum();
+    let gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    let mut archive = tar::Builder::new(gz);
+    archive.append_data(&mut header, "submission.binproto", &bytes[..]).map_err(io)?;
+    let archived = archive.into_inner().and_then(|gz| gz.finish()).map_err(io)?;
+    write_atomically(path, &archived)
+}
+
+pub fn read_submission(path: &Path) -> Result<proto::MotionChallengeSubmission, SubmissionError> {
+    let bytes = std::fs::read(path).map_err(|source| SubmissionError::Io { path: path.to_owned(), source })?;
+    proto::MotionChallengeSubmission::decode(&bytes[..])
+        .map_err(|e| SubmissionError::Decode { path: path.to_owned(), reason: e.to_string() })
+}
+
+/// The submission's predictions in the metrics' form, by scenario id (order kept, as the official
+/// conversion does).
+pub fn submission_predictions(
+    path: &Path,
+    submission: &proto::MotionChallengeSubmission,
+) -> Result<BTreeMap<String, ScenarioPrediction>, SubmissionError> {
+    let mut out = BTreeMap::new();
+    for s in &submission.scenario_predictions {
+        let scenario_id = s.scenario_id().to_string();
+        let objects = match &s.prediction_set {
+            Some(PredictionKind::SinglePredictions(set)) => set
+                .predictions
+                .iter()
+                .map(|o| ObjectPrediction {
+                    object_id: o.object_id(),
+                    trajectories: o
+                        .trajectories
+                        .iter()
+                        .map(|t| {
+                            let traj = t.trajectory.clone().unwrap_or_default();
+                            ScoredTrajectory {
+                                points: traj.center_x.iter().zip(&traj.center_y).map(|(&x, &y)| [x, y]).collect(),
+                                confidence: t.confidence(),
+                            }
+                        })
+                        .collect(),
+                })
+                .collect(),
+            Some(PredictionKind::JointPrediction(_)) => {
+                return Err(SubmissionError::Joint { path: path.to_owned(), scenario_id });
+            }
+            None => Vec::new(),
+        };
+        out.insert(scenario_id.clone(), ScenarioPrediction { scenario_id, objects });
+    }
+    Ok(out)
+}
+
+/// The server's checks of one submission against the scenarios it answers: every scenario and
+/// every object to predict present (and nothing else), at most 6 trajectories of 16 points, finite
+/// values. Returns every problem found, not just the first.
+pub fn validate(
+    submission: &proto::MotionChallengeSubmission,
+    scenarios: impl IntoIterator<Item = Scenario>,
+) -> Vec<String> {
+    let mut problems = Vec::new();
+    let mut submitted: BTreeMap<&str, &proto::ChallengeScenarioPredictions> = BTreeMap::new();
+    for s in &submission.scenario_predictions {
+        if submitted.insert(s.scenario_id(), s).is_some() {
+            problems.push(format!("scenario {}: submitted more than once", s.scenario_id()));
+        }
+    }
+    let mut seen = BTreeSet::new();
+    for scenario in scenarios {
+        seen.insert(scenario.id.clone());
+        let Some(entry) = submitted.get(scenario.id.as_str()) else {
+            problems.push(format!("scenario {}: missing from the submission", scenario.id));
+            continue;
+        };
+        let Some(PredictionKind::SinglePredictions(set)) = &entry.prediction_set else {
+            problems.push(format!("scenario {}: no single-object predictions", scenario.id));
+            continue;
+        };
+        check_objects(&scenario, set, &mut problems);
+    }
+    for id in submitted.keys().filter(|id| !seen.contains(**id)) {
+        problems.push(format!("scenario {id}: not among the given scenarios"));
+    }
+    problems
+}
+
+fn check_objects(scenario: &Scenario, set: &proto::PredictionSet, problems: &mut Vec<String>) {
+    let expected: BTreeSet<i32> = scenario.predicted_tracks().map(|(_, t)| t.id).collect();
+    let mut found = BTreeSet::new();
+    for o in &set.predictions {
+        let id = o.object_id();
+        let at = format!("scenario {} object {id}", scenario.id);
+        if !expected.contains(&id) {
+            problems.push(format!("{at}: not a track to predict"));
+        }
+        if !found.insert(id) {
+            problems.push(format!("{at}: predicted more than once"));
+        }
+        if o.trajectories.is_empty() || o.trajectories.len() > MAX_TRAJECTORIES {
+            problems.push(format!("{at}: {} trajectories (1 to {MAX_TRAJECTORIES} allowed)", o.trajectories.len()));
+        }
+        for (k, t) in o.trajectories.iter().enumerate() {
+            let traj = t.trajectory.clone().unwrap_or_default();
+            if traj.center_x.len() != TRAJECTORY_POINTS || traj.center_y.len() != TRAJECTORY_POINTS {
+                problems.push(format!(
+                    "{at} trajectory {k}: {} x and {} y values ({TRAJECTORY_POINTS} required)",
+                    traj.center_x.len(),
+                    traj.center_y.len()
+                ));
+            }
+            if !t.confidence().is_finite() {
+                problems.push(format!("{at} trajectory {k}: confidence {} is not finite", t.confidence()));
+            }
+            if traj.center_x.iter().chain(&traj.center_y).any(|v| !v.is_finite()) {
+                problems.push(format!("{at} trajectory {k}: coordinates are not finite"));
+            }
+        }
+    }
+    for id in expected.difference(&found) {
+        problems.push(format!("scenario {} object {id}: missing from the submission", scenario.id));
+    }
+}
+
+/// Reads the submission and the scenario files and runs [`validate`].
+pub fn validate_files(scenario_inputs: &[PathBuf], submission_path: &Path) -> Result<usize, SubmissionError> {
+    let submission = read_submission(submission_path)?;
+    let mut scenarios = Vec::new();
+    for record in read_scenarios(scenario_inputs)? {
+        scenarios.push(record?.scenario);
+    }
+    let problems = validate(&submission, scenarios);
+    if problems.is_empty() {
+        Ok(submission.scenario_predictions.len())
+    } else {
+        Err(SubmissionError::Invalid(problems))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::womd::{AgentType, ObjectState, RequiredPrediction, Track};
+
+    fn scenario(id: &str, track_ids: &[i32]) -> Scenario {
+        let states = vec![ObjectState { valid: true, ..Default::default() }; 91];
+        Scenario {
+            id: id.into(),
+            current_time_index: 10,
+            tracks: track_ids
+                .iter()
+                .map(|&id| Track { id, agent_type: AgentType::Vehicle, states: states.clone() })
+                .collect(),
+            tracks_to_predict: (0..track_ids.len()).map(|i| RequiredPrediction { track_index: i, difficulty: 1 }).collect(),
+            ..Default::default()
+        }
+    }
+
+    fn predictions(ids: &[(&str, &[i32])]) -> BTreeMap<String, ScenarioPrediction> {
+        ids.iter()
+            .map(|(sid, objects)| {
+                let p = ScenarioPrediction {
+                    scenario_id: sid.to_string(),
+                    objects: objects
+                        .iter()
+                        .map(|&object_id| ObjectPrediction {
+                            object_id,
+                            trajectories: (0..6)
+                                .map(|k| ScoredTrajectory {
+                                    points: (0..16).map(|i| [i as f32 + k as f32, -(i as f32)]).collect(),
+                                    confidence: 1.0 / (k + 1) as f32,
+                                })
+                                .collect(),
+                        })
+                        .collect(),
+                };
+                (sid.to_string(), p)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn write_read_round_trip_keeps_predictions_and_metadata() {
+        let preds = predictions(&[("s1", &[4, 5]), ("s2", &[9])]);
+        let meta = SubmissionMetadata {
+            account_name: "me@example.com".into(),
+            method_name: "recoat".into(),
+            authors: vec!["A".into(), "B".into()],
+            num_model_parameters: format_parameter_count(3_100_000),
+            ..Default::default()
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub.binproto");
+        write_submission(&path, &build_submission(&preds, &meta)).unwrap();
+        let read = read_submission(&path).unwrap();
+        assert_eq!(read.unique_method_name(), "recoat");
+        assert_eq!(read.authors, ["A", "B"]);
+        assert_eq!(read.num_model_parameters(), "3.1M");
+        assert_eq!(submission_predictions(&path, &read).unwrap(), preds);
+    }
+
+    #[test]
+    fn tar_archive_holds_the_submission() {
+        let sub = build_submission(&predictions(&[("s1", &[4])]), &SubmissionMetadata::default());
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub.tar.gz");
+        write_submission_tar(&path, &sub).unwrap();
+        let gz = flate2::read::GzDecoder::new(std::fs::File::open(&path).unwrap());
+        let mut archive = tar::Archive::new(gz);
+        let mut entry = archive.entries().unwrap().next().unwrap().unwrap();
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut entry, &mut bytes).unwrap();
+        assert_eq!(proto::MotionChallengeSubmission::decode(&bytes[..]).unwrap(), sub);
+    }
+
+    #[test]
+    fn validation_lists_every_problem() {
+        let mut preds = predictions(&[("s1", &[4]), ("other", &[1])]);
+        let object = &mut preds.get_mut("s1").unwrap().objects[0];
+        object.trajectories[2].confidence = f32::NAN;
+        object.trajectories[3].points.pop();
+        object.trajectories.push(object.trajectories[0].clone());
+        let sub = build_submission(&preds, &SubmissionMetadata::default());
+        let problems = validate(&sub, [scenario("s1", &[4, 5]), scenario("s2", &[9])]);
+        let expected = [
+            "scenario s1 object 4: 7 trajectories (1 to 6 allowed)",
+            "scenario s1 object 4 trajectory 2: confidence NaN is not finite",
+            "scenario s1 object 4 trajectory 3: 15 x and 15 y values (16 required)",
+            "scenario s1 object 5: missing from the submission",
+            "scenario s2: missing from the submission",
+            "scenario other: not among the given scenarios",
+        ];
+        assert_eq!(problems, expected);
+        let good = build_submission(&predictions(&[("s1", &[4, 5])]), &SubmissionMetadata::default());
+        assert!(validate(&good, [scenario("s1", &[5, 4])]).is_empty());
+    }
+}

@@ -1,0 +1,425 @@
+//! The training loop: epochs over the streamed data, Nadam steps with the per-epoch learning-rate
+//! decay, validation through the shared prediction and metrics code, logs and checkpoints, and
+//! exact resumption.
+
+use super::checkpoint::{self, CheckpointError, Progress};
+use super::nadam::NadamConfig;
+use super::schedule::ExponentialLrSchedule;
+use super::{Overrides, TrainConfig};
+use crate::data::{DataConfig, DataError, DataStats, EpochStream, make_batch, scan_counts};
+use crate::metrics::{MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport};
+use crate::model::{ReCoAt, autodiff_device, device, recoat_loss};
+use crate::predict::predictor::{PredictError, Predictor, predicted_ids};
+use crate::predict::records::group_by_scenario;
+use crate::womd::{AgentType, Scenario, ScenarioReader, WomdError, expand_inputs};
+use burn::module::Module;
+use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::tensor::Device;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Config(#[from] super::ConfigError),
+    #[error(transparent)]
+    Data(#[from] DataError),
+    #[error(transparent)]
+    Womd(#[from] WomdError),
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Predict(#[from] PredictError),
+    #[error(transparent)]
+    Metrics(#[from] MetricsError),
+    #[error("device: {0}")]
+    Device(String),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error(
+        "the loss became {value} at epoch {epoch}, step {step}; training stopped and the last good checkpoint in {out} is kept"
+    )]
+    NonFiniteLoss { value: f32, epoch: usize, step: usize, out: PathBuf },
+}
+
+/// One line of `log.jsonl` (and a row of `log.csv`).
+#[derive(Debug, Clone, Serialize)]
+pub struct EpochLog {
+    pub epoch: usize,
+    pub steps: usize,
+    pub learning_rate: f64,
+    pub train_loss: f64,
+    pub train_trajectory_loss: f64,
+    pub train_score_loss: f64,
+    pub samples_per_s: f64,
+    /// Share of step time the model spent waiting for data.
+    pub data_wait_share: f64,
+    pub validation: Option<MetricValues>,
+    pub corrupt_records: usize,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone)]
+pub struct TrainSummary {
+    pub out: PathBuf,
+    pub epochs: Vec<EpochLog>,
+    pub interrupted: bool,
+}
+
+impl std::fmt::Display for TrainSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let state = if self.interrupted { "interrupted; resume with --resume" } else { "finished" };
+        writeln!(f, "training {state}: {}", self.out.display())?;
+        for e in &self.epochs {
+            write!(f, "epoch {:>3}: loss {:.4} ({:.0} samples/s)", e.epoch, e.train_loss, e.samples_per_s)?;
+            if let Some(v) = &e.validation {
+                write!(f, "  val minADE {:.3} minFDE {:.3} miss {:.3} mAP {:.3}", v.min_ade, v.min_fde, v.miss_rate, v.map)?;
+            }
+            writeln!(f)?;
+        }
+        Ok(())
+    }
+}
+
+/// Set by Ctrl-C: the loop checkpoints and stops after the current step.
+fn interrupt_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let handler_flag = flag.clone();
+        // A second handler cannot be installed (tests run several trainings); then Ctrl-C just
+        // ends the process as usual.
+        let _ = ctrlc::set_handler(move || handler_flag.store(true, Ordering::SeqCst));
+        flag
+    })
+    .clone()
+}
+
+/// Starts a fresh run.
+pub fn train(config: &TrainConfig) -> Result<TrainSummary, TrainError> {
+    let out = config.training.out.clone();
+    if out.join(checkpoint::LAST).exists() {
+        return Err(TrainError::Io {
+            path: out.clone(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                "holds a run already: use --resume to continue it or --out for a new one",
+            ),
+        });
+    }
+    checkpoint::write_config(&out, config)?;
+    run(config, None)
+}
+
+/// Continues the run in `dir` where its last checkpoint stopped.
+pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainError> {
+    let config = checkpoint::load_config(dir)?
+        .with_overrides(&Overrides { out: Some(dir.to_owned()), ..overrides.clone() });
+    checkpoint::write_config(dir, &config)?;
+    let last = dir.join(checkpoint::LAST);
+    run(&config, Some(last))
+}
+
+fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummary, TrainError> {
+    let t = &config.training;
+    let device = device(t.device).map_err(|e| TrainError::Device(e.to_string()))?;
+    let train_device = autodiff_device(t.device).map_err(|e| TrainError::Device(e.to_string()))?;
+    let (scenarios, agents) = scan_counts(&config.data.train, config.data.agent_type)?;
+    let steps_per_epoch = (agents / t.batch_size).max(1).min(t.max_steps_per_epoch.unwrap_or(usize::MAX));
+    if config.data.workers > 0 {
+        // Only the first configuration of the global pool takes effect; later ones are ignored.
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(config.data.workers).build_global();
+    }
+
+    let nadam = NadamConfig::new()
+        .with_beta_1(config.optimizer.beta_1 as _)
+        .with_beta_2(config.optimizer.beta_2 as _)
+        .with_epsilon(config.optimizer.epsilon as _);
+    let mut optimizer: ModuleOptimizer = nadam.init();
+    let mut model: ReCoAt = config.model.init(&train_device);
+    let mut progress = Progress::default();
+    if let Some(dir) = &resume_from {
+        progress = checkpoint::load_progress(dir)?;
+        model = checkpoint::load_model(dir, config, &train_device)?;
+        optimizer = checkpoint::load_optimizer(dir, optimizer)?;
+    }
+    let schedule = ExponentialLrSchedule::new()
+        .with_initial(config.optimizer.learning_rate)
+        .with_decay(config.optimizer.lr_decay);
+    let data = DataConfig {
+        inputs: config.data.train.clone(),
+        agent_type: config.data.agent_type,
+        batch_size: t.batch_size,
+        shuffle_buffer: config.data.shuffle_buffer,
+        chunk_scenarios: config.data.chunk_scenarios,
+        prefetch_batches: 4,
+        strict: config.data.strict,
+        drop_last: true,
+    };
+    let interrupted = interrupt_flag();
+    interrupted.store(false, Ordering::SeqCst);
+    let started = Instant::now();
+    let mut logs = Vec::new();
+    eprintln!(
+        "training {} model on {agents} agents from {scenarios} scenarios, {steps_per_epoch} steps per epoch",
+        config.data.agent_type.name()
+    );
+
+    while progress.epoch < t.epochs && !progress.finished {
+        let epoch = progress.epoch;
+        let lr = schedule.lr(epoch);
+        let bar = crate::progress::bar(steps_per_epoch as u64, "epoch");
+        bar.set_message(format!("epoch {}/{}", epoch + 1, t.epochs));
+        bar.set_position(progress.step_in_epoch as u64);
+        let mut sums = LossSums::default();
+        let mut stream = EpochStream::start(&data, t.seed, epoch)?;
+        let mut waited = 0.0;
+        let epoch_start = Instant::now();
+        let mut stopped_early = false;
+        let mut batch_index = 0;
+        let mut step_log = open_step_log(&t.out)?;
+        loop {
+            let wait_start = Instant::now();
+            let Some(examples) = stream.next() else { break };
+            let examples = examples?;
+            if batch_index < progress.step_in_epoch {
+                // Resuming: these batches were trained on before the interruption.
+                batch_index += 1;
+                continue;
+            }
+            waited += wait_start.elapsed().as_secs_f64();
+            // Dropout draws from the device RNG: seed it per step so a resumed run matches.
+            train_device.seed(t.seed.wrapping_mul(1_000_003).wrapping_add(progress.global_step as u64));
+            let batch = make_batch(&examples, &train_device);
+            let output = model.forward(batch.input);
+            let loss = recoat_loss(&output, &batch.target, &config.loss);
+            let total: f32 = loss.total.clone().into_scalar();
+            if !total.is_finite() {
+                bar.abandon();
+                return Err(TrainError::NonFiniteLoss {
+                    value: total,
+                    epoch,
+                    step: batch_index,
+                    out: t.out.clone(),
+                });
+            }
+            let (trajectory, score): (f32, f32) = (loss.trajectory.into_scalar(), loss.score.into_scalar());
+            sums.add(total, trajectory, score, examples.len());
+            writeln!(step_log.1, "{},{epoch},{total},{trajectory},{score}", progress.global_step)
+                .map_err(|source| TrainError::Io { path: step_log.0.clone(), source })?;
+            let grads = GradientsParams::from_grads(loss.total.backward(), &model);
+            model = optimizer.step(lr, model, grads);
+            batch_index += 1;
+            progress.step_in_epoch = batch_index;
+            progress.global_step += 1;
+            bar.set_position(batch_index as u64);
+            bar.set_message(format!("epoch {}/{} loss {:.3}", epoch + 1, t.epochs, sums.mean_total()));
+            let out_of_time = t.time_limit_s.is_some_and(|limit| started.elapsed().as_secs_f64() >= limit);
+            if interrupted.load(Ordering::SeqCst) || out_of_time {
+                stopped_early = true;
+                break;
+            }
+            if batch_index >= steps_per_epoch {
+                break;
+            }
+        }
+        let stats = stream.stats().cloned().unwrap_or_default();
+        drop(stream);
+        bar.finish_and_clear();
+        if stopped_early {
+            checkpoint::save(&t.out, checkpoint::LAST, &model, Some(&optimizer), &progress)?;
+            let out_of_time = !interrupted.load(Ordering::SeqCst);
+            if out_of_time {
+                // A time budget ends the run as finished, with a validated last epoch.
+                let log = finish_epoch(config, &model, &device, &mut progress, &sums, lr, epoch_start, waited, &stats, true)?;
+                checkpoint::save(&t.out, checkpoint::LAST, &model, Some(&optimizer), &progress)?;
+                append_log(&t.out, &log)?;
+                logs.push(log);
+            }
+            return Ok(TrainSummary { out: t.out.clone(), epochs: logs, interrupted: !out_of_time });
+        }
+        let log = finish_epoch(config, &model, &device, &mut progress, &sums, lr, epoch_start, waited, &stats, false)?;
+        checkpoint::save(&t.out, checkpoint::LAST, &model, Some(&optimizer), &progress)?;
+        append_log(&t.out, &log)?;
+        logs.push(log);
+    }
+    progress.finished = true;
+    checkpoint::save(&t.out, checkpoint::LAST, &model, Some(&optimizer), &progress)?;
+    Ok(TrainSummary { out: t.out.clone(), epochs: logs, interrupted: false })
+}
+
+/// Validates, updates `best`, and moves `progress` to the next epoch.
+#[allow(clippy::too_many_arguments)]
+fn finish_epoch(
+    config: &TrainConfig,
+    model: &ReCoAt,
+    device: &Device,
+    progress: &mut Progress,
+    sums: &LossSums,
+    lr: f64,
+    epoch_start: Instant,
+    waited: f64,
+    stats: &DataStats,
+    last: bool,
+) -> Result<EpochLog, TrainError> {
+    let elapsed = epoch_start.elapsed().as_secs_f64().max(1e-9);
+    let validation = if config.data.validation.is_empty() {
+        None
+    } else {
+        Some(validate(config, &model.valid(), device)?)
+    };
+    let epoch = progress.epoch;
+    progress.epoch += 1;
+    progress.step_in_epoch = 0;
+    progress.finished = last;
+    if let Some(v) = &validation
+        && progress.best_map.is_none_or(|best| v.map > best)
+    {
+        progress.best_map = Some(v.map);
+        checkpoint::save(&config.training.out, checkpoint::BEST, model, None, progress)?;
+    }
+    for line in &stats.corrupt_records {
+        eprintln!("warning: skipped corrupt record: {line}");
+    }
+    Ok(EpochLog {
+        epoch,
+        steps: sums.steps,
+        learning_rate: lr,
+        train_loss: sums.mean_total(),
+        train_trajectory_loss: sums.trajectory / sums.steps.max(1) as f64,
+        train_score_loss: sums.score / sums.steps.max(1) as f64,
+        samples_per_s: sums.samples as f64 / elapsed,
+        data_wait_share: waited / elapsed,
+        validation,
+        corrupt_records: stats.corrupt_records.len(),
+    })
+}
+
+/// The model's metrics on the validation data, for its own agent type only, averaged over the
+/// three horizons.
+pub fn validate(config: &TrainConfig, model: &ReCoAt, device: &Device) -> Result<MetricValues, TrainError> {
+    let agent_type = config.data.agent_type;
+    let predictor = Predictor {
+        models: BTreeMap::from([(agent_type, model.clone())]),
+        fallback: None,
+        skip_unpredictable: true,
+        device: device.clone(),
+        batch_size: config.training.batch_size.max(32),
+    };
+    let mut metrics = MetricsAccumulator::new(MetricsConfig::default());
+    let mut chunk = Vec::new();
+    let mut flush = |chunk: &mut Vec<Scenario>| -> Result<(), TrainError> {
+        let of_type: Vec<Scenario> = chunk.drain(..).map(|s| s.with_tracks_to_predict(|t| t.agent_type == agent_type)).collect();
+        for (scenario, output) in of_type.iter().zip(predictor.predict(&of_type)?) {
+            if output.predictions.is_empty() {
+                continue;
+            }
+            // Score exactly the agents the model could predict (valid at the current step).
+            let ids = predicted_ids(&output.predictions);
+            let scored = scenario.with_tracks_to_predict(|t| ids.contains(&t.id));
+            let prediction = group_by_scenario(output.predictions).remove(&scenario.id).expect("one scenario");
+            metrics.add(&scored, &prediction)?;
+        }
+        Ok(())
+    };
+    for path in expand_inputs(&config.data.validation)? {
+        for record in ScenarioReader::open(&path)? {
+            chunk.push(record?.scenario);
+            if chunk.len() >= 16 {
+                flush(&mut chunk)?;
+            }
+        }
+    }
+    flush(&mut chunk)?;
+    Ok(type_average(&metrics.finish(), agent_type))
+}
+
+/// One type's metrics averaged over the three horizons, as the leaderboard averages them.
+pub fn type_average(report: &MetricsReport, agent_type: AgentType) -> MetricValues {
+    let prefix = format!("{}_", agent_type.upper_name());
+    let horizons: Vec<&MetricValues> = report.breakdown.iter().filter(|(k, _)| k.starts_with(&prefix)).map(|(_, v)| v).collect();
+    let mean = |f: fn(&MetricValues) -> f64| horizons.iter().map(|v| f(v)).sum::<f64>() / horizons.len().max(1) as f64;
+    MetricValues {
+        min_ade: mean(|v| v.min_ade),
+        min_fde: mean(|v| v.min_fde),
+        miss_rate: mean(|v| v.miss_rate),
+        overlap_rate: mean(|v| v.overlap_rate),
+        map: mean(|v| v.map),
+        soft_map: mean(|v| v.soft_map),
+    }
+}
+
+#[derive(Default)]
+struct LossSums {
+    total: f64,
+    trajectory: f64,
+    score: f64,
+    steps: usize,
+    samples: usize,
+}
+
+impl LossSums {
+    fn add(&mut self, total: f32, trajectory: f32, score: f32, samples: usize) {
+        self.total += total as f64;
+        self.trajectory += trajectory as f64;
+        self.score += score as f64;
+        self.steps += 1;
+        self.samples += samples;
+    }
+
+    fn mean_total(&self) -> f64 {
+        self.total / self.steps.max(1) as f64
+    }
+}
+
+/// `steps.csv`: the loss of every step (the demo's training curves).
+fn open_step_log(out: &Path) -> Result<(PathBuf, std::fs::File), TrainError> {
+    let path = out.join("steps.csv");
+    let new = !path.exists();
+    let io = |source| TrainError::Io { path: path.clone(), source };
+    let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(io)?;
+    if new {
+        writeln!(file, "step,epoch,loss,trajectory_loss,score_loss").map_err(io)?;
+    }
+    Ok((path, file))
+}
+
+fn append_log(out: &Path, log: &EpochLog) -> Result<(), TrainError> {
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| TrainError::Io { path, source }
+    };
+    let jsonl = out.join("log.jsonl");
+    let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&jsonl).map_err(io(&jsonl))?;
+    writeln!(file, "{}", serde_json::to_string(log).expect("log serialises")).map_err(io(&jsonl))?;
+    let csv = out.join("log.csv");
+    let new = !csv.exists();
+    let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&csv).map_err(io(&csv))?;
+    if new {
+        writeln!(file, "epoch,steps,learning_rate,train_loss,train_trajectory_loss,train_score_loss,samples_per_s,data_wait_share,val_min_ade,val_min_fde,val_miss_rate,val_map").map_err(io(&csv))?;
+    }
+    let v = log.validation.as_ref();
+    let val = |f: fn(&MetricValues) -> f64| v.map(|v| format!("{:.6}", f(v))).unwrap_or_default();
+    writeln!(
+        file,
+        "{},{},{:.6e},{:.6},{:.6},{:.6},{:.2},{:.4},{},{},{},{}",
+        log.epoch,
+        log.steps,
+        log.learning_rate,
+        log.train_loss,
+        log.train_trajectory_loss,
+        log.train_score_loss,
+        log.samples_per_s,
+        log.data_wait_share,
+        val(|v| v.min_ade),
+        val(|v| v.min_fde),
+        val(|v| v.miss_rate),
+        val(|v| v.map)
+    )
+    .map_err(io(&csv))
+}
