@@ -1,1 +1,92 @@
-//! (in progress)
+//! The Waymo Open Motion Dataset motion-prediction metrics — minADE, minFDE, miss rate, overlap
+//! rate, mAP and soft mAP per object type and horizon — computed as the official
+//! `motion_metrics` op computes them, as pure functions of the ground-truth [`Scenario`]s and the
+//! predictions. Section numbers (§) in the comments refer to
+//! `shared/spec/waymo_motion_metrics.md`.
+//!
+//! To match the op to float precision, ground truth is rounded to f32 first (the op stores it as
+//! float32) and each step keeps the C++ types: f64 for distances and geometry, f32 where the C++
+//! uses float (speeds, normalised confidences, the PR curve).
+//!
+//! - `config`: the challenge configuration and step arithmetic.
+//! - `prediction`: the input types and their validation against the scenario.
+//! - `object`: what one predicted object adds (ADE/FDE, matches, overlap, mAP samples).
+//! - `classify`, `geometry`, `precision`: trajectory types, box overlap, VOC AP.
+//! - `accumulator`, `report`: streaming aggregation and the report.
+//!
+//! [`Scenario`]: crate::womd::Scenario
+
+mod accumulator;
+mod classify;
+mod config;
+mod geometry;
+mod ground_truth;
+mod object;
+mod precision;
+mod prediction;
+mod report;
+
+pub use accumulator::MetricsAccumulator;
+pub use classify::{TrajectoryType, classify_track};
+pub use config::{Classifier, MetricsConfig, PREDICTION_POINTS, StepConfig};
+pub use prediction::{ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
+pub use report::{MetricValues, MetricsReport};
+
+/// Why a scenario's predictions cannot be scored. Scenario-level errors name the scenario, and
+/// object-level ones the object too.
+#[derive(thiserror::Error, Debug)]
+pub enum MetricsError {
+    #[error("invalid metrics config: {0}")]
+    InvalidConfig(String),
+    #[error(
+        "scenario {scenario_id}: Scenario IDs do not match: the predictions are for scenario {predicted_id}"
+    )]
+    ScenarioMismatch {
+        scenario_id: String,
+        predicted_id: String,
+    },
+    #[error(
+        "scenario {scenario_id}: Invalid Scenario track size: track {object_id} has {found} states, expected 91"
+    )]
+    TrackSize {
+        scenario_id: String,
+        object_id: i32,
+        found: usize,
+    },
+    #[error(
+        "scenario {scenario_id}: tracks_to_predict index {track_index} out of range (0..{num_tracks})"
+    )]
+    TrackIndex {
+        scenario_id: String,
+        track_index: usize,
+        num_tracks: usize,
+    },
+    #[error(
+        "scenario {scenario_id}: the predicted objects are not the tracks to predict: missing {missing:?}, extra {extra:?}"
+    )]
+    ObjectSet {
+        scenario_id: String,
+        missing: Vec<i32>,
+        extra: Vec<i32>,
+    },
+    #[error("scenario {scenario_id}: object {object_id} is predicted more than once")]
+    DuplicateObject { scenario_id: String, object_id: i32 },
+    #[error("scenario {scenario_id}: object {object_id} has no trajectories")]
+    NoTrajectories { scenario_id: String, object_id: i32 },
+    #[error(
+        "scenario {scenario_id}: object {object_id}: trajectory {index}: Invalid predicted trajectory length: {found} points, expected 16"
+    )]
+    TrajectoryLength {
+        scenario_id: String,
+        object_id: i32,
+        index: usize,
+        found: usize,
+    },
+    #[error("scenario {scenario_id}: object {object_id}: trajectory {index}: non-finite {value}")]
+    NonFinite {
+        scenario_id: String,
+        object_id: i32,
+        index: usize,
+        value: String,
+    },
+}

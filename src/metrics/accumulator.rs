@@ -1,0 +1,195 @@
+//! The streaming accumulator: per (object type, measurement step) bundle, running sums for the
+//! mean metrics and counted samples per trajectory-type bucket for mAP (spec §4).
+
+use super::MetricsError;
+use super::classify::TrajectoryType;
+use super::config::MetricsConfig;
+use super::object::{GroupContribution, evaluate};
+use super::precision::PrecisionSamples;
+use super::prediction::{ScenarioPrediction, validate};
+use super::report::{MetricValues, MetricsReport};
+use crate::womd::{AgentType, Scenario};
+use std::collections::BTreeMap;
+
+/// A running mean: total / count, or 0 when nothing was added (`Accumulator::Mean`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Mean {
+    total: f64,
+    count: u64,
+}
+
+impl Mean {
+    fn add(&mut self, value: Option<f64>) {
+        if let Some(value) = value {
+            self.total += value;
+            self.count += 1;
+        }
+    }
+
+    fn merge(&mut self, other: &Mean) {
+        self.total += other.total;
+        self.count += other.count;
+    }
+
+    fn value(&self) -> f64 {
+        if self.count == 0 {
+            0.0
+        } else {
+            self.total / self.count as f64
+        }
+    }
+}
+
+/// The mAP samples of one trajectory-type bucket, hard and soft.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Bucket {
+    samples: PrecisionSamples,
+    soft_samples: PrecisionSamples,
+}
+
+/// Everything accumulated for one (object type, measurement step).
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Bundle {
+    min_ade: Mean,
+    min_fde: Mean,
+    miss_rate: Mean,
+    overlap_rate: Mean,
+    buckets: [Bucket; TrajectoryType::ALL.len()],
+}
+
+impl Bundle {
+    fn merge(&mut self, other: &Bundle) {
+        self.min_ade.merge(&other.min_ade);
+        self.min_fde.merge(&other.min_fde);
+        self.miss_rate.merge(&other.miss_rate);
+        self.overlap_rate.merge(&other.overlap_rate);
+        for (mine, theirs) in self.buckets.iter_mut().zip(&other.buckets) {
+            mine.samples.merge(&theirs.samples);
+            mine.soft_samples.merge(&theirs.soft_samples);
+        }
+    }
+
+    /// The bundle's values; mAP is the mean AP over the buckets that hold samples.
+    fn values(&self) -> MetricValues {
+        let mean_ap = |samples: fn(&Bucket) -> &PrecisionSamples| {
+            let aps: Vec<f64> = self
+                .buckets
+                .iter()
+                .map(samples)
+                .filter(|s| !s.is_empty())
+                .map(PrecisionSamples::average_precision)
+                .collect();
+            if aps.is_empty() {
+                0.0
+            } else {
+                aps.iter().sum::<f64>() / aps.len() as f64
+            }
+        };
+        MetricValues {
+            min_ade: self.min_ade.value(),
+            min_fde: self.min_fde.value(),
+            miss_rate: self.miss_rate.value(),
+            overlap_rate: self.overlap_rate.value(),
+            map: mean_ap(|b| &b.samples),
+            soft_map: mean_ap(|b| &b.soft_samples),
+        }
+    }
+}
+
+/// Accumulates the metrics over scenarios, one [`add`](Self::add) at a time.
+///
+/// Memory does not grow with the number of scenarios except for the mAP samples, which are kept
+/// as counts per distinct confidence (see the `precision` module for the honest bound).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricsAccumulator {
+    config: MetricsConfig,
+    /// Per object type, one bundle per configured step. A type appears as soon as one object of
+    /// that type was predicted (spec §4).
+    bundles: BTreeMap<AgentType, Vec<Bundle>>,
+}
+
+impl MetricsAccumulator {
+    /// The config is checked on each [`add`](Self::add); [`MetricsConfig::validate`] checks it
+    /// up front.
+    pub fn new(config: MetricsConfig) -> Self {
+        Self {
+            config,
+            bundles: BTreeMap::new(),
+        }
+    }
+
+    /// Adds one scenario. The config, the scenario and all its predictions are validated first:
+    /// on error nothing is added.
+    pub fn add(
+        &mut self,
+        scenario: &Scenario,
+        prediction: &ScenarioPrediction,
+    ) -> Result<(), MetricsError> {
+        self.config.validate()?;
+        let groups = validate(scenario, prediction)?;
+        let contributions: Vec<GroupContribution> = groups
+            .iter()
+            .map(|group| evaluate(&self.config, scenario, group))
+            .collect();
+        let steps = self.config.steps.len();
+        for contribution in contributions {
+            let bundles = self
+                .bundles
+                .entry(contribution.agent_type)
+                .or_insert_with(|| vec![Bundle::default(); steps]);
+            for (bundle, step) in bundles.iter_mut().zip(contribution.steps) {
+                bundle.min_ade.add(step.min_ade);
+                bundle.min_fde.add(step.min_fde);
+                bundle
+                    .miss_rate
+                    .add(step.missed.map(|m| if m { 1.0 } else { 0.0 }));
+                bundle
+                    .overlap_rate
+                    .add(Some(if step.overlapped { 1.0 } else { 0.0 }));
+                if let Some(precision) = step.precision {
+                    let bucket = &mut bundle.buckets[precision.bucket];
+                    bucket.samples.add_object(&precision.samples);
+                    bucket.soft_samples.add_object(&precision.soft_samples);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds everything another accumulator has seen, as if its scenarios had been added here
+    /// (for evaluating shards in parallel); fails if the configs differ.
+    pub fn merge(&mut self, other: &MetricsAccumulator) -> Result<(), MetricsError> {
+        if other.config != self.config {
+            return Err(MetricsError::InvalidConfig(format!(
+                "cannot merge accumulators with different configs: {:?} vs {:?}",
+                self.config, other.config
+            )));
+        }
+        for (agent_type, theirs) in &other.bundles {
+            let mine = self
+                .bundles
+                .entry(*agent_type)
+                .or_insert_with(|| vec![Bundle::default(); theirs.len()]);
+            for (bundle, other_bundle) in mine.iter_mut().zip(theirs) {
+                bundle.merge(other_bundle);
+            }
+        }
+        Ok(())
+    }
+
+    /// The report: one breakdown per scored type and step (all present, -1 where no object of
+    /// that type was predicted) and their average.
+    pub fn finish(&self) -> MetricsReport {
+        let mut breakdown = BTreeMap::new();
+        for agent_type in AgentType::SCORED {
+            for (index, step) in self.config.steps.iter().enumerate() {
+                let values = self.bundles.get(&agent_type).map(|b| b[index].values());
+                breakdown.insert(
+                    MetricsReport::breakdown_name(agent_type, step.measurement_step),
+                    values.unwrap_or(MetricValues::ABSENT),
+                );
+            }
+        }
+        MetricsReport::new(breakdown)
+    }
+}
