@@ -12,7 +12,9 @@ use crate::predict::submission::SubmissionMetadata;
 use crate::predict::{PredictOptions, run as predict};
 use crate::raster::save_pixmap_png;
 use crate::synth::{SynthConfig, write_dataset};
-use crate::train::{DataSection, OptimizerSection, TrainConfig, TrainingSection, train, type_average};
+use crate::train::{
+    DataSection, OptimizerSection, TrainConfig, TrainingSection, train, type_average,
+};
 use crate::womd::AgentType;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -64,7 +66,10 @@ impl Variant {
         match self {
             Self::ReCoAt => ReCoAtConfig::tiny(),
             // History alone: no raster, no neighbours, no centrelines.
-            Self::LstmOnly => ReCoAtConfig::tiny().with_use_image(false).with_use_interaction(false).with_use_paths(false),
+            Self::LstmOnly => ReCoAtConfig::tiny()
+                .with_use_image(false)
+                .with_use_interaction(false)
+                .with_use_paths(false),
         }
     }
 }
@@ -73,28 +78,50 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
     let started = Instant::now();
     let budget = options.minutes * 60.0;
     let out = &options.out;
-    std::fs::create_dir_all(out).map_err(|e| fail("creating the output directory")(e.to_string()))?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| fail("creating the output directory")(e.to_string()))?;
     let mut commands = Vec::new();
 
     // 1. Data.
-    let train_scenarios = options.train_scenarios.unwrap_or(((budget * 0.6) as usize).clamp(16, 600));
+    let train_scenarios = options
+        .train_scenarios
+        .unwrap_or(((budget * 0.6) as usize).clamp(16, 600));
     let val_scenarios = (train_scenarios / 4).max(4);
     let train_dir = out.join("data/train");
     let val_dir = out.join("data/validation");
-    for (dir, n, seed) in [(&train_dir, train_scenarios, options.seed), (&val_dir, val_scenarios, options.seed + 1)] {
+    for (dir, n, seed) in [
+        (&train_dir, train_scenarios, options.seed),
+        (&val_dir, val_scenarios, options.seed + 1),
+    ] {
         let _ = std::fs::remove_dir_all(dir);
         let bar = crate::progress::bar(n as u64, "synthesising");
-        write_dataset(dir, &SynthConfig { scenarios: n, seed, shards: 2 }, Some(&bar)).map_err(|e| fail("synth")(e.to_string()))?;
+        write_dataset(
+            dir,
+            &SynthConfig {
+                scenarios: n,
+                seed,
+                shards: 2,
+            },
+            Some(&bar),
+        )
+        .map_err(|e| fail("synth")(e.to_string()))?;
         bar.finish_and_clear();
-        commands.push(format!("recoat synth --out {} --scenarios {n} --seed {seed} --shards 2", dir.display()));
+        commands.push(format!(
+            "recoat synth --out {} --scenarios {n} --seed {seed} --shards 2",
+            dir.display()
+        ));
     }
-    eprintln!("demo: synthesised {train_scenarios} training and {val_scenarios} validation scenarios");
+    eprintln!(
+        "demo: synthesised {train_scenarios} training and {val_scenarios} validation scenarios"
+    );
 
     // 2. Training, within the budget.
     let training_budget = (budget * TRAINING_SHARE - started.elapsed().as_secs_f64()).max(10.0);
     let mut runs = Vec::new();
     for (agent_type, variant, share) in RUNS {
-        let run_dir = out.join("runs").join(format!("{}-{}", variant.name(), agent_type.name()));
+        let run_dir = out
+            .join("runs")
+            .join(format!("{}-{}", variant.name(), agent_type.name()));
         let _ = std::fs::remove_dir_all(&run_dir);
         let config = TrainConfig {
             data: DataSection {
@@ -108,7 +135,13 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
             },
             model: variant.model(),
             loss: LossConfig::new(),
-            optimizer: OptimizerSection { learning_rate: 1e-3, lr_decay: 0.97, beta_1: 0.9, beta_2: 0.999, epsilon: 1e-7 },
+            optimizer: OptimizerSection {
+                learning_rate: 1e-3,
+                lr_decay: 0.97,
+                beta_1: 0.9,
+                beta_2: 0.999,
+                epsilon: 1e-7,
+            },
             training: TrainingSection {
                 epochs: 1000,
                 batch_size: 32,
@@ -116,14 +149,24 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
                 device: DeviceKind::Cpu,
                 out: run_dir.clone(),
                 max_steps_per_epoch: None,
+                max_steps: None,
                 time_limit_s: Some(training_budget * share),
             },
         };
-        let config_path = out.join("configs").join(format!("{}-{}.toml", variant.name(), agent_type.name()));
-        std::fs::create_dir_all(config_path.parent().expect("has a parent")).map_err(|e| fail("configs")(e.to_string()))?;
-        std::fs::write(&config_path, config.to_toml()).map_err(|e| fail("configs")(e.to_string()))?;
+        let config_path =
+            out.join("configs")
+                .join(format!("{}-{}.toml", variant.name(), agent_type.name()));
+        std::fs::create_dir_all(config_path.parent().expect("has a parent"))
+            .map_err(|e| fail("configs")(e.to_string()))?;
+        std::fs::write(&config_path, config.to_toml())
+            .map_err(|e| fail("configs")(e.to_string()))?;
         commands.push(format!("recoat train --config {}", config_path.display()));
-        eprintln!("demo: training {} {} for {:.0} s", variant.name(), agent_type.name(), training_budget * share);
+        eprintln!(
+            "demo: training {} {} for {:.0} s",
+            variant.name(),
+            agent_type.name(),
+            training_budget * share
+        );
         let summary = train(&config).map_err(|e| fail("training")(e.to_string()))?;
         runs.push((agent_type, variant, run_dir, summary));
     }
@@ -134,7 +177,11 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
     let _ = std::fs::remove_dir_all(&pictures);
     for method in ["recoat", "lstm-only", "constant-velocity"] {
         let jsonl = out.join(format!("predictions-{method}.jsonl"));
-        let models: Vec<PathBuf> = runs.iter().filter(|r| r.1.name() == method).map(|r| r.2.clone()).collect();
+        let models: Vec<PathBuf> = runs
+            .iter()
+            .filter(|r| r.1.name() == method)
+            .map(|r| r.2.clone())
+            .collect();
         let options = PredictOptions {
             inputs: vec![val_dir.clone()],
             baseline: models.is_empty().then_some(Baseline::ConstantVelocity),
@@ -149,22 +196,49 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
             metadata: SubmissionMetadata::default(),
         };
         predict(&options).map_err(|e| fail("prediction")(e.to_string()))?;
-        let report = evaluate(&[val_dir.clone()], &PredictionSource::Jsonl(jsonl.clone()), Classifier::Current)
-            .map_err(|e| fail("evaluation")(e.to_string()))?;
+        let report = evaluate(
+            &[val_dir.clone()],
+            &PredictionSource::Jsonl(jsonl.clone()),
+            Classifier::Current,
+        )
+        .map_err(|e| fail("evaluation")(e.to_string()))?;
         let how = if models.is_empty() {
             "--baseline constant-velocity".to_string()
         } else {
-            format!("--models {}", models.iter().map(|m| m.display().to_string()).collect::<Vec<_>>().join(" "))
+            format!(
+                "--models {}",
+                models
+                    .iter()
+                    .map(|m| m.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            )
         };
-        commands.push(format!("recoat predict {} {how} --fallback constant-velocity --out {}", val_dir.display(), jsonl.display()));
-        commands.push(format!("recoat eval --scenarios {} --predictions {}", val_dir.display(), jsonl.display()));
+        commands.push(format!(
+            "recoat predict {} {how} --fallback constant-velocity --out {}",
+            val_dir.display(),
+            jsonl.display()
+        ));
+        commands.push(format!(
+            "recoat eval --scenarios {} --predictions {}",
+            val_dir.display(),
+            jsonl.display()
+        ));
         scores.push((method.to_string(), report));
     }
 
     // 4. The report.
     let curves = write_curves(out, &runs)?;
     let rasters = pick_pictures(out, &pictures)?;
-    let report = write_report(out, &scores, &runs, &curves, &rasters, &commands, started.elapsed().as_secs_f64())?;
+    let report = write_report(
+        out,
+        &scores,
+        &runs,
+        &curves,
+        &rasters,
+        &commands,
+        started.elapsed().as_secs_f64(),
+    )?;
     Ok(report)
 }
 
@@ -179,13 +253,24 @@ fn write_curves(out: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, DemoError> {
             .filter(|r| r.0 == agent_type)
             .map(|r| (r.1.name().to_string(), read_step_losses(&r.2)))
             .collect();
-        let colors = [Color::from_rgba8(255, 80, 80, 255), Color::from_rgba8(80, 160, 255, 255)];
+        let colors = [
+            Color::from_rgba8(255, 80, 80, 255),
+            Color::from_rgba8(80, 160, 255, 255),
+        ];
         let series: Vec<Series> = series_data
             .iter()
             .zip(colors)
-            .map(|((name, points), color)| Series { name, points, color })
+            .map(|((name, points), color)| Series {
+                name,
+                points,
+                color,
+            })
             .collect();
-        let chart = line_chart(&format!("{} training loss", agent_type.name()), "step", &series);
+        let chart = line_chart(
+            &format!("{} training loss", agent_type.name()),
+            "step",
+            &series,
+        );
         let path = out.join(format!("curve-{}.png", agent_type.name()));
         save_pixmap_png(&chart, &path).map_err(|e| fail("curves")(e.to_string()))?;
         charts.push(path);
@@ -208,7 +293,10 @@ fn read_step_losses(run_dir: &Path) -> Vec<(f64, f64)> {
         .enumerate()
         .map(|(i, &(step, _))| {
             let window = &raw[i.saturating_sub(9)..=i];
-            (step, window.iter().map(|p| p.1).sum::<f64>() / window.len() as f64)
+            (
+                step,
+                window.iter().map(|p| p.1).sum::<f64>() / window.len() as f64,
+            )
         })
         .collect()
 }
@@ -219,7 +307,11 @@ fn pick_pictures(out: &Path, pictures: &Path) -> Result<Vec<PathBuf>, DemoError>
         .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).collect())
         .unwrap_or_default();
     found.sort();
-    Ok(found.into_iter().take(6).map(|p| p.strip_prefix(out).map(Path::to_path_buf).unwrap_or(p)).collect())
+    Ok(found
+        .into_iter()
+        .take(6)
+        .map(|p| p.strip_prefix(out).map(Path::to_path_buf).unwrap_or(p))
+        .collect())
 }
 
 fn row(name: &str, v: &MetricValues) -> String {
@@ -239,7 +331,10 @@ fn write_report(
     seconds: f64,
 ) -> Result<PathBuf, DemoError> {
     let mut md = String::from("# recoat demo report\n\n");
-    let _ = writeln!(md, "Synthetic WOMD-format data, tiny models trained on the CPU; whole demo: {seconds:.0} s.\n");
+    let _ = writeln!(
+        md,
+        "Synthetic WOMD-format data, tiny models trained on the CPU; whole demo: {seconds:.0} s.\n"
+    );
     md += "## Validation metrics (averaged over 3, 5 and 8 s)\n\n";
     for agent_type in AgentType::SCORED {
         let _ = writeln!(md, "### {}\n", agent_type.name());
@@ -250,11 +345,18 @@ fn write_report(
         md += "\n";
     }
     let at8 = |method: &str| {
-        scores.iter().find(|s| s.0 == method).and_then(|s| s.1.breakdown.get("VEHICLE_15")).map(|v| v.min_ade)
+        scores
+            .iter()
+            .find(|s| s.0 == method)
+            .and_then(|s| s.1.breakdown.get("VEHICLE_15"))
+            .map(|v| v.min_ade)
     };
     if let (Some(recoat), Some(cv)) = (at8("recoat"), at8("constant-velocity")) {
         let verdict = if recoat < cv { "below" } else { "NOT below" };
-        let _ = writeln!(md, "Vehicle minADE at 8 s: ReCoAt {recoat:.3} m, constant velocity {cv:.3} m: ReCoAt is {verdict} the baseline.\n");
+        let _ = writeln!(
+            md,
+            "Vehicle minADE at 8 s: ReCoAt {recoat:.3} m, constant velocity {cv:.3} m: ReCoAt is {verdict} the baseline.\n"
+        );
     }
     md += "## Training\n\n| run | epochs | steps | last loss | samples/s | data wait |\n|---|---|---|---|---|---|\n";
     for (agent_type, variant, dir, summary) in runs {
@@ -275,7 +377,11 @@ fn write_report(
     }
     md += "\n";
     for c in curves {
-        let _ = writeln!(md, "![{0}]({0})", c.strip_prefix(out).unwrap_or(c).display());
+        let _ = writeln!(
+            md,
+            "![{0}]({0})",
+            c.strip_prefix(out).unwrap_or(c).display()
+        );
     }
     md += "\n## Predictions (ground truth white, predictions by probability: blue unlikely, red likely)\n\n";
     for p in pictures {

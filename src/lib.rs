@@ -3,10 +3,13 @@
 //! and the official metrics.
 
 pub mod data;
+pub mod demo;
 pub mod features;
 pub mod metrics;
 pub mod model;
+pub mod plot;
 pub mod predict;
+pub mod progress;
 pub mod raster;
 pub mod synth;
 pub mod train;

@@ -67,10 +67,11 @@ enum Command {
     Eval(EvalArgs),
     /// Check a submission the way the Waymo server does.
     ValidateSubmission {
-        /// The scenarios the submission answers.
+        /// The scenarios the submission answers, then the submission (`--scenarios A B SUB`), or
+        /// the submission given apart (`SUB --scenarios A B`).
         #[arg(long, required = true, num_args = 1..)]
         scenarios: Vec<PathBuf>,
-        submission: PathBuf,
+        submission: Option<PathBuf>,
     },
     /// The whole pipeline on synthetic data: synth, train, predict, eval, report.
     Demo(DemoArgs),
@@ -97,6 +98,9 @@ struct TrainArgs {
     /// Stop each epoch after this many steps.
     #[arg(long)]
     max_steps_per_epoch: Option<usize>,
+    /// Stop after this many steps in all; `--resume` continues from there.
+    #[arg(long)]
+    max_steps: Option<usize>,
     /// Stop after this many seconds of training (a checkpoint is written).
     #[arg(long)]
     time_limit: Option<f64>,
@@ -149,7 +153,10 @@ struct MetadataArgs {
     authors: Vec<String>,
     #[arg(long, default_value = "")]
     affiliation: String,
-    #[arg(long, default_value = "ReCoAt (Huang, Mo, Lv 2021), reimplemented in Rust with Burn")]
+    #[arg(
+        long,
+        default_value = "ReCoAt (Huang, Mo, Lv 2021), reimplemented in Rust with Burn"
+    )]
     description: String,
     #[arg(long, default_value = "")]
     method_link: String,
@@ -203,7 +210,14 @@ struct DemoArgs {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    if std::env::var_os("BURN_DEVICE").is_none() {
+        // Burn puts some state (a loaded optimiser's) on its default device, which is the GPU
+        // whenever wgpu is compiled in: pin it to the CPU unless asked otherwise.
+        // SAFETY: no other thread exists yet.
+        unsafe { std::env::set_var("BURN_DEVICE", "flex") };
+    }
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
@@ -222,17 +236,36 @@ fn run(cli: Cli) -> Result<()> {
                 print!("{}", report.to_table());
             }
         }
-        Command::Synth { out, scenarios, seed, shards } => {
+        Command::Synth {
+            out,
+            scenarios,
+            seed,
+            shards,
+        } => {
             let bar = recoat::progress::bar(scenarios as u64, "synthesising");
-            let config = recoat::synth::SynthConfig { scenarios, seed, shards };
+            let config = recoat::synth::SynthConfig {
+                scenarios,
+                seed,
+                shards,
+            };
             let files = recoat::synth::write_dataset(&out, &config, Some(&bar))?;
             bar.finish_and_clear();
             for f in files {
                 println!("{}", f.display());
             }
         }
-        Command::Render { inputs, out, scenario, agent, sheet } => {
-            let options = recoat::raster::RenderOptions { scenario, agent, sheet };
+        Command::Render {
+            inputs,
+            out,
+            scenario,
+            agent,
+            sheet,
+        } => {
+            let options = recoat::raster::RenderOptions {
+                scenario,
+                agent,
+                sheet,
+            };
             let bar = recoat::progress::spinner("rendering");
             let summary = recoat::raster::render_files(&inputs, &out, &options, Some(&bar))?;
             bar.finish_and_clear();
@@ -262,7 +295,17 @@ fn run(cli: Cli) -> Result<()> {
                 print!("{}", report.to_table());
             }
         }
-        Command::ValidateSubmission { scenarios, submission } => {
+        Command::ValidateSubmission {
+            mut scenarios,
+            submission,
+        } => {
+            // `--scenarios` takes every value that follows it, the submission included.
+            let submission = match submission
+                .or_else(|| (scenarios.len() > 1).then(|| scenarios.pop()).flatten())
+            {
+                Some(s) => s,
+                None => bail!("give the scenario files and the submission"),
+            };
             let n = recoat::predict::submission::validate_files(&scenarios, &submission)?;
             println!("{}: valid ({n} scenarios)", submission.display());
         }
@@ -288,6 +331,7 @@ fn train(args: TrainArgs) -> Result<()> {
         batch_size: args.batch_size,
         seed: args.seed,
         max_steps_per_epoch: args.max_steps_per_epoch,
+        max_steps: args.max_steps,
         time_limit_s: args.time_limit,
         strict_data: args.strict_data.then_some(true),
     };

@@ -17,49 +17,120 @@ const MARGIN: f32 = 48.0;
 pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Pixmap {
     let mut pixmap = Pixmap::new(WIDTH, HEIGHT).expect("non-zero size");
     pixmap.fill(Color::from_rgba8(20, 20, 24, 255));
-    let finite: Vec<(f64, f64)> =
-        series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+    let finite: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect();
     let (x0, x1) = bounds(finite.iter().map(|p| p.0));
     let (y0, y1) = bounds(finite.iter().map(|p| p.1));
     let (w, h) = (WIDTH as f32 - 2.0 * MARGIN, HEIGHT as f32 - 2.0 * MARGIN);
     let to_px = |x: f64, y: f64| {
-        (MARGIN + ((x - x0) / (x1 - x0)) as f32 * w, MARGIN + h - ((y - y0) / (y1 - y0)) as f32 * h)
+        (
+            MARGIN + ((x - x0) / (x1 - x0)) as f32 * w,
+            MARGIN + h - ((y - y0) / (y1 - y0)) as f32 * h,
+        )
     };
     let mut paint = Paint::default();
     paint.set_color(Color::from_rgba8(90, 90, 100, 255));
     let frame = Rect::from_xywh(MARGIN, MARGIN, w, h).expect("positive size");
-    pixmap.stroke_path(&PathBuilder::from_rect(frame), &paint, &Stroke::default(), Transform::identity(), None);
+    pixmap.stroke_path(
+        &PathBuilder::from_rect(frame),
+        &paint,
+        &Stroke::default(),
+        Transform::identity(),
+        None,
+    );
     for (i, s) in series.iter().enumerate() {
         let mut path = PathBuilder::new();
-        for (j, &(x, y)) in s.points.iter().filter(|(x, y)| x.is_finite() && y.is_finite()).enumerate() {
+        for (j, &(x, y)) in s
+            .points
+            .iter()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .enumerate()
+        {
             let (px, py) = to_px(x, y);
-            if j == 0 { path.move_to(px, py) } else { path.line_to(px, py) }
+            if j == 0 {
+                path.move_to(px, py)
+            } else {
+                path.line_to(px, py)
+            }
         }
         if let Some(path) = path.finish() {
             paint.set_color(s.color);
             paint.anti_alias = true;
-            pixmap.stroke_path(&path, &paint, &Stroke { width: 1.5, ..Default::default() }, Transform::identity(), None);
+            pixmap.stroke_path(
+                &path,
+                &paint,
+                &Stroke {
+                    width: 1.5,
+                    ..Default::default()
+                },
+                Transform::identity(),
+                None,
+            );
         }
-        draw_text(&mut pixmap, MARGIN as i32 + 8, MARGIN as i32 + 8 + i as i32 * (GLYPH_PX as i32 + 4), s.name, 1, s.color.to_color_u8());
+        draw_text(
+            &mut pixmap,
+            MARGIN as i32 + 8,
+            MARGIN as i32 + 8 + i as i32 * (GLYPH_PX as i32 + 4),
+            s.name,
+            1,
+            s.color.to_color_u8(),
+        );
     }
     let white = Color::WHITE.to_color_u8();
     draw_text(&mut pixmap, MARGIN as i32, 16, title, 2, white);
     draw_text(&mut pixmap, 4, MARGIN as i32, &format!("{y1:.3}"), 1, white);
-    draw_text(&mut pixmap, 4, (MARGIN + h) as i32 - GLYPH_PX as i32, &format!("{y0:.3}"), 1, white);
+    draw_text(
+        &mut pixmap,
+        4,
+        (MARGIN + h) as i32 - GLYPH_PX as i32,
+        &format!("{y0:.3}"),
+        1,
+        white,
+    );
     let bottom = (MARGIN + h) as i32 + 8;
-    draw_text(&mut pixmap, MARGIN as i32, bottom, &format!("{x0:.0}"), 1, white);
-    draw_text(&mut pixmap, (MARGIN + w) as i32 - 40, bottom, &format!("{x1:.0}"), 1, white);
-    draw_text(&mut pixmap, (WIDTH / 2) as i32 - 40, bottom + 14, x_label, 1, white);
+    draw_text(
+        &mut pixmap,
+        MARGIN as i32,
+        bottom,
+        &format!("{x0:.0}"),
+        1,
+        white,
+    );
+    draw_text(
+        &mut pixmap,
+        (MARGIN + w) as i32 - 40,
+        bottom,
+        &format!("{x1:.0}"),
+        1,
+        white,
+    );
+    draw_text(
+        &mut pixmap,
+        (WIDTH / 2) as i32 - 40,
+        bottom + 14,
+        x_label,
+        1,
+        white,
+    );
     pixmap
 }
 
 /// Min and max, widened when they coincide or nothing is finite.
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    if hi - lo < 1e-12 { (lo - 0.5, hi + 0.5) } else { (lo, hi) }
+    if hi - lo < 1e-12 {
+        (lo - 0.5, hi + 0.5)
+    } else {
+        (lo, hi)
+    }
 }
 
 #[cfg(test)]
@@ -70,8 +141,20 @@ mod tests {
     fn chart_draws_the_series_in_its_colour() {
         let points = [(0.0, 1.0), (1.0, 0.5), (2.0, 0.25)];
         let red = Color::from_rgba8(255, 0, 0, 255);
-        let chart = line_chart("loss", "step", &[Series { name: "train", points: &points, color: red }]);
-        let reddish = chart.pixels().iter().filter(|p| p.red() > 200 && p.green() < 60).count();
+        let chart = line_chart(
+            "loss",
+            "step",
+            &[Series {
+                name: "train",
+                points: &points,
+                color: red,
+            }],
+        );
+        let reddish = chart
+            .pixels()
+            .iter()
+            .filter(|p| p.red() > 200 && p.green() < 60)
+            .count();
         assert!(reddish > 200, "{reddish} red pixels");
         // The first point is the top left of the plot area, the last the bottom right.
         let at = |x: u32, y: u32| chart.pixel(x, y).unwrap();

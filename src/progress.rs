@@ -14,6 +14,8 @@ pub fn bar(len: u64, message: &'static str) -> ProgressBar {
 
 pub fn spinner(message: &'static str) -> ProgressBar {
     let bar = ProgressBar::new_spinner().with_message(message);
-    bar.set_style(ProgressStyle::with_template("{spinner} {msg} {pos} {per_sec}").expect("valid template"));
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {msg} {pos} {per_sec}").expect("valid template"),
+    );
     bar
 }

@@ -1,7 +1,9 @@
 //! Stacks examples into the tensors of [`ModelInput`] and [`LossTarget`].
 
 use super::Example;
-use crate::features::{AgentSample, FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM};
+use crate::features::{
+    AgentSample, FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
+};
 use crate::model::{LossTarget, ModelInput};
 use crate::raster::{RASTER_BYTES, RASTER_SIZE};
 use burn::tensor::{Device, Tensor, TensorData};
@@ -34,23 +36,41 @@ pub fn make_input(samples: &[&AgentSample], images: &[&[u8]], device: &Device) -
             }
         }
     }
-    let flat = |f: &dyn Fn(&AgentSample) -> Vec<f32>| samples.iter().flat_map(|s| f(s)).collect::<Vec<f32>>();
+    let flat = |f: &dyn Fn(&AgentSample) -> Vec<f32>| {
+        samples.iter().flat_map(|s| f(s)).collect::<Vec<f32>>()
+    };
     ModelInput {
         images: tensor(pixels, [b, 3, size, size], device),
-        history: tensor(flat(&|s| s.history.concat()), [b, HISTORY_STEPS, STATE_DIM], device),
-        history_mask: tensor(flat(&|s| mask(&s.history_mask).collect()), [b, HISTORY_STEPS], device),
+        history: tensor(
+            flat(&|s| s.history.concat()),
+            [b, HISTORY_STEPS, STATE_DIM],
+            device,
+        ),
+        history_mask: tensor(
+            flat(&|s| mask(&s.history_mask).collect()),
+            [b, HISTORY_STEPS],
+            device,
+        ),
         neighbors: tensor(
             flat(&|s| s.neighbors.iter().flat_map(|n| n.concat()).collect()),
             [b, MAX_NEIGHBORS, HISTORY_STEPS, STATE_DIM],
             device,
         ),
-        neighbor_mask: tensor(flat(&|s| mask(&s.neighbor_mask).collect()), [b, MAX_NEIGHBORS], device),
+        neighbor_mask: tensor(
+            flat(&|s| mask(&s.neighbor_mask).collect()),
+            [b, MAX_NEIGHBORS],
+            device,
+        ),
         paths: tensor(
             flat(&|s| s.paths.iter().flat_map(|p| p.concat()).collect()),
             [b, MAX_PATHS, PATH_POINTS, 2],
             device,
         ),
-        path_mask: tensor(flat(&|s| mask(&s.path_mask).collect()), [b, MAX_PATHS], device),
+        path_mask: tensor(
+            flat(&|s| mask(&s.path_mask).collect()),
+            [b, MAX_PATHS],
+            device,
+        ),
     }
 }
 
@@ -60,9 +80,24 @@ pub fn make_batch(examples: &[Example], device: &Device) -> Batch {
     let images: Vec<&[u8]> = examples.iter().map(|e| &e.image[..]).collect();
     let b = samples.len();
     let target = LossTarget {
-        future: tensor(samples.iter().flat_map(|s| s.future.concat()).collect(), [b, FUTURE_POINTS, 2], device),
-        future_mask: tensor(samples.iter().flat_map(|s| mask(&s.future_mask)).collect(), [b, FUTURE_POINTS], device),
-        speed: tensor(samples.iter().map(|s| s.current_speed).collect(), [b], device),
+        future: tensor(
+            samples.iter().flat_map(|s| s.future.concat()).collect(),
+            [b, FUTURE_POINTS, 2],
+            device,
+        ),
+        future_mask: tensor(
+            samples.iter().flat_map(|s| mask(&s.future_mask)).collect(),
+            [b, FUTURE_POINTS],
+            device,
+        ),
+        speed: tensor(
+            samples.iter().map(|s| s.current_speed).collect(),
+            [b],
+            device,
+        ),
     };
-    Batch { input: make_input(&samples, &images, device), target }
+    Batch {
+        input: make_input(&samples, &images, device),
+        target,
+    }
 }

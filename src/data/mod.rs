@@ -6,4 +6,6 @@ mod batch;
 mod pipeline;
 
 pub use batch::{Batch, make_batch, make_input};
-pub use pipeline::{DataConfig, DataError, DataStats, EpochStream, Example, build_examples, scan_counts};
+pub use pipeline::{
+    DataConfig, DataError, DataStats, EpochStream, Example, build_examples, scan_counts,
+};

@@ -46,7 +46,10 @@ pub enum DataError {
     #[error(transparent)]
     Womd(#[from] WomdError),
     #[error("no {agent_type} agents to predict in {inputs}")]
-    Empty { agent_type: &'static str, inputs: String },
+    Empty {
+        agent_type: &'static str,
+        inputs: String,
+    },
 }
 
 /// What one pass over the data met.
@@ -65,7 +68,10 @@ pub fn build_examples(
     agent_type: Option<AgentType>,
     rasterizer: &mut Rasterizer,
 ) -> (Vec<Example>, usize) {
-    let set = SceneIndex::new(scenario).samples(&SampleFilter { agent_type, track_id: None });
+    let set = SceneIndex::new(scenario).samples(&SampleFilter {
+        agent_type,
+        track_id: None,
+    });
     let mut skipped = set.skipped.total();
     if set.samples.is_empty() {
         return (Vec::new(), skipped);
@@ -92,14 +98,27 @@ pub fn scan_counts(inputs: &[PathBuf], agent_type: AgentType) -> Result<(usize, 
         for record in ScenarioReader::open(&path)? {
             let Ok(record) = record else { continue };
             scenarios += 1;
-            agents += build_samples(&record.scenario, &SampleFilter { agent_type: Some(agent_type), track_id: None })
-                .samples
-                .len();
+            agents += build_samples(
+                &record.scenario,
+                &SampleFilter {
+                    agent_type: Some(agent_type),
+                    track_id: None,
+                },
+            )
+            .samples
+            .len();
         }
     }
     if agents == 0 {
-        let inputs = inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ");
-        return Err(DataError::Empty { agent_type: agent_type.name(), inputs });
+        let inputs = inputs
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
+        return Err(DataError::Empty {
+            agent_type: agent_type.name(),
+            inputs,
+        });
     }
     Ok((scenarios, agents))
 }
@@ -120,14 +139,19 @@ pub struct EpochStream {
 impl EpochStream {
     pub fn start(config: &DataConfig, seed: u64, epoch: usize) -> Result<Self, DataError> {
         let mut files = expand_inputs(&config.inputs)?;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         if config.shuffle_buffer > 1 {
             files.shuffle(&mut rng);
         }
         let (sender, receiver) = sync_channel(config.prefetch_batches.max(1));
         let config = config.clone();
         let worker = std::thread::spawn(move || produce(files, &config, rng, &sender));
-        Ok(Self { receiver, worker: Some(worker), stats: None })
+        Ok(Self {
+            receiver,
+            worker: Some(worker),
+            stats: None,
+        })
     }
 
     /// What the epoch met; complete once the stream has ended.
@@ -164,7 +188,12 @@ impl Drop for EpochStream {
 }
 
 /// Reads, builds, shuffles and batches; returns early once the consumer has gone away.
-fn produce(files: Vec<PathBuf>, config: &DataConfig, mut rng: ChaCha8Rng, out: &SyncSender<Message>) {
+fn produce(
+    files: Vec<PathBuf>,
+    config: &DataConfig,
+    mut rng: ChaCha8Rng,
+    out: &SyncSender<Message>,
+) {
     let mut stats = DataStats::default();
     let mut buffer: Vec<Example> = Vec::new();
     let mut batch: Vec<Example> = Vec::with_capacity(config.batch_size);
@@ -180,19 +209,20 @@ fn produce(files: Vec<PathBuf>, config: &DataConfig, mut rng: ChaCha8Rng, out: &
         }
         true
     };
-    let flush_chunk = |chunk: &mut Vec<Scenario>, buffer: &mut Vec<Example>, stats: &mut DataStats| {
-        let built: Vec<(Vec<Example>, usize)> = chunk
-            .par_iter()
-            .map_init(Rasterizer::new, |r, s| build_examples(s, agent_type, r))
-            .collect();
-        stats.scenarios += chunk.len();
-        chunk.clear();
-        for (examples, skipped) in built {
-            stats.skipped_agents += skipped;
-            stats.examples += examples.len();
-            buffer.extend(examples);
-        }
-    };
+    let flush_chunk =
+        |chunk: &mut Vec<Scenario>, buffer: &mut Vec<Example>, stats: &mut DataStats| {
+            let built: Vec<(Vec<Example>, usize)> = chunk
+                .par_iter()
+                .map_init(Rasterizer::new, |r, s| build_examples(s, agent_type, r))
+                .collect();
+            stats.scenarios += chunk.len();
+            chunk.clear();
+            for (examples, skipped) in built {
+                stats.skipped_agents += skipped;
+                stats.examples += examples.len();
+                buffer.extend(examples);
+            }
+        };
 
     for path in &files {
         let reader = match ScenarioReader::open(path) {

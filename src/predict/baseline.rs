@@ -8,7 +8,9 @@ use crate::womd::{ObjectState, Scenario};
 /// Seconds between 10 Hz track steps.
 const TRACK_DT: f64 = 0.1;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Baseline {
     /// Keep the current velocity.
@@ -37,12 +39,19 @@ impl Baseline {
         };
         let (vx, vy) = (current.vx as f64, current.vy as f64);
         let speed = vx.hypot(vy);
-        let (ux, uy) = if speed > 1e-6 { (vx / speed, vy / speed) } else { (0.0, 0.0) };
+        let (ux, uy) = if speed > 1e-6 {
+            (vx / speed, vy / speed)
+        } else {
+            (0.0, 0.0)
+        };
         let points = (1..=FUTURE_POINTS)
             .map(|k| {
                 let t = (k * FUTURE_STRIDE) as f64 * TRACK_DT;
                 let distance = travelled(speed, accel, t);
-                [(current.x + ux * distance) as f32, (current.y + uy * distance) as f32]
+                [
+                    (current.x + ux * distance) as f32,
+                    (current.y + uy * distance) as f32,
+                ]
             })
             .collect();
         Some(AgentPrediction {
@@ -84,7 +93,16 @@ mod tests {
         let states = (0..91)
             .map(|i| {
                 let v = speed_at(i);
-                let s = ObjectState { x, y: 5.0, vx: v, vy: 0.0, length: 4.0, width: 2.0, valid: true, ..Default::default() };
+                let s = ObjectState {
+                    x,
+                    y: 5.0,
+                    vx: v,
+                    vy: 0.0,
+                    length: 4.0,
+                    width: 2.0,
+                    valid: true,
+                    ..Default::default()
+                };
                 x += v as f64 * 0.1;
                 s
             })
@@ -92,8 +110,15 @@ mod tests {
         Scenario {
             id: "s".into(),
             current_time_index: 10,
-            tracks: vec![Track { id: 42, agent_type: AgentType::Vehicle, states }],
-            tracks_to_predict: vec![RequiredPrediction { track_index: 0, difficulty: 1 }],
+            tracks: vec![Track {
+                id: 42,
+                agent_type: AgentType::Vehicle,
+                states,
+            }],
+            tracks_to_predict: vec![RequiredPrediction {
+                track_index: 0,
+                difficulty: 1,
+            }],
             ..Default::default()
         }
     }
@@ -114,10 +139,16 @@ mod tests {
     fn constant_acceleration_brakes_to_a_stop_and_does_not_reverse() {
         // Decelerating at 2 m/s^2 to 8 m/s at the current step: stops after 4 s and 16 m.
         let scenario = scenario_with_speeds(|i| 10.0 - 0.2 * i.min(10) as f32);
-        let p = Baseline::ConstantAcceleration.predict(&scenario, 0).unwrap();
+        let p = Baseline::ConstantAcceleration
+            .predict(&scenario, 0)
+            .unwrap();
         let x_now = scenario.tracks[0].states[10].x as f32;
         let traj = &p.trajectories[0];
-        assert!((traj[0][0] - (x_now + 8.0 * 0.5 - 0.25)).abs() < 1e-3, "{}", traj[0][0] - x_now);
+        assert!(
+            (traj[0][0] - (x_now + 8.0 * 0.5 - 0.25)).abs() < 1e-3,
+            "{}",
+            traj[0][0] - x_now
+        );
         assert!((traj[15][0] - (x_now + 16.0)).abs() < 1e-3);
         assert_eq!(traj[15], traj[10]);
     }

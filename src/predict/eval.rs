@@ -39,9 +39,14 @@ pub fn evaluate(
 ) -> Result<MetricsReport, EvalError> {
     let mut predictions = match source {
         PredictionSource::Jsonl(path) => read_predictions_jsonl(path)?,
-        PredictionSource::Submission(path) => submission_predictions(path, &read_submission(path)?)?,
+        PredictionSource::Submission(path) => {
+            submission_predictions(path, &read_submission(path)?)?
+        }
     };
-    let mut metrics = MetricsAccumulator::new(MetricsConfig { classifier, ..Default::default() });
+    let mut metrics = MetricsAccumulator::new(MetricsConfig {
+        classifier,
+        ..Default::default()
+    });
     let mut missing = Vec::new();
     let mut scenarios = 0;
     for record in read_scenarios(scenario_inputs)? {
@@ -59,7 +64,9 @@ pub fn evaluate(
         return Err(EvalError::MissingScenarios(list(missing)));
     }
     if !predictions.is_empty() {
-        return Err(EvalError::ExtraScenarios(list(predictions.into_keys().collect())));
+        return Err(EvalError::ExtraScenarios(list(
+            predictions.into_keys().collect(),
+        )));
     }
     Ok(metrics.finish())
 }

@@ -9,5 +9,7 @@ pub mod records;
 mod run;
 pub mod submission;
 
-pub use records::{AgentPrediction, PredictionError, read_predictions_jsonl, write_predictions_jsonl};
+pub use records::{
+    AgentPrediction, PredictionError, read_predictions_jsonl, write_predictions_jsonl,
+};
 pub use run::{PredictOptions, PredictSummary, RunError, run};

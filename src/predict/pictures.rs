@@ -5,7 +5,10 @@
 use super::predictor::ScenarioOutput;
 use super::records::AgentPrediction;
 use crate::data::{Example, build_examples};
-use crate::raster::{GLYPH_PX, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text, rgb_to_pixmap, save_pixmap_png};
+use crate::raster::{
+    GLYPH_PX, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text, rgb_to_pixmap,
+    save_pixmap_png,
+};
 use crate::womd::Scenario;
 use std::path::{Path, PathBuf};
 use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, PixmapPaint, Stroke, Transform};
@@ -18,18 +21,28 @@ pub enum PictureError {
     #[error(transparent)]
     Raster(#[from] RasterError),
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }
 
 /// Blue (unlikely) through yellow to red (likely).
 fn probability_color(p: f32) -> Color {
     let p = p.clamp(0.0, 1.0);
-    let (r, g, b) = if p < 0.5 { (2.0 * p, 2.0 * p, 1.0 - 2.0 * p) } else { (1.0, 2.0 - 2.0 * p, 0.0) };
+    let (r, g, b) = if p < 0.5 {
+        (2.0 * p, 2.0 * p, 1.0 - 2.0 * p)
+    } else {
+        (1.0, 2.0 - 2.0 * p, 0.0)
+    };
     Color::from_rgba(r, g, b, 1.0).expect("in range")
 }
 
 /// One picture of one agent's predictions over its raster.
-pub fn draw_prediction(example: &Example, prediction: &AgentPrediction) -> Result<Pixmap, PictureError> {
+pub fn draw_prediction(
+    example: &Example,
+    prediction: &AgentPrediction,
+) -> Result<Pixmap, PictureError> {
     let raster = rgb_to_pixmap(&example.image)?;
     let size = (RASTER_SIZE as f32 * SCALE) as u32;
     let mut pixmap = Pixmap::new(size, size).expect("non-zero size");
@@ -43,13 +56,20 @@ pub fn draw_prediction(example: &Example, prediction: &AgentPrediction) -> Resul
     let mut stroke_polyline = |points: &[(f32, f32)], color: Color, width: f32| {
         let mut path = PathBuilder::new();
         for (i, &(x, y)) in points.iter().enumerate() {
-            if i == 0 { path.move_to(x, y) } else { path.line_to(x, y) }
+            if i == 0 {
+                path.move_to(x, y)
+            } else {
+                path.line_to(x, y)
+            }
         }
         let Some(path) = path.finish() else { return };
         let mut paint = Paint::default();
         paint.set_color(color);
         paint.anti_alias = true;
-        let stroke = Stroke { width, ..Default::default() };
+        let stroke = Stroke {
+            width,
+            ..Default::default()
+        };
         pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
     };
 
@@ -67,8 +87,10 @@ pub fn draw_prediction(example: &Example, prediction: &AgentPrediction) -> Resul
     order.sort_by(|&a, &b| prediction.probabilities[a].total_cmp(&prediction.probabilities[b]));
     let mut labels = Vec::new();
     for k in order {
-        let points: Vec<(f32, f32)> =
-            prediction.trajectories[k].iter().map(|p| to_pixel([p[0] as f64, p[1] as f64])).collect();
+        let points: Vec<(f32, f32)> = prediction.trajectories[k]
+            .iter()
+            .map(|p| to_pixel([p[0] as f64, p[1] as f64]))
+            .collect();
         let color = probability_color(prediction.probabilities[k]);
         stroke_polyline(&points, color, 2.0);
         if let Some(&end) = points.last() {
@@ -77,7 +99,14 @@ pub fn draw_prediction(example: &Example, prediction: &AgentPrediction) -> Resul
     }
     for ((x, y), text, color) in labels {
         dot(&mut pixmap, x, y, color);
-        draw_text(&mut pixmap, x as i32 + 4, y as i32 - GLYPH_PX as i32 / 2, &text, 1, color.to_color_u8());
+        draw_text(
+            &mut pixmap,
+            x as i32 + 4,
+            y as i32 - GLYPH_PX as i32 / 2,
+            &text,
+            1,
+            color.to_color_u8(),
+        );
     }
     let title = format!("{} {} {}", s.scenario_id, s.track_id, s.agent_type.name());
     draw_text(&mut pixmap, 4, 4, &title, 1, Color::WHITE.to_color_u8());
@@ -88,23 +117,47 @@ fn dot(pixmap: &mut Pixmap, x: f32, y: f32, color: Color) {
     if let Some(path) = PathBuilder::from_circle(x, y, 3.0) {
         let mut paint = Paint::default();
         paint.set_color(color);
-        pixmap.fill_path(&path, &paint, FillRule::Winding, Transform::identity(), None);
+        pixmap.fill_path(
+            &path,
+            &paint,
+            FillRule::Winding,
+            Transform::identity(),
+            None,
+        );
     }
 }
 
 /// Writes `<dir>/<scenario>_<track>.png` for every prediction of the scenario.
-pub fn draw_scenario(dir: &Path, scenario: &Scenario, output: &ScenarioOutput) -> Result<Vec<PathBuf>, PictureError> {
-    std::fs::create_dir_all(dir).map_err(|source| PictureError::Io { path: dir.to_owned(), source })?;
+pub fn draw_scenario(
+    dir: &Path,
+    scenario: &Scenario,
+    output: &ScenarioOutput,
+) -> Result<Vec<PathBuf>, PictureError> {
+    std::fs::create_dir_all(dir).map_err(|source| PictureError::Io {
+        path: dir.to_owned(),
+        source,
+    })?;
     let mut built: Vec<Example> = Vec::new();
     let mut written = Vec::new();
     for prediction in &output.predictions {
-        let find = |examples: &[Example]| examples.iter().position(|e| e.sample.track_id == prediction.track_id);
+        let find = |examples: &[Example]| {
+            examples
+                .iter()
+                .position(|e| e.sample.track_id == prediction.track_id)
+        };
         let example = match find(&output.examples) {
             Some(i) => &output.examples[i],
             None => {
                 // Baseline predictions come without a raster: draw one for the picture.
                 if find(&built).is_none() {
-                    built.extend(build_examples(scenario, Some(prediction.agent_type), &mut Rasterizer::new()).0);
+                    built.extend(
+                        build_examples(
+                            scenario,
+                            Some(prediction.agent_type),
+                            &mut Rasterizer::new(),
+                        )
+                        .0,
+                    );
                 }
                 match find(&built) {
                     Some(i) => &built[i],

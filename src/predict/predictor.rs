@@ -25,10 +25,20 @@ pub struct Predictor {
 
 #[derive(Debug, thiserror::Error)]
 pub enum PredictError {
-    #[error("scenario {scenario}: track {track} ({agent_type}) has no model (give --models for it or --fallback)")]
-    NoModel { scenario: String, track: i32, agent_type: &'static str },
+    #[error(
+        "scenario {scenario}: track {track} ({agent_type}) has no model (give --models for it or --fallback)"
+    )]
+    NoModel {
+        scenario: String,
+        track: i32,
+        agent_type: &'static str,
+    },
     #[error("scenario {scenario}: track {track} cannot be predicted: {reason}")]
-    Unpredictable { scenario: String, track: i32, reason: String },
+    Unpredictable {
+        scenario: String,
+        track: i32,
+        reason: String,
+    },
 }
 
 /// The predictions of one scenario and the examples (with rasters) they came from.
@@ -44,14 +54,20 @@ impl Predictor {
         let built: Vec<Vec<Example>> = scenarios
             .par_iter()
             .map_init(Rasterizer::new, |r, s| {
-                self.models.keys().flat_map(|&t| build_examples(s, Some(t), r).0).collect()
+                self.models
+                    .keys()
+                    .flat_map(|&t| build_examples(s, Some(t), r).0)
+                    .collect()
             })
             .collect();
         let mut outputs = Vec::with_capacity(scenarios.len());
         for (scenario, examples) in scenarios.iter().zip(built) {
             let mut by_track: BTreeMap<i32, AgentPrediction> = BTreeMap::new();
             for agent_type in self.models.keys() {
-                let of_type: Vec<&Example> = examples.iter().filter(|e| e.sample.agent_type == *agent_type).collect();
+                let of_type: Vec<&Example> = examples
+                    .iter()
+                    .filter(|e| e.sample.agent_type == *agent_type)
+                    .collect();
                 for chunk in of_type.chunks(self.batch_size.max(1)) {
                     for p in self.run_model(&self.models[agent_type], chunk) {
                         by_track.insert(p.track_id, p);
@@ -70,13 +86,24 @@ impl Predictor {
                     Err(e) => return Err(e),
                 }
             }
-            outputs.push(ScenarioOutput { predictions, examples });
+            outputs.push(ScenarioOutput {
+                predictions,
+                examples,
+            });
         }
         Ok(outputs)
     }
 
-    fn fall_back(&self, scenario: &Scenario, track_id: i32) -> Result<AgentPrediction, PredictError> {
-        let index = scenario.tracks.iter().position(|t| t.id == track_id).expect("a track of the scenario");
+    fn fall_back(
+        &self,
+        scenario: &Scenario,
+        track_id: i32,
+    ) -> Result<AgentPrediction, PredictError> {
+        let index = scenario
+            .tracks
+            .iter()
+            .position(|t| t.id == track_id)
+            .expect("a track of the scenario");
         let track = &scenario.tracks[index];
         let has_model = self.models.contains_key(&track.agent_type);
         match self.fallback {
@@ -109,8 +136,16 @@ impl Predictor {
 /// Model outputs (agent frame) to global-coordinate predictions.
 fn to_predictions(output: &ModelOutput, examples: &[&Example]) -> Vec<AgentPrediction> {
     let [_, modes, points, _] = output.trajectories.dims();
-    let trajectories: Vec<f32> = output.trajectories.to_data().try_to_vec().expect("f32 trajectories");
-    let probabilities: Vec<f32> = output.probabilities.to_data().try_to_vec().expect("f32 probabilities");
+    let trajectories: Vec<f32> = output
+        .trajectories
+        .to_data()
+        .try_to_vec()
+        .expect("f32 trajectories");
+    let probabilities: Vec<f32> = output
+        .probabilities
+        .to_data()
+        .try_to_vec()
+        .expect("f32 probabilities");
     examples
         .iter()
         .enumerate()
@@ -125,7 +160,8 @@ fn to_predictions(output: &ModelOutput, examples: &[&Example]) -> Vec<AgentPredi
                         (0..points)
                             .map(|t| {
                                 let at = ((b * modes + k) * points + t) * 2;
-                                let global = s.frame.to_global([trajectories[at], trajectories[at + 1]]);
+                                let global =
+                                    s.frame.to_global([trajectories[at], trajectories[at + 1]]);
                                 [global[0] as f32, global[1] as f32]
                             })
                             .collect()

@@ -22,9 +22,16 @@ pub struct AgentPrediction {
 #[derive(Debug, thiserror::Error)]
 pub enum PredictionError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: line {line}: {reason}")]
-    Parse { path: PathBuf, line: usize, reason: String },
+    Parse {
+        path: PathBuf,
+        line: usize,
+        reason: String,
+    },
 }
 
 pub fn write_predictions_jsonl(
@@ -39,8 +46,13 @@ pub fn write_predictions_jsonl(
 }
 
 /// Reads a predictions file and groups it by scenario (in scenario-id order, agents in file order).
-pub fn read_predictions_jsonl(path: &Path) -> Result<BTreeMap<String, ScenarioPrediction>, PredictionError> {
-    let io = |source| PredictionError::Io { path: path.to_owned(), source };
+pub fn read_predictions_jsonl(
+    path: &Path,
+) -> Result<BTreeMap<String, ScenarioPrediction>, PredictionError> {
+    let io = |source| PredictionError::Io {
+        path: path.to_owned(),
+        source,
+    };
     let file = std::fs::File::open(path).map_err(io)?;
     let mut by_scenario = BTreeMap::new();
     for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
@@ -48,11 +60,12 @@ pub fn read_predictions_jsonl(path: &Path) -> Result<BTreeMap<String, ScenarioPr
         if line.trim().is_empty() {
             continue;
         }
-        let p: AgentPrediction = serde_json::from_str(&line).map_err(|e| PredictionError::Parse {
-            path: path.to_owned(),
-            line: i + 1,
-            reason: e.to_string(),
-        })?;
+        let p: AgentPrediction =
+            serde_json::from_str(&line).map_err(|e| PredictionError::Parse {
+                path: path.to_owned(),
+                line: i + 1,
+                reason: e.to_string(),
+            })?;
         if p.trajectories.len() != p.probabilities.len() {
             return Err(PredictionError::Parse {
                 path: path.to_owned(),
@@ -70,7 +83,9 @@ pub fn read_predictions_jsonl(path: &Path) -> Result<BTreeMap<String, ScenarioPr
 }
 
 /// Groups agent predictions by scenario.
-pub fn group_by_scenario(predictions: Vec<AgentPrediction>) -> BTreeMap<String, ScenarioPrediction> {
+pub fn group_by_scenario(
+    predictions: Vec<AgentPrediction>,
+) -> BTreeMap<String, ScenarioPrediction> {
     let mut by_scenario = BTreeMap::new();
     for p in predictions {
         add_agent(&mut by_scenario, p);
@@ -79,10 +94,12 @@ pub fn group_by_scenario(predictions: Vec<AgentPrediction>) -> BTreeMap<String, 
 }
 
 fn add_agent(by_scenario: &mut BTreeMap<String, ScenarioPrediction>, p: AgentPrediction) {
-    let entry = by_scenario.entry(p.scenario_id.clone()).or_insert_with(|| ScenarioPrediction {
-        scenario_id: p.scenario_id.clone(),
-        objects: Vec::new(),
-    });
+    let entry = by_scenario
+        .entry(p.scenario_id.clone())
+        .or_insert_with(|| ScenarioPrediction {
+            scenario_id: p.scenario_id.clone(),
+            objects: Vec::new(),
+        });
     entry.objects.push(ObjectPrediction {
         object_id: p.track_id,
         trajectories: p
@@ -114,7 +131,10 @@ mod tests {
         let read = read_predictions_jsonl(&path).unwrap();
         assert_eq!(read.keys().collect::<Vec<_>>(), ["a", "b"]);
         let b = &read["b"];
-        assert_eq!(b.objects.iter().map(|o| o.object_id).collect::<Vec<_>>(), [7, 9]);
+        assert_eq!(
+            b.objects.iter().map(|o| o.object_id).collect::<Vec<_>>(),
+            [7, 9]
+        );
         assert_eq!(b.objects[0].trajectories[1].points[5], [3.5, -4.25]);
         assert_eq!(b.objects[0].trajectories[0].confidence, 0.75);
     }

@@ -5,8 +5,8 @@ use super::baseline::Baseline;
 use super::predictor::{PredictError, Predictor};
 use super::records::{AgentPrediction, group_by_scenario, write_predictions_jsonl};
 use super::submission::{
-    SubmissionError, SubmissionMetadata, build_submission, format_parameter_count, write_atomically,
-    write_submission, write_submission_tar,
+    SubmissionError, SubmissionMetadata, build_submission, format_parameter_count,
+    write_atomically, write_submission, write_submission_tar,
 };
 use crate::model::{DeviceKind, device};
 use crate::train::checkpoint::{self, CheckpointError};
@@ -55,13 +55,22 @@ pub struct PredictSummary {
     pub scenarios: usize,
     pub agents: usize,
     pub written: Vec<PathBuf>,
+    /// Where the pictures went, and how many.
+    pub pictures: Option<(PathBuf, usize)>,
 }
 
 impl std::fmt::Display for PredictSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "predicted {} agents in {} scenarios", self.agents, self.scenarios)?;
+        write!(
+            f,
+            "predicted {} agents in {} scenarios",
+            self.agents, self.scenarios
+        )?;
         for path in &self.written {
             write!(f, "\n  {}", path.display())?;
+        }
+        if let Some((dir, n)) = &self.pictures {
+            write!(f, "\n  {n} pictures in {}", dir.display())?;
         }
         Ok(())
     }
@@ -80,7 +89,11 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
         let config = checkpoint::load_config(&dir)?;
         let agent_type = config.data.agent_type;
         if let Some(previous) = sources.insert(agent_type, path.clone()) {
-            return Err(RunError::DuplicateType(previous, path.clone(), agent_type.name()));
+            return Err(RunError::DuplicateType(
+                previous,
+                path.clone(),
+                agent_type.name(),
+            ));
         }
         let model = checkpoint::load_model(&dir, &config, &device)?;
         parameters += model.num_params();
@@ -99,7 +112,9 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
     let mut scenarios = 0;
     let mut chunk: Vec<Scenario> = Vec::new();
     let mut pictures = Vec::new();
-    let mut flush = |chunk: &mut Vec<Scenario>, predictions: &mut Vec<AgentPrediction>| -> Result<(), RunError> {
+    let mut flush = |chunk: &mut Vec<Scenario>,
+                     predictions: &mut Vec<AgentPrediction>|
+     -> Result<(), RunError> {
         for (scenario, output) in chunk.iter().zip(predictor.predict(chunk)?) {
             if let Some(dir) = &options.png {
                 pictures.extend(super::pictures::draw_scenario(dir, scenario, &output)?);
@@ -143,6 +158,11 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
             written.push(path.clone());
         }
     }
-    written.extend(pictures);
-    Ok(PredictSummary { scenarios, agents, written })
+    let pictures = options.png.clone().map(|dir| (dir, pictures.len()));
+    Ok(PredictSummary {
+        scenarios,
+        agents,
+        written,
+        pictures,
+    })
 }

@@ -34,10 +34,15 @@ pub struct SubmissionMetadata {
 #[derive(Debug, thiserror::Error)]
 pub enum SubmissionError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: not a MotionChallengeSubmission proto: {reason}")]
     Decode { path: PathBuf, reason: String },
-    #[error("{path}: scenario {scenario_id} holds a joint (interaction) prediction; only motion predictions are supported")]
+    #[error(
+        "{path}: scenario {scenario_id} holds a joint (interaction) prediction; only motion predictions are supported"
+    )]
     Joint { path: PathBuf, scenario_id: String },
     #[error(transparent)]
     Scenarios(#[from] WomdError),
@@ -92,7 +97,9 @@ pub fn build_submission(
         affiliation: Some(meta.affiliation.clone()),
         description: Some(meta.description.clone()),
         method_link: Some(meta.method_link.clone()),
-        submission_type: Some(proto::motion_challenge_submission::SubmissionType::MotionPrediction as i32),
+        submission_type: Some(
+            proto::motion_challenge_submission::SubmissionType::MotionPrediction as i32,
+        ),
         uses_lidar_data: Some(meta.uses_lidar_data),
         uses_camera_data: Some(meta.uses_camera_data),
         uses_public_model_pretraining: Some(meta.uses_public_model_pretraining),
@@ -104,21 +111,36 @@ pub fn build_submission(
 
 /// Writes `bytes` to `path` through a temporary file and a rename, so no partial file is left.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), SubmissionError> {
-    let io = |source| SubmissionError::Io { path: path.to_owned(), source };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let io = |source| SubmissionError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
     std::io::Write::write_all(&mut tmp, bytes).map_err(io)?;
     tmp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
 }
 
-pub fn write_submission(path: &Path, submission: &proto::MotionChallengeSubmission) -> Result<(), SubmissionError> {
+pub fn write_submission(
+    path: &Path,
+    submission: &proto::MotionChallengeSubmission,
+) -> Result<(), SubmissionError> {
     write_atomically(path, &submission.encode_to_vec())
 }
 
 /// The archive form the server takes: a gzipped tar holding the serialized submission.
-pub fn write_submission_tar(path: &Path, submission: &proto::MotionChallengeSubmission) -> Result<(), SubmissionError> {
-    let io = |source| SubmissionError::Io { path: path.to_owned(), source };
+pub fn write_submission_tar(
+    path: &Path,
+    submission: &proto::MotionChallengeSubmission,
+) -> Result<(), SubmissionError> {
+    let io = |source| SubmissionError::Io {
+        path: path.to_owned(),
+        source,
+    };
     let bytes = submission.encode_to_vec();
     let mut header = tar::Header::new_gnu();
     header.set_size(bytes.len() as u64);
@@ -126,15 +148,25 @@ pub fn write_submission_tar(path: &Path, submission: &proto::MotionChallengeSubm
     header.set_cksum();
     let gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
     let mut archive = tar::Builder::new(gz);
-    archive.append_data(&mut header, "submission.binproto", &bytes[..]).map_err(io)?;
-    let archived = archive.into_inner().and_then(|gz| gz.finish()).map_err(io)?;
+    archive
+        .append_data(&mut header, "submission.binproto", &bytes[..])
+        .map_err(io)?;
+    let archived = archive
+        .into_inner()
+        .and_then(|gz| gz.finish())
+        .map_err(io)?;
     write_atomically(path, &archived)
 }
 
 pub fn read_submission(path: &Path) -> Result<proto::MotionChallengeSubmission, SubmissionError> {
-    let bytes = std::fs::read(path).map_err(|source| SubmissionError::Io { path: path.to_owned(), source })?;
-    proto::MotionChallengeSubmission::decode(&bytes[..])
-        .map_err(|e| SubmissionError::Decode { path: path.to_owned(), reason: e.to_string() })
+    let bytes = std::fs::read(path).map_err(|source| SubmissionError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    proto::MotionChallengeSubmission::decode(&bytes[..]).map_err(|e| SubmissionError::Decode {
+        path: path.to_owned(),
+        reason: e.to_string(),
+    })
 }
 
 /// The submission's predictions in the metrics' form, by scenario id (order kept, as the official
@@ -158,7 +190,12 @@ pub fn submission_predictions(
                         .map(|t| {
                             let traj = t.trajectory.clone().unwrap_or_default();
                             ScoredTrajectory {
-                                points: traj.center_x.iter().zip(&traj.center_y).map(|(&x, &y)| [x, y]).collect(),
+                                points: traj
+                                    .center_x
+                                    .iter()
+                                    .zip(&traj.center_y)
+                                    .map(|(&x, &y)| [x, y])
+                                    .collect(),
                                 confidence: t.confidence(),
                             }
                         })
@@ -166,11 +203,20 @@ pub fn submission_predictions(
                 })
                 .collect(),
             Some(PredictionKind::JointPrediction(_)) => {
-                return Err(SubmissionError::Joint { path: path.to_owned(), scenario_id });
+                return Err(SubmissionError::Joint {
+                    path: path.to_owned(),
+                    scenario_id,
+                });
             }
             None => Vec::new(),
         };
-        out.insert(scenario_id.clone(), ScenarioPrediction { scenario_id, objects });
+        out.insert(
+            scenario_id.clone(),
+            ScenarioPrediction {
+                scenario_id,
+                objects,
+            },
+        );
     }
     Ok(out)
 }
@@ -186,18 +232,27 @@ pub fn validate(
     let mut submitted: BTreeMap<&str, &proto::ChallengeScenarioPredictions> = BTreeMap::new();
     for s in &submission.scenario_predictions {
         if submitted.insert(s.scenario_id(), s).is_some() {
-            problems.push(format!("scenario {}: submitted more than once", s.scenario_id()));
+            problems.push(format!(
+                "scenario {}: submitted more than once",
+                s.scenario_id()
+            ));
         }
     }
     let mut seen = BTreeSet::new();
     for scenario in scenarios {
         seen.insert(scenario.id.clone());
         let Some(entry) = submitted.get(scenario.id.as_str()) else {
-            problems.push(format!("scenario {}: missing from the submission", scenario.id));
+            problems.push(format!(
+                "scenario {}: missing from the submission",
+                scenario.id
+            ));
             continue;
         };
         let Some(PredictionKind::SinglePredictions(set)) = &entry.prediction_set else {
-            problems.push(format!("scenario {}: no single-object predictions", scenario.id));
+            problems.push(format!(
+                "scenario {}: no single-object predictions",
+                scenario.id
+            ));
             continue;
         };
         check_objects(&scenario, set, &mut problems);
@@ -221,11 +276,15 @@ fn check_objects(scenario: &Scenario, set: &proto::PredictionSet, problems: &mut
             problems.push(format!("{at}: predicted more than once"));
         }
         if o.trajectories.is_empty() || o.trajectories.len() > MAX_TRAJECTORIES {
-            problems.push(format!("{at}: {} trajectories (1 to {MAX_TRAJECTORIES} allowed)", o.trajectories.len()));
+            problems.push(format!(
+                "{at}: {} trajectories (1 to {MAX_TRAJECTORIES} allowed)",
+                o.trajectories.len()
+            ));
         }
         for (k, t) in o.trajectories.iter().enumerate() {
             let traj = t.trajectory.clone().unwrap_or_default();
-            if traj.center_x.len() != TRAJECTORY_POINTS || traj.center_y.len() != TRAJECTORY_POINTS {
+            if traj.center_x.len() != TRAJECTORY_POINTS || traj.center_y.len() != TRAJECTORY_POINTS
+            {
                 problems.push(format!(
                     "{at} trajectory {k}: {} x and {} y values ({TRAJECTORY_POINTS} required)",
                     traj.center_x.len(),
@@ -233,20 +292,34 @@ fn check_objects(scenario: &Scenario, set: &proto::PredictionSet, problems: &mut
                 ));
             }
             if !t.confidence().is_finite() {
-                problems.push(format!("{at} trajectory {k}: confidence {} is not finite", t.confidence()));
+                problems.push(format!(
+                    "{at} trajectory {k}: confidence {} is not finite",
+                    t.confidence()
+                ));
             }
-            if traj.center_x.iter().chain(&traj.center_y).any(|v| !v.is_finite()) {
+            if traj
+                .center_x
+                .iter()
+                .chain(&traj.center_y)
+                .any(|v| !v.is_finite())
+            {
                 problems.push(format!("{at} trajectory {k}: coordinates are not finite"));
             }
         }
     }
     for id in expected.difference(&found) {
-        problems.push(format!("scenario {} object {id}: missing from the submission", scenario.id));
+        problems.push(format!(
+            "scenario {} object {id}: missing from the submission",
+            scenario.id
+        ));
     }
 }
 
 /// Reads the submission and the scenario files and runs [`validate`].
-pub fn validate_files(scenario_inputs: &[PathBuf], submission_path: &Path) -> Result<usize, SubmissionError> {
+pub fn validate_files(
+    scenario_inputs: &[PathBuf],
+    submission_path: &Path,
+) -> Result<usize, SubmissionError> {
     let submission = read_submission(submission_path)?;
     let mut scenarios = Vec::new();
     for record in read_scenarios(scenario_inputs)? {
@@ -266,15 +339,30 @@ mod tests {
     use crate::womd::{AgentType, ObjectState, RequiredPrediction, Track};
 
     fn scenario(id: &str, track_ids: &[i32]) -> Scenario {
-        let states = vec![ObjectState { valid: true, ..Default::default() }; 91];
+        let states = vec![
+            ObjectState {
+                valid: true,
+                ..Default::default()
+            };
+            91
+        ];
         Scenario {
             id: id.into(),
             current_time_index: 10,
             tracks: track_ids
                 .iter()
-                .map(|&id| Track { id, agent_type: AgentType::Vehicle, states: states.clone() })
+                .map(|&id| Track {
+                    id,
+                    agent_type: AgentType::Vehicle,
+                    states: states.clone(),
+                })
                 .collect(),
-            tracks_to_predict: (0..track_ids.len()).map(|i| RequiredPrediction { track_index: i, difficulty: 1 }).collect(),
+            tracks_to_predict: (0..track_ids.len())
+                .map(|i| RequiredPrediction {
+                    track_index: i,
+                    difficulty: 1,
+                })
+                .collect(),
             ..Default::default()
         }
     }
@@ -290,7 +378,9 @@ mod tests {
                             object_id,
                             trajectories: (0..6)
                                 .map(|k| ScoredTrajectory {
-                                    points: (0..16).map(|i| [i as f32 + k as f32, -(i as f32)]).collect(),
+                                    points: (0..16)
+                                        .map(|i| [i as f32 + k as f32, -(i as f32)])
+                                        .collect(),
                                     confidence: 1.0 / (k + 1) as f32,
                                 })
                                 .collect(),
@@ -324,7 +414,10 @@ mod tests {
 
     #[test]
     fn tar_archive_holds_the_submission() {
-        let sub = build_submission(&predictions(&[("s1", &[4])]), &SubmissionMetadata::default());
+        let sub = build_submission(
+            &predictions(&[("s1", &[4])]),
+            &SubmissionMetadata::default(),
+        );
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("sub.tar.gz");
         write_submission_tar(&path, &sub).unwrap();
@@ -333,7 +426,10 @@ mod tests {
         let mut entry = archive.entries().unwrap().next().unwrap().unwrap();
         let mut bytes = Vec::new();
         std::io::Read::read_to_end(&mut entry, &mut bytes).unwrap();
-        assert_eq!(proto::MotionChallengeSubmission::decode(&bytes[..]).unwrap(), sub);
+        assert_eq!(
+            proto::MotionChallengeSubmission::decode(&bytes[..]).unwrap(),
+            sub
+        );
     }
 
     #[test]
@@ -354,7 +450,10 @@ mod tests {
             "scenario other: not among the given scenarios",
         ];
         assert_eq!(problems, expected);
-        let good = build_submission(&predictions(&[("s1", &[4, 5])]), &SubmissionMetadata::default());
+        let good = build_submission(
+            &predictions(&[("s1", &[4, 5])]),
+            &SubmissionMetadata::default(),
+        );
         assert!(validate(&good, [scenario("s1", &[5, 4])]).is_empty());
     }
 }

@@ -34,17 +34,26 @@ pub struct Progress {
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: {reason}")]
     Format { path: PathBuf, reason: String },
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
-    move |source| CheckpointError::Io { path: path.to_owned(), source }
+    move |source| CheckpointError::Io {
+        path: path.to_owned(),
+        source,
+    }
 }
 
 fn format(path: &Path, reason: impl ToString) -> CheckpointError {
-    CheckpointError::Format { path: path.to_owned(), reason: reason.to_string() }
+    CheckpointError::Format {
+        path: path.to_owned(),
+        reason: reason.to_string(),
+    }
 }
 
 /// Writes the config once at the start of a run.
@@ -69,7 +78,12 @@ pub fn save(
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
     let model_path = tmp.join(MODEL_FILE);
-    model.clone().save_file(&model_path).map_err(|e| format(&model_path, e))?;
+    // `valid()` first folds pending BatchNorm running-statistics updates into the saved values
+    // (a plain save would store them one update behind, and a resumed run would drift).
+    model
+        .valid()
+        .save_file(&model_path)
+        .map_err(|e| format(&model_path, e))?;
     if let Some(optimizer) = optimizer {
         let path = tmp.join(OPTIMIZER_FILE);
         optimizer.save(&path).map_err(|e| format(&path, e))?;
@@ -101,15 +115,26 @@ pub fn resolve(path: &Path) -> Result<PathBuf, CheckpointError> {
     if old.join(MODEL_FILE).is_file() {
         return Ok(old);
     }
-    Err(format(path, format!("no checkpoint ({MODEL_FILE} in {BEST}/, {LAST}/ or the directory itself)")))
+    Err(format(
+        path,
+        format!("no checkpoint ({MODEL_FILE} in {BEST}/, {LAST}/ or the directory itself)"),
+    ))
 }
 
 /// The training config saved beside a checkpoint (in it or in the run directory above it).
 pub fn load_config(checkpoint: &Path) -> Result<TrainConfig, CheckpointError> {
-    let path = [checkpoint.join(CONFIG_FILE), checkpoint.parent().unwrap_or(checkpoint).join(CONFIG_FILE)]
-        .into_iter()
-        .find(|p| p.is_file())
-        .ok_or_else(|| format(checkpoint, format!("no {CONFIG_FILE} beside the checkpoint")))?;
+    let path = [
+        checkpoint.join(CONFIG_FILE),
+        checkpoint.parent().unwrap_or(checkpoint).join(CONFIG_FILE),
+    ]
+    .into_iter()
+    .find(|p| p.is_file())
+    .ok_or_else(|| {
+        format(
+            checkpoint,
+            format!("no {CONFIG_FILE} beside the checkpoint"),
+        )
+    })?;
     TrainConfig::load(&path).map_err(|e| format(&path, e))
 }
 
@@ -120,12 +145,23 @@ pub fn load_progress(checkpoint: &Path) -> Result<Progress, CheckpointError> {
 }
 
 /// A model of `config` with the checkpoint's weights, on `device`.
-pub fn load_model(checkpoint: &Path, config: &TrainConfig, device: &Device) -> Result<ReCoAt, CheckpointError> {
+pub fn load_model(
+    checkpoint: &Path,
+    config: &TrainConfig,
+    device: &Device,
+) -> Result<ReCoAt, CheckpointError> {
     let path = checkpoint.join(MODEL_FILE);
-    config.model.init(device).try_load_file(&path).map_err(|e| format(&path, e))
+    config
+        .model
+        .init(device)
+        .try_load_file(&path)
+        .map_err(|e| format(&path, e))
 }
 
-pub fn load_optimizer(checkpoint: &Path, optimizer: ModuleOptimizer) -> Result<ModuleOptimizer, CheckpointError> {
+pub fn load_optimizer(
+    checkpoint: &Path,
+    optimizer: ModuleOptimizer,
+) -> Result<ModuleOptimizer, CheckpointError> {
     let path = checkpoint.join(OPTIMIZER_FILE);
     optimizer.load(&path).map_err(|e| format(&path, e))
 }

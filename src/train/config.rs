@@ -67,6 +67,9 @@ pub struct TrainingSection {
     /// Stop each epoch after this many steps (None: a full pass over the data).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_steps_per_epoch: Option<usize>,
+    /// Stop after this many steps in all, with a checkpoint that `--resume` continues from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steps: Option<usize>,
     /// Stop (with a checkpoint) after this many seconds of training.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_limit_s: Option<f64>,
@@ -91,13 +94,20 @@ fn default_epsilon() -> f64 {
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: {reason}")]
     Parse { path: PathBuf, reason: String },
     #[error("{path}: unknown key `{key}`")]
     UnknownKey { path: PathBuf, key: String },
     #[error("{path}: `{key}` {reason}")]
-    Invalid { path: PathBuf, key: &'static str, reason: String },
+    Invalid {
+        path: PathBuf,
+        key: &'static str,
+        reason: String,
+    },
 }
 
 /// Command-line values that replace config values.
@@ -109,6 +119,7 @@ pub struct Overrides {
     pub batch_size: Option<usize>,
     pub seed: Option<u64>,
     pub max_steps_per_epoch: Option<usize>,
+    pub max_steps: Option<usize>,
     pub time_limit_s: Option<f64>,
     pub strict_data: Option<bool>,
 }
@@ -116,19 +127,28 @@ pub struct Overrides {
 impl TrainConfig {
     /// Reads, checks for unknown keys and validates a config file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_owned(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
         Self::parse(&text, path)
     }
 
     pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigError> {
-        let parse_error = |e: toml::de::Error| ConfigError::Parse { path: path.to_owned(), reason: e.to_string() };
+        let parse_error = |e: toml::de::Error| ConfigError::Parse {
+            path: path.to_owned(),
+            reason: e.to_string(),
+        };
         let raw: toml::Table = toml::from_str(text).map_err(parse_error)?;
         let config: TrainConfig = toml::from_str(text).map_err(parse_error)?;
         // Nested configs from Burn's `Config` derive ignore unknown keys: compare what was written
         // with what was understood.
         let understood = toml::Table::try_from(&config).expect("a config serialises");
         if let Some(key) = unknown_key(&raw, &understood, "") {
-            return Err(ConfigError::UnknownKey { path: path.to_owned(), key });
+            return Err(ConfigError::UnknownKey {
+                path: path.to_owned(),
+                key,
+            });
         }
         config.validate(path)?;
         Ok(config)
@@ -146,13 +166,20 @@ impl TrainConfig {
         t.batch_size = o.batch_size.unwrap_or(t.batch_size);
         t.seed = o.seed.unwrap_or(t.seed);
         t.max_steps_per_epoch = o.max_steps_per_epoch.or(t.max_steps_per_epoch);
+        t.max_steps = o.max_steps.or(t.max_steps);
         t.time_limit_s = o.time_limit_s.or(t.time_limit_s);
         self.data.strict = o.strict_data.unwrap_or(self.data.strict);
         self
     }
 
     fn validate(&self, path: &Path) -> Result<(), ConfigError> {
-        let invalid = |key, reason: &str| Err(ConfigError::Invalid { path: path.to_owned(), key, reason: reason.into() });
+        let invalid = |key, reason: &str| {
+            Err(ConfigError::Invalid {
+                path: path.to_owned(),
+                key,
+                reason: reason.into(),
+            })
+        };
         if self.data.train.is_empty() {
             return invalid("data.train", "lists no files");
         }
@@ -181,10 +208,16 @@ impl TrainConfig {
 /// The first key (dotted path) in `raw` that `understood` does not have.
 fn unknown_key(raw: &toml::Table, understood: &toml::Table, prefix: &str) -> Option<String> {
     raw.iter().find_map(|(key, value)| {
-        let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        let path = if prefix.is_empty() {
+            key.clone()
+        } else {
+            format!("{prefix}.{key}")
+        };
         match (value, understood.get(key)) {
             (_, None) => Some(path),
-            (toml::Value::Table(inner), Some(toml::Value::Table(known))) => unknown_key(inner, known, &path),
+            (toml::Value::Table(inner), Some(toml::Value::Table(known))) => {
+                unknown_key(inner, known, &path)
+            }
             _ => None,
         }
     })

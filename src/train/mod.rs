@@ -1,1 +1,12 @@
-//! (in progress)
+//! Training: the Nadam optimiser, the learning-rate schedule, the training loop, checkpoints and logs.
+
+pub mod checkpoint;
+mod config;
+pub mod nadam;
+mod run;
+pub mod schedule;
+
+pub use config::{
+    ConfigError, DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection,
+};
+pub use run::{EpochLog, TrainError, TrainSummary, resume, train, type_average, validate};

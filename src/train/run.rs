@@ -7,7 +7,9 @@ use super::nadam::NadamConfig;
 use super::schedule::ExponentialLrSchedule;
 use super::{Overrides, TrainConfig};
 use crate::data::{DataConfig, DataError, DataStats, EpochStream, make_batch, scan_counts};
-use crate::metrics::{MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport};
+use crate::metrics::{
+    MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
+};
 use crate::model::{ReCoAt, autodiff_device, device, recoat_loss};
 use crate::predict::predictor::{PredictError, Predictor, predicted_ids};
 use crate::predict::records::group_by_scenario;
@@ -40,11 +42,19 @@ pub enum TrainError {
     #[error("device: {0}")]
     Device(String),
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error(
         "the loss became {value} at epoch {epoch}, step {step}; training stopped and the last good checkpoint in {out} is kept"
     )]
-    NonFiniteLoss { value: f32, epoch: usize, step: usize, out: PathBuf },
+    NonFiniteLoss {
+        value: f32,
+        epoch: usize,
+        step: usize,
+        out: PathBuf,
+    },
 }
 
 /// One line of `log.jsonl` (and a row of `log.csv`).
@@ -73,12 +83,24 @@ pub struct TrainSummary {
 
 impl std::fmt::Display for TrainSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let state = if self.interrupted { "interrupted; resume with --resume" } else { "finished" };
+        let state = if self.interrupted {
+            "interrupted; resume with --resume"
+        } else {
+            "finished"
+        };
         writeln!(f, "training {state}: {}", self.out.display())?;
         for e in &self.epochs {
-            write!(f, "epoch {:>3}: loss {:.4} ({:.0} samples/s)", e.epoch, e.train_loss, e.samples_per_s)?;
+            write!(
+                f,
+                "epoch {:>3}: loss {:.4} ({:.0} samples/s)",
+                e.epoch, e.train_loss, e.samples_per_s
+            )?;
             if let Some(v) = &e.validation {
-                write!(f, "  val minADE {:.3} minFDE {:.3} miss {:.3} mAP {:.3}", v.min_ade, v.min_fde, v.miss_rate, v.map)?;
+                write!(
+                    f,
+                    "  val minADE {:.3} minFDE {:.3} miss {:.3} mAP {:.3}",
+                    v.min_ade, v.min_fde, v.miss_rate, v.map
+                )?;
             }
             writeln!(f)?;
         }
@@ -118,8 +140,13 @@ pub fn train(config: &TrainConfig) -> Result<TrainSummary, TrainError> {
 
 /// Continues the run in `dir` where its last checkpoint stopped.
 pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainError> {
-    let config = checkpoint::load_config(dir)?
-        .with_overrides(&Overrides { out: Some(dir.to_owned()), ..overrides.clone() });
+    let mut config = checkpoint::load_config(dir)?;
+    // The step budget that stopped the run does not carry over to its continuation.
+    config.training.max_steps = None;
+    let config = config.with_overrides(&Overrides {
+        out: Some(dir.to_owned()),
+        ..overrides.clone()
+    });
     checkpoint::write_config(dir, &config)?;
     let last = dir.join(checkpoint::LAST);
     run(&config, Some(last))
@@ -130,10 +157,14 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     let device = device(t.device).map_err(|e| TrainError::Device(e.to_string()))?;
     let train_device = autodiff_device(t.device).map_err(|e| TrainError::Device(e.to_string()))?;
     let (scenarios, agents) = scan_counts(&config.data.train, config.data.agent_type)?;
-    let steps_per_epoch = (agents / t.batch_size).max(1).min(t.max_steps_per_epoch.unwrap_or(usize::MAX));
+    let steps_per_epoch = (agents / t.batch_size)
+        .max(1)
+        .min(t.max_steps_per_epoch.unwrap_or(usize::MAX));
     if config.data.workers > 0 {
         // Only the first configuration of the global pool takes effect; later ones are ignored.
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(config.data.workers).build_global();
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(config.data.workers)
+            .build_global();
     }
 
     let nadam = NadamConfig::new()
@@ -141,6 +172,8 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         .with_beta_2(config.optimizer.beta_2 as _)
         .with_epsilon(config.optimizer.epsilon as _);
     let mut optimizer: ModuleOptimizer = nadam.init();
+    // Initial weights (and later dropout masks) come from the device RNG.
+    train_device.seed(t.seed);
     let mut model: ReCoAt = config.model.init(&train_device);
     let mut progress = Progress::default();
     if let Some(dir) = &resume_from {
@@ -162,7 +195,6 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         drop_last: true,
     };
     let interrupted = interrupt_flag();
-    interrupted.store(false, Ordering::SeqCst);
     let started = Instant::now();
     let mut logs = Vec::new();
     eprintln!(
@@ -194,7 +226,11 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             }
             waited += wait_start.elapsed().as_secs_f64();
             // Dropout draws from the device RNG: seed it per step so a resumed run matches.
-            train_device.seed(t.seed.wrapping_mul(1_000_003).wrapping_add(progress.global_step as u64));
+            train_device.seed(
+                t.seed
+                    .wrapping_mul(1_000_003)
+                    .wrapping_add(progress.global_step as u64),
+            );
             let batch = make_batch(&examples, &train_device);
             let output = model.forward(batch.input);
             let loss = recoat_loss(&output, &batch.target, &config.loss);
@@ -208,19 +244,35 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                     out: t.out.clone(),
                 });
             }
-            let (trajectory, score): (f32, f32) = (loss.trajectory.into_scalar(), loss.score.into_scalar());
+            let (trajectory, score): (f32, f32) =
+                (loss.trajectory.into_scalar(), loss.score.into_scalar());
             sums.add(total, trajectory, score, examples.len());
-            writeln!(step_log.1, "{},{epoch},{total},{trajectory},{score}", progress.global_step)
-                .map_err(|source| TrainError::Io { path: step_log.0.clone(), source })?;
+            writeln!(
+                step_log.1,
+                "{},{epoch},{total},{trajectory},{score}",
+                progress.global_step
+            )
+            .map_err(|source| TrainError::Io {
+                path: step_log.0.clone(),
+                source,
+            })?;
             let grads = GradientsParams::from_grads(loss.total.backward(), &model);
             model = optimizer.step(lr, model, grads);
             batch_index += 1;
             progress.step_in_epoch = batch_index;
             progress.global_step += 1;
             bar.set_position(batch_index as u64);
-            bar.set_message(format!("epoch {}/{} loss {:.3}", epoch + 1, t.epochs, sums.mean_total()));
-            let out_of_time = t.time_limit_s.is_some_and(|limit| started.elapsed().as_secs_f64() >= limit);
-            if interrupted.load(Ordering::SeqCst) || out_of_time {
+            bar.set_message(format!(
+                "epoch {}/{} loss {:.3}",
+                epoch + 1,
+                t.epochs,
+                sums.mean_total()
+            ));
+            let out_of_time = t
+                .time_limit_s
+                .is_some_and(|limit| started.elapsed().as_secs_f64() >= limit);
+            let out_of_steps = t.max_steps.is_some_and(|max| progress.global_step >= max);
+            if interrupted.load(Ordering::SeqCst) || out_of_steps || out_of_time {
                 stopped_early = true;
                 break;
             }
@@ -232,25 +284,82 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         drop(stream);
         bar.finish_and_clear();
         if stopped_early {
-            checkpoint::save(&t.out, checkpoint::LAST, &model, Some(&optimizer), &progress)?;
-            let out_of_time = !interrupted.load(Ordering::SeqCst);
+            checkpoint::save(
+                &t.out,
+                checkpoint::LAST,
+                &model,
+                Some(&optimizer),
+                &progress,
+            )?;
+            let out_of_time = t
+                .time_limit_s
+                .is_some_and(|limit| started.elapsed().as_secs_f64() >= limit)
+                && !interrupted.load(Ordering::SeqCst);
             if out_of_time {
                 // A time budget ends the run as finished, with a validated last epoch.
-                let log = finish_epoch(config, &model, &device, &mut progress, &sums, lr, epoch_start, waited, &stats, true)?;
-                checkpoint::save(&t.out, checkpoint::LAST, &model, Some(&optimizer), &progress)?;
+                let log = finish_epoch(
+                    config,
+                    &model,
+                    &device,
+                    &mut progress,
+                    &sums,
+                    lr,
+                    epoch_start,
+                    waited,
+                    &stats,
+                    true,
+                )?;
+                checkpoint::save(
+                    &t.out,
+                    checkpoint::LAST,
+                    &model,
+                    Some(&optimizer),
+                    &progress,
+                )?;
                 append_log(&t.out, &log)?;
                 logs.push(log);
             }
-            return Ok(TrainSummary { out: t.out.clone(), epochs: logs, interrupted: !out_of_time });
+            return Ok(TrainSummary {
+                out: t.out.clone(),
+                epochs: logs,
+                interrupted: !out_of_time,
+            });
         }
-        let log = finish_epoch(config, &model, &device, &mut progress, &sums, lr, epoch_start, waited, &stats, false)?;
-        checkpoint::save(&t.out, checkpoint::LAST, &model, Some(&optimizer), &progress)?;
+        let log = finish_epoch(
+            config,
+            &model,
+            &device,
+            &mut progress,
+            &sums,
+            lr,
+            epoch_start,
+            waited,
+            &stats,
+            false,
+        )?;
+        checkpoint::save(
+            &t.out,
+            checkpoint::LAST,
+            &model,
+            Some(&optimizer),
+            &progress,
+        )?;
         append_log(&t.out, &log)?;
         logs.push(log);
     }
     progress.finished = true;
-    checkpoint::save(&t.out, checkpoint::LAST, &model, Some(&optimizer), &progress)?;
-    Ok(TrainSummary { out: t.out.clone(), epochs: logs, interrupted: false })
+    checkpoint::save(
+        &t.out,
+        checkpoint::LAST,
+        &model,
+        Some(&optimizer),
+        &progress,
+    )?;
+    Ok(TrainSummary {
+        out: t.out.clone(),
+        epochs: logs,
+        interrupted: false,
+    })
 }
 
 /// Validates, updates `best`, and moves `progress` to the next epoch.
@@ -281,7 +390,13 @@ fn finish_epoch(
         && progress.best_map.is_none_or(|best| v.map > best)
     {
         progress.best_map = Some(v.map);
-        checkpoint::save(&config.training.out, checkpoint::BEST, model, None, progress)?;
+        checkpoint::save(
+            &config.training.out,
+            checkpoint::BEST,
+            model,
+            None,
+            progress,
+        )?;
     }
     for line in &stats.corrupt_records {
         eprintln!("warning: skipped corrupt record: {line}");
@@ -302,7 +417,11 @@ fn finish_epoch(
 
 /// The model's metrics on the validation data, for its own agent type only, averaged over the
 /// three horizons.
-pub fn validate(config: &TrainConfig, model: &ReCoAt, device: &Device) -> Result<MetricValues, TrainError> {
+pub fn validate(
+    config: &TrainConfig,
+    model: &ReCoAt,
+    device: &Device,
+) -> Result<MetricValues, TrainError> {
     let agent_type = config.data.agent_type;
     let predictor = Predictor {
         models: BTreeMap::from([(agent_type, model.clone())]),
@@ -314,7 +433,10 @@ pub fn validate(config: &TrainConfig, model: &ReCoAt, device: &Device) -> Result
     let mut metrics = MetricsAccumulator::new(MetricsConfig::default());
     let mut chunk = Vec::new();
     let mut flush = |chunk: &mut Vec<Scenario>| -> Result<(), TrainError> {
-        let of_type: Vec<Scenario> = chunk.drain(..).map(|s| s.with_tracks_to_predict(|t| t.agent_type == agent_type)).collect();
+        let of_type: Vec<Scenario> = chunk
+            .drain(..)
+            .map(|s| s.with_tracks_to_predict(|t| t.agent_type == agent_type))
+            .collect();
         for (scenario, output) in of_type.iter().zip(predictor.predict(&of_type)?) {
             if output.predictions.is_empty() {
                 continue;
@@ -322,7 +444,9 @@ pub fn validate(config: &TrainConfig, model: &ReCoAt, device: &Device) -> Result
             // Score exactly the agents the model could predict (valid at the current step).
             let ids = predicted_ids(&output.predictions);
             let scored = scenario.with_tracks_to_predict(|t| ids.contains(&t.id));
-            let prediction = group_by_scenario(output.predictions).remove(&scenario.id).expect("one scenario");
+            let prediction = group_by_scenario(output.predictions)
+                .remove(&scenario.id)
+                .expect("one scenario");
             metrics.add(&scored, &prediction)?;
         }
         Ok(())
@@ -342,8 +466,15 @@ pub fn validate(config: &TrainConfig, model: &ReCoAt, device: &Device) -> Result
 /// One type's metrics averaged over the three horizons, as the leaderboard averages them.
 pub fn type_average(report: &MetricsReport, agent_type: AgentType) -> MetricValues {
     let prefix = format!("{}_", agent_type.upper_name());
-    let horizons: Vec<&MetricValues> = report.breakdown.iter().filter(|(k, _)| k.starts_with(&prefix)).map(|(_, v)| v).collect();
-    let mean = |f: fn(&MetricValues) -> f64| horizons.iter().map(|v| f(v)).sum::<f64>() / horizons.len().max(1) as f64;
+    let horizons: Vec<&MetricValues> = report
+        .breakdown
+        .iter()
+        .filter(|(k, _)| k.starts_with(&prefix))
+        .map(|(_, v)| v)
+        .collect();
+    let mean = |f: fn(&MetricValues) -> f64| {
+        horizons.iter().map(|v| f(v)).sum::<f64>() / horizons.len().max(1) as f64
+    };
     MetricValues {
         min_ade: mean(|v| v.min_ade),
         min_fde: mean(|v| v.min_fde),
@@ -381,8 +512,15 @@ impl LossSums {
 fn open_step_log(out: &Path) -> Result<(PathBuf, std::fs::File), TrainError> {
     let path = out.join("steps.csv");
     let new = !path.exists();
-    let io = |source| TrainError::Io { path: path.clone(), source };
-    let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(io)?;
+    let io = |source| TrainError::Io {
+        path: path.clone(),
+        source,
+    };
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .map_err(io)?;
     if new {
         writeln!(file, "step,epoch,loss,trajectory_loss,score_loss").map_err(io)?;
     }
@@ -395,11 +533,24 @@ fn append_log(out: &Path, log: &EpochLog) -> Result<(), TrainError> {
         move |source| TrainError::Io { path, source }
     };
     let jsonl = out.join("log.jsonl");
-    let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&jsonl).map_err(io(&jsonl))?;
-    writeln!(file, "{}", serde_json::to_string(log).expect("log serialises")).map_err(io(&jsonl))?;
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&jsonl)
+        .map_err(io(&jsonl))?;
+    writeln!(
+        file,
+        "{}",
+        serde_json::to_string(log).expect("log serialises")
+    )
+    .map_err(io(&jsonl))?;
     let csv = out.join("log.csv");
     let new = !csv.exists();
-    let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&csv).map_err(io(&csv))?;
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&csv)
+        .map_err(io(&csv))?;
     if new {
         writeln!(file, "epoch,steps,learning_rate,train_loss,train_trajectory_loss,train_score_loss,samples_per_s,data_wait_share,val_min_ade,val_min_fde,val_miss_rate,val_map").map_err(io(&csv))?;
     }

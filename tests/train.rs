@@ -1,0 +1,207 @@
+//! Training end to end on a few synthetic scenarios with a small model: the loss falls, a stopped
+//! and resumed run ends with the same weights as an uninterrupted one, bad configs and empty data
+//! are clear errors.
+
+use recoat::model::{DeviceKind, LossConfig, ReCoAtConfig};
+use recoat::synth::{SynthConfig, write_dataset};
+use recoat::train::{
+    DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection, resume, train,
+};
+use recoat::womd::AgentType;
+use std::path::{Path, PathBuf};
+
+/// Burn's RNG is process-wide: runs that must be reproducible take turns.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn synth(dir: &Path, scenarios: usize, seed: u64) -> PathBuf {
+    write_dataset(
+        dir,
+        &SynthConfig {
+            scenarios,
+            seed,
+            shards: 1,
+        },
+        None,
+    )
+    .unwrap();
+    dir.to_owned()
+}
+
+fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
+    TrainConfig {
+        data: DataSection {
+            train: vec![train_dir.to_owned()],
+            validation: vec![],
+            agent_type: AgentType::Vehicle,
+            shuffle_buffer: 64,
+            chunk_scenarios: 4,
+            workers: 0,
+            strict: false,
+        },
+        model: ReCoAtConfig::tiny(),
+        loss: LossConfig::new(),
+        optimizer: OptimizerSection {
+            learning_rate: 2e-3,
+            lr_decay: 0.97,
+            beta_1: 0.9,
+            beta_2: 0.999,
+            epsilon: 1e-7,
+        },
+        training: TrainingSection {
+            epochs,
+            batch_size: 8,
+            seed: 3,
+            device: DeviceKind::Cpu,
+            out: out.to_owned(),
+            max_steps_per_epoch: Some(4),
+            max_steps: None,
+            time_limit_s: None,
+        },
+    }
+}
+
+fn step_losses(out: &Path) -> Vec<f64> {
+    std::fs::read_to_string(out.join("steps.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn tiny_model_loss_falls() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let data = synth(&dir.path().join("data"), 12, 11);
+    let mut c = config(&data, &dir.path().join("run"), 10);
+    c.training.max_steps_per_epoch = Some(3);
+    let summary = train(&c).unwrap();
+    assert!(!summary.interrupted);
+    assert_eq!(summary.epochs.len(), 10);
+    let losses = step_losses(&c.training.out);
+    assert_eq!(losses.len(), 30);
+    let first: f64 = losses[..5].iter().sum::<f64>() / 5.0;
+    let last: f64 = losses[25..].iter().sum::<f64>() / 5.0;
+    assert!(last < 0.8 * first, "loss went from {first:.3} to {last:.3}");
+    for file in [
+        "config.toml",
+        "last/model.bpk",
+        "last/optimizer.bpk",
+        "last/progress.json",
+        "log.jsonl",
+        "log.csv",
+    ] {
+        assert!(c.training.out.join(file).is_file(), "{file}");
+    }
+}
+
+#[test]
+fn stopped_and_resumed_run_ends_with_the_same_weights() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let data = synth(&dir.path().join("data"), 16, 5);
+    let straight = config(&data, &dir.path().join("straight"), 2);
+    train(&straight).unwrap();
+
+    let mut stopped = config(&data, &dir.path().join("stopped"), 2);
+    stopped.training.max_steps = Some(5);
+    let first = train(&stopped).unwrap();
+    assert!(first.interrupted, "stopped after 5 of 8 steps");
+    let second = resume(&stopped.training.out, &Overrides::default()).unwrap();
+    assert!(!second.interrupted);
+
+    assert_eq!(
+        step_losses(&straight.training.out),
+        step_losses(&stopped.training.out)
+    );
+    // The files differ in their random parameter ids: compare what the weights compute.
+    assert_eq!(outputs(&straight, &data), outputs(&stopped, &data));
+}
+
+/// The trajectories and probabilities the run's last checkpoint predicts for the data.
+fn outputs(run: &TrainConfig, data: &Path) -> (Vec<f32>, Vec<f32>) {
+    let device = recoat::model::device(DeviceKind::Cpu).unwrap();
+    let model = recoat::train::checkpoint::load_model(&run.training.out.join("last"), run, &device)
+        .unwrap();
+    let scenario = recoat::womd::read_scenarios(&[data.to_owned()])
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .scenario;
+    let (examples, _) =
+        recoat::data::build_examples(&scenario, None, &mut recoat::raster::Rasterizer::new());
+    let batch = recoat::data::make_batch(&examples, &device);
+    let out = burn::module::Module::valid(&model).forward(batch.input);
+    (
+        out.trajectories.to_data().to_vec().unwrap(),
+        out.probabilities.to_data().to_vec().unwrap(),
+    )
+}
+
+#[test]
+fn bad_config_names_the_key() {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/tiny.toml")).unwrap();
+    let path = Path::new("tiny.toml");
+    assert!(TrainConfig::parse(&text, path).is_ok());
+    let typo = text.replace("batch_size = 32", "batch_sise = 32");
+    let err = TrainConfig::parse(&typo, path).unwrap_err().to_string();
+    assert!(err.contains("batch_sise"), "{err}");
+    let nested = text.replace("alpha = 10.0", "alpha = 10.0\nbeta = 2.0");
+    let err = TrainConfig::parse(&nested, path).unwrap_err().to_string();
+    assert!(err.contains("model.attention.beta"), "{err}");
+    let zero = text.replace("epochs = 10", "epochs = 0");
+    let err = TrainConfig::parse(&zero, path).unwrap_err().to_string();
+    assert!(err.contains("training.epochs"), "{err}");
+}
+
+#[test]
+fn shipped_configs_hold_the_papers_settings() {
+    for (name, agent_type) in [
+        ("vehicle", AgentType::Vehicle),
+        ("pedestrian", AgentType::Pedestrian),
+        ("cyclist", AgentType::Cyclist),
+    ] {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("configs/{name}.toml"));
+        let c = TrainConfig::load(&path).unwrap();
+        assert_eq!(c.data.agent_type, agent_type);
+        assert_eq!(
+            c.model,
+            ReCoAtConfig::paper().with_use_paths(agent_type == AgentType::Vehicle)
+        );
+        assert_eq!((c.training.epochs, c.training.batch_size), (50, 32));
+        assert_eq!(
+            (c.optimizer.learning_rate, c.optimizer.lr_decay),
+            (3e-4, 0.9)
+        );
+        assert_eq!(c.loss.trajectory_weight, 0.2);
+    }
+}
+
+#[test]
+fn empty_data_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    // Scenarios with no cyclist to predict are not found by accident: ask for cyclists in a set
+    // whose tracks to predict were removed.
+    let data = dir.path().join("data");
+    synth(&data, 2, 1);
+    let file = std::fs::read_dir(&data)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let mut writer = recoat::womd::TfRecordWriter::new(Vec::new());
+    for record in recoat::womd::ScenarioReader::open(&file).unwrap() {
+        let mut s = record.unwrap().scenario;
+        s.tracks_to_predict.clear();
+        writer.write_record(&s.encode()).unwrap();
+    }
+    std::fs::write(&file, writer.into_inner()).unwrap();
+    let err = train(&config(&data, &dir.path().join("run"), 1))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no vehicle agents to predict"), "{err}");
+}
