@@ -7,22 +7,32 @@ use std::hint::black_box;
 use std::path::Path;
 
 fn decode_all(bytes: &[u8]) -> usize {
-    TfRecordReader::new(bytes).map(|r| Scenario::decode(&r.unwrap()).unwrap().tracks.len()).sum()
+    TfRecordReader::new(bytes)
+        .map(|r| Scenario::decode(&r.unwrap()).unwrap().tracks.len())
+        .sum()
 }
 
 fn bench_file(c: &mut Criterion, name: &str, bytes: Vec<u8>) {
     let scenarios = TfRecordReader::new(&bytes[..]).count() as u64;
     let mut group = c.benchmark_group("decode");
     group.throughput(Throughput::Bytes(bytes.len() as u64));
-    group.bench_function(format!("{name} MB/s ({scenarios} scenarios)"), |b| b.iter(|| black_box(decode_all(&bytes))));
+    group.bench_function(format!("{name} MB/s ({scenarios} scenarios)"), |b| {
+        b.iter(|| black_box(decode_all(&bytes)))
+    });
     group.throughput(Throughput::Elements(scenarios));
-    group.bench_function(format!("{name} scenarios/s"), |b| b.iter(|| black_box(decode_all(&bytes))));
+    group.bench_function(format!("{name} scenarios/s"), |b| {
+        b.iter(|| black_box(decode_all(&bytes)))
+    });
     group.finish();
 }
 
 fn decode(c: &mut Criterion) {
     let real = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/womd");
-    for name in ["motion_data_one_scenario.tfrecord", "womd_scenario_input.tfrecord", "gpudrive_womd_5scenarios_lossy.tfrecord"] {
+    for name in [
+        "motion_data_one_scenario.tfrecord",
+        "womd_scenario_input.tfrecord",
+        "gpudrive_womd_5scenarios_lossy.tfrecord",
+    ] {
         match std::fs::read(real.join(name)) {
             Ok(bytes) => bench_file(c, name, bytes),
             Err(_) => eprintln!("skipped {name}: absent"),
@@ -30,7 +40,9 @@ fn decode(c: &mut Criterion) {
     }
     let mut writer = TfRecordWriter::new(Vec::new());
     for i in 0..32 {
-        writer.write_record(&recoat::synth::generate_scenario(1, i).encode()).unwrap();
+        writer
+            .write_record(&recoat::synth::generate_scenario(1, i).encode())
+            .unwrap();
     }
     bench_file(c, "synthetic", writer.into_inner());
 }

@@ -40,13 +40,25 @@ fn case(seed: u64, index: usize) -> (Scenario, ScenarioPrediction) {
             let base = p.trajectories[0].clone();
             let origin = base[0];
             p.trajectories = (0..6)
-                .map(|k| base.iter().map(|q| [origin[0] + (q[0] - origin[0]) * (0.7 + 0.1 * k as f32), q[1]]).collect())
+                .map(|k| {
+                    base.iter()
+                        .map(|q| {
+                            [
+                                origin[0] + (q[0] - origin[0]) * (0.7 + 0.1 * k as f32),
+                                q[1],
+                            ]
+                        })
+                        .collect()
+                })
                 .collect();
             p.probabilities = (0..6).map(|k| (k as f32 + 1.0) / 21.0).collect();
             p
         })
         .collect();
-    let prediction = group_by_scenario(agents).into_values().next().expect("one scenario");
+    let prediction = group_by_scenario(agents)
+        .into_values()
+        .next()
+        .expect("one scenario");
     (scenario, prediction)
 }
 
@@ -75,15 +87,19 @@ fn eval(c: &mut Criterion) {
     let objects: usize = cases.iter().map(|c| c.1.objects.len()).sum();
     let mut group = c.benchmark_group("eval");
     group.throughput(Throughput::Elements(objects as u64));
-    group.bench_with_input(BenchmarkId::new("objects/s", objects), &cases, |b, cases| {
-        b.iter(|| {
-            let mut metrics = MetricsAccumulator::new(MetricsConfig::default());
-            for (s, p) in cases {
-                metrics.add(s, p).unwrap();
-            }
-            metrics.finish()
-        })
-    });
+    group.bench_with_input(
+        BenchmarkId::new("objects/s", objects),
+        &cases,
+        |b, cases| {
+            b.iter(|| {
+                let mut metrics = MetricsAccumulator::new(MetricsConfig::default());
+                for (s, p) in cases {
+                    metrics.add(s, p).unwrap();
+                }
+                metrics.finish()
+            })
+        },
+    );
     group.finish();
 }
 

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 /// Whether a file name looks like a TFRecord: `x.tfrecord`, `x.tfrecords` or sharded
 /// `training.tfrecord-00000-of-01000`.
 pub fn is_tfrecord_name(path: &Path) -> bool {
-    path.file_name()
-        .and_then(|n| n.to_str())
-        .is_some_and(|n| n.ends_with(".tfrecord") || n.ends_with(".tfrecords") || n.contains(".tfrecord-"))
+    path.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+        n.ends_with(".tfrecord") || n.ends_with(".tfrecords") || n.contains(".tfrecord-")
+    })
 }
 
 /// Expands each input: a file is taken as is, a directory gives its TFRecord files (sorted,
@@ -19,8 +19,10 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, WomdError> {
         if input.is_file() {
             files.push(input.clone());
         } else if input.is_dir() {
-            let entries = std::fs::read_dir(input)
-                .map_err(|source| WomdError::Io { path: input.clone(), source })?;
+            let entries = std::fs::read_dir(input).map_err(|source| WomdError::Io {
+                path: input.clone(),
+                source,
+            })?;
             let mut found: Vec<PathBuf> = entries
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|p| p.is_file() && is_tfrecord_name(p))
@@ -36,7 +38,10 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, WomdError> {
                 pattern: pattern.to_string(),
                 reason: e.to_string(),
             })?;
-            let mut found: Vec<PathBuf> = paths.filter_map(Result::ok).filter(|p| p.is_file()).collect();
+            let mut found: Vec<PathBuf> = paths
+                .filter_map(Result::ok)
+                .filter(|p| p.is_file())
+                .collect();
             if found.is_empty() {
                 return Err(WomdError::Missing(input.clone()));
             }
@@ -53,7 +58,9 @@ mod tests {
 
     #[test]
     fn sharded_names_are_tfrecords() {
-        assert!(is_tfrecord_name(Path::new("a/training.tfrecord-00000-of-01000")));
+        assert!(is_tfrecord_name(Path::new(
+            "a/training.tfrecord-00000-of-01000"
+        )));
         assert!(is_tfrecord_name(Path::new("x.tfrecord")));
         assert!(!is_tfrecord_name(Path::new("x.json")));
     }
@@ -61,15 +68,28 @@ mod tests {
     #[test]
     fn directories_globs_and_missing_paths() {
         let dir = tempfile::tempdir().unwrap();
-        for name in ["b.tfrecord-00001-of-00002", "a.tfrecord-00000-of-00002", "notes.txt"] {
+        for name in [
+            "b.tfrecord-00001-of-00002",
+            "a.tfrecord-00000-of-00002",
+            "notes.txt",
+        ] {
             std::fs::write(dir.path().join(name), b"").unwrap();
         }
         let from_dir = expand_inputs(&[dir.path().to_owned()]).unwrap();
-        let names: Vec<_> = from_dir.iter().map(|p| p.file_name().unwrap().to_str().unwrap()).collect();
-        assert_eq!(names, ["a.tfrecord-00000-of-00002", "b.tfrecord-00001-of-00002"]);
+        let names: Vec<_> = from_dir
+            .iter()
+            .map(|p| p.file_name().unwrap().to_str().unwrap())
+            .collect();
+        assert_eq!(
+            names,
+            ["a.tfrecord-00000-of-00002", "b.tfrecord-00001-of-00002"]
+        );
         let from_glob = expand_inputs(&[dir.path().join("b.tfrecord-*")]).unwrap();
         assert_eq!(from_glob.len(), 1);
         let missing = expand_inputs(&[dir.path().join("nothing-*.tfrecord")]).unwrap_err();
-        assert!(missing.to_string().contains("nothing-*.tfrecord"), "{missing}");
+        assert!(
+            missing.to_string().contains("nothing-*.tfrecord"),
+            "{missing}"
+        );
     }
 }

@@ -23,11 +23,19 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum WomdError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: {source}")]
     Record { path: PathBuf, source: RecordError },
     #[error("{path}: record {index} (byte offset {offset}): not a Scenario proto: {reason}")]
-    Decode { path: PathBuf, index: u64, offset: u64, reason: String },
+    Decode {
+        path: PathBuf,
+        index: u64,
+        offset: u64,
+        reason: String,
+    },
     #[error("{0}: empty file (no records)")]
     Empty(PathBuf),
     #[error("{0}: no such file, directory or glob match")]
@@ -55,9 +63,15 @@ pub struct ScenarioReader {
 
 impl ScenarioReader {
     pub fn open(path: &Path) -> Result<Self, WomdError> {
-        let file = std::fs::File::open(path)
-            .map_err(|source| WomdError::Io { path: path.to_owned(), source })?;
-        Ok(Self { path: path.to_owned(), records: TfRecordReader::new(std::io::BufReader::new(file)), yielded: false })
+        let file = std::fs::File::open(path).map_err(|source| WomdError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        Ok(Self {
+            path: path.to_owned(),
+            records: TfRecordReader::new(std::io::BufReader::new(file)),
+            yielded: false,
+        })
     }
 }
 
@@ -71,12 +85,27 @@ impl Iterator for ScenarioReader {
             None if first => return Some(Err(WomdError::Empty(self.path.clone()))),
             None => return None,
             Some(Ok(payload)) => payload,
-            Some(Err(source)) => return Some(Err(WomdError::Record { path: self.path.clone(), source })),
+            Some(Err(source)) => {
+                return Some(Err(WomdError::Record {
+                    path: self.path.clone(),
+                    source,
+                }));
+            }
         };
         Some(
             Scenario::decode(&payload)
-                .map(|scenario| ScenarioRecord { path: self.path.clone(), index, offset, scenario })
-                .map_err(|reason| WomdError::Decode { path: self.path.clone(), index, offset, reason }),
+                .map(|scenario| ScenarioRecord {
+                    path: self.path.clone(),
+                    index,
+                    offset,
+                    scenario,
+                })
+                .map_err(|reason| WomdError::Decode {
+                    path: self.path.clone(),
+                    index,
+                    offset,
+                    reason,
+                }),
         )
     }
 }
@@ -86,10 +115,12 @@ pub fn read_scenarios(
     inputs: &[PathBuf],
 ) -> Result<impl Iterator<Item = Result<ScenarioRecord, WomdError>>, WomdError> {
     let files = expand_inputs(inputs)?;
-    Ok(files.into_iter().flat_map(|path| match ScenarioReader::open(&path) {
-        Ok(reader) => Box::new(reader) as Box<dyn Iterator<Item = _>>,
-        Err(e) => Box::new(std::iter::once(Err(e))),
-    }))
+    Ok(files
+        .into_iter()
+        .flat_map(|path| match ScenarioReader::open(&path) {
+            Ok(reader) => Box::new(reader) as Box<dyn Iterator<Item = _>>,
+            Err(e) => Box::new(std::iter::once(Err(e))),
+        }))
 }
 
 /// Reads every input and counts what `recoat inspect` reports; stops at the first bad record.
@@ -103,7 +134,10 @@ pub fn inspect(inputs: &[PathBuf]) -> Result<InspectReport, WomdError> {
             report.scenarios.push(summary);
         }
         report.total += &file_total;
-        report.files.push(stats::FileSummary { path: path.display().to_string(), total: file_total });
+        report.files.push(stats::FileSummary {
+            path: path.display().to_string(),
+            total: file_total,
+        });
     }
     Ok(report)
 }

@@ -7,7 +7,9 @@ use super::proto;
 use prost::Message;
 
 /// Object type of a track (`Track.ObjectType`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum AgentType {
     Unset,
@@ -19,7 +21,11 @@ pub enum AgentType {
 
 impl AgentType {
     /// The three types the challenge scores, in the official breakdown order.
-    pub const SCORED: [AgentType; 3] = [AgentType::Vehicle, AgentType::Pedestrian, AgentType::Cyclist];
+    pub const SCORED: [AgentType; 3] = [
+        AgentType::Vehicle,
+        AgentType::Pedestrian,
+        AgentType::Cyclist,
+    ];
 
     pub fn from_raw(raw: i32) -> Self {
         match raw {
@@ -63,9 +69,15 @@ impl AgentType {
     }
 
     pub fn parse(name: &str) -> Option<Self> {
-        [Self::Unset, Self::Vehicle, Self::Pedestrian, Self::Cyclist, Self::Other]
-            .into_iter()
-            .find(|t| t.name().eq_ignore_ascii_case(name))
+        [
+            Self::Unset,
+            Self::Vehicle,
+            Self::Pedestrian,
+            Self::Cyclist,
+            Self::Other,
+        ]
+        .into_iter()
+        .find(|t| t.name().eq_ignore_ascii_case(name))
     }
 }
 
@@ -198,7 +210,10 @@ impl RoadLineType {
     }
 
     pub fn is_broken(self) -> bool {
-        matches!(self, Self::BrokenSingleWhite | Self::BrokenSingleYellow | Self::BrokenDoubleYellow)
+        matches!(
+            self,
+            Self::BrokenSingleWhite | Self::BrokenSingleYellow | Self::BrokenDoubleYellow
+        )
     }
 }
 
@@ -411,7 +426,12 @@ pub struct Scenario {
 impl Scenario {
     /// Number of time steps (the longest track, or the timestamps).
     pub fn num_steps(&self) -> usize {
-        self.tracks.iter().map(|t| t.states.len()).max().unwrap_or(0).max(self.timestamps.len())
+        self.tracks
+            .iter()
+            .map(|t| t.states.len())
+            .max()
+            .unwrap_or(0)
+            .max(self.timestamps.len())
     }
 
     pub fn steps_with_signals(&self) -> usize {
@@ -420,14 +440,17 @@ impl Scenario {
 
     /// The tracks to predict, with their track.
     pub fn predicted_tracks(&self) -> impl Iterator<Item = (&RequiredPrediction, &Track)> {
-        self.tracks_to_predict.iter().filter_map(|r| self.tracks.get(r.track_index).map(|t| (r, t)))
+        self.tracks_to_predict
+            .iter()
+            .filter_map(|r| self.tracks.get(r.track_index).map(|t| (r, t)))
     }
 
     /// A copy that asks to predict only the tracks `keep` accepts (e.g. one agent type, for
     /// scoring a type-specific model).
     pub fn with_tracks_to_predict(&self, keep: impl Fn(&Track) -> bool) -> Scenario {
         let mut copy = self.clone();
-        copy.tracks_to_predict.retain(|r| keep(&self.tracks[r.track_index]));
+        copy.tracks_to_predict
+            .retain(|r| keep(&self.tracks[r.track_index]));
         copy
     }
 
@@ -470,7 +493,10 @@ impl Scenario {
                         tracks.len()
                     ));
                 }
-                Ok(RequiredPrediction { track_index: index as usize, difficulty: r.difficulty.unwrap_or(0) })
+                Ok(RequiredPrediction {
+                    track_index: index as usize,
+                    difficulty: r.difficulty.unwrap_or(0),
+                })
             })
             .collect::<Result<Vec<_>, _>>()?;
         let mut map = RoadMap::default();
@@ -541,19 +567,25 @@ impl Scenario {
         for c in &m.crosswalks {
             features.push(feature(
                 c.id,
-                FeatureData::Crosswalk(proto::Crosswalk { polygon: points_to_proto(&c.polygon) }),
+                FeatureData::Crosswalk(proto::Crosswalk {
+                    polygon: points_to_proto(&c.polygon),
+                }),
             ));
         }
         for b in &m.speed_bumps {
             features.push(feature(
                 b.id,
-                FeatureData::SpeedBump(proto::SpeedBump { polygon: points_to_proto(&b.polygon) }),
+                FeatureData::SpeedBump(proto::SpeedBump {
+                    polygon: points_to_proto(&b.polygon),
+                }),
             ));
         }
         for d in &m.driveways {
             features.push(feature(
                 d.id,
-                FeatureData::Driveway(proto::Driveway { polygon: points_to_proto(&d.polygon) }),
+                FeatureData::Driveway(proto::Driveway {
+                    polygon: points_to_proto(&d.polygon),
+                }),
             ));
         }
         proto::Scenario {
@@ -599,7 +631,10 @@ impl Scenario {
 }
 
 fn feature(id: i64, data: proto::map_feature::FeatureData) -> proto::MapFeature {
-    proto::MapFeature { id: Some(id), feature_data: Some(data) }
+    proto::MapFeature {
+        id: Some(id),
+        feature_data: Some(data),
+    }
 }
 
 fn state_from_proto(s: &proto::ObjectState) -> ObjectState {
@@ -618,9 +653,19 @@ fn state_from_proto(s: &proto::ObjectState) -> ObjectState {
 }
 
 fn state_to_proto(s: &ObjectState) -> proto::ObjectState {
-    if !s.valid && *s == (ObjectState { z: s.z, ..Default::default() }) {
+    if !s.valid
+        && *s
+            == (ObjectState {
+                z: s.z,
+                ..Default::default()
+            })
+    {
         // As Waymo writes most invalid states: only z and the flag.
-        return proto::ObjectState { center_z: Some(s.z), valid: Some(false), ..Default::default() };
+        return proto::ObjectState {
+            center_z: Some(s.z),
+            valid: Some(false),
+            ..Default::default()
+        };
     }
     proto::ObjectState {
         center_x: Some(s.x),
@@ -637,11 +682,20 @@ fn state_to_proto(s: &ObjectState) -> proto::ObjectState {
 }
 
 fn point_from_proto(p: Option<&proto::MapPoint>) -> MapPoint {
-    p.map(|p| MapPoint { x: p.x(), y: p.y(), z: p.z() }).unwrap_or_default()
+    p.map(|p| MapPoint {
+        x: p.x(),
+        y: p.y(),
+        z: p.z(),
+    })
+    .unwrap_or_default()
 }
 
 fn point_to_proto(p: &MapPoint) -> proto::MapPoint {
-    proto::MapPoint { x: Some(p.x), y: Some(p.y), z: Some(p.z) }
+    proto::MapPoint {
+        x: Some(p.x),
+        y: Some(p.y),
+        z: Some(p.z),
+    }
 }
 
 fn points_from_proto(points: &[proto::MapPoint]) -> Vec<MapPoint> {
@@ -738,15 +792,18 @@ fn add_feature(map: &mut RoadMap, f: proto::MapFeature) {
             lanes: s.lane,
             position: point_from_proto(s.position.as_ref()),
         }),
-        Some(FeatureData::Crosswalk(c)) => {
-            map.crosswalks.push(MapPolygon { id, polygon: points_from_proto(&c.polygon) })
-        }
-        Some(FeatureData::SpeedBump(b)) => {
-            map.speed_bumps.push(MapPolygon { id, polygon: points_from_proto(&b.polygon) })
-        }
-        Some(FeatureData::Driveway(d)) => {
-            map.driveways.push(MapPolygon { id, polygon: points_from_proto(&d.polygon) })
-        }
+        Some(FeatureData::Crosswalk(c)) => map.crosswalks.push(MapPolygon {
+            id,
+            polygon: points_from_proto(&c.polygon),
+        }),
+        Some(FeatureData::SpeedBump(b)) => map.speed_bumps.push(MapPolygon {
+            id,
+            polygon: points_from_proto(&b.polygon),
+        }),
+        Some(FeatureData::Driveway(d)) => map.driveways.push(MapPolygon {
+            id,
+            polygon: points_from_proto(&d.polygon),
+        }),
         None => {}
     }
 }

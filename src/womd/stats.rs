@@ -66,9 +66,14 @@ pub struct ScenarioSummary {
 impl ScenarioSummary {
     pub fn of(scenario: &Scenario) -> Self {
         let mut tracks = TypeCounts::default();
-        scenario.tracks.iter().for_each(|t| tracks.add_type(t.agent_type));
+        scenario
+            .tracks
+            .iter()
+            .for_each(|t| tracks.add_type(t.agent_type));
         let mut to_predict = TypeCounts::default();
-        scenario.predicted_tracks().for_each(|(_, t)| to_predict.add_type(t.agent_type));
+        scenario
+            .predicted_tracks()
+            .for_each(|(_, t)| to_predict.add_type(t.agent_type));
         let m = &scenario.map;
         Self {
             id: scenario.id.clone(),
@@ -168,8 +173,22 @@ impl InspectReport {
     pub fn to_table(&self) -> String {
         let header = format!(
             "{:<40} {:>9} {:>7} {:>7} {:>6} {:>6} {:>5} {:>9} {:>6} {:>6} {:>6} {:>5} {:>5} {:>5} {:>5} {:>7}\n",
-            "file", "scenarios", "steps", "veh", "ped", "cyc", "oth", "predict", "lanes", "lines", "edges",
-            "stop", "xwalk", "bump", "drive", "signals"
+            "file",
+            "scenarios",
+            "steps",
+            "veh",
+            "ped",
+            "cyc",
+            "oth",
+            "predict",
+            "lanes",
+            "lines",
+            "edges",
+            "stop",
+            "xwalk",
+            "bump",
+            "drive",
+            "signals"
         );
         let row = |name: &str, t: &TotalSummary| {
             let m = &t.map_features;

@@ -50,7 +50,12 @@ pub struct TfRecordReader<R> {
 
 impl<R: Read> TfRecordReader<R> {
     pub fn new(inner: R) -> Self {
-        Self { inner, index: 0, offset: 0, failed: false }
+        Self {
+            inner,
+            index: 0,
+            offset: 0,
+            failed: false,
+        }
     }
 
     /// Index of the next record.
@@ -66,11 +71,20 @@ impl<R: Read> TfRecordReader<R> {
     /// A framing error: the stream cannot be resynchronised, so nothing more is read.
     fn error(&mut self, kind: RecordErrorKind) -> RecordError {
         self.failed = true;
-        RecordError { index: self.index, offset: self.offset, kind }
+        RecordError {
+            index: self.index,
+            offset: self.offset,
+            kind,
+        }
     }
 
     /// Fills `buf` completely; `Ok(false)` when the stream ended before the first byte.
-    fn fill(&mut self, buf: &mut [u8], what: &'static str, eof_ok: bool) -> Result<bool, RecordError> {
+    fn fill(
+        &mut self,
+        buf: &mut [u8],
+        what: &'static str,
+        eof_ok: bool,
+    ) -> Result<bool, RecordError> {
         let mut filled = 0;
         while filled < buf.len() {
             match self.inner.read(&mut buf[filled..]) {
@@ -102,8 +116,11 @@ impl<R: Read> TfRecordReader<R> {
         self.fill(&mut payload, "payload", false)?;
         let mut footer = [0u8; 4];
         self.fill(&mut footer, "payload CRC", false)?;
-        let error = (masked_crc32c(&payload) != u32::from_le_bytes(footer))
-            .then(|| RecordError { index: self.index, offset: self.offset, kind: RecordErrorKind::PayloadCrc });
+        let error = (masked_crc32c(&payload) != u32::from_le_bytes(footer)).then(|| RecordError {
+            index: self.index,
+            offset: self.offset,
+            kind: RecordErrorKind::PayloadCrc,
+        });
         self.index += 1;
         self.offset += 16 + len;
         // The length was intact, so a corrupt payload leaves the framing in step: the caller may
@@ -164,15 +181,23 @@ mod tests {
     #[test]
     fn round_trip() {
         let bytes = encode(&[b"first", b"", b"third record"]);
-        let read: Vec<Vec<u8>> = TfRecordReader::new(&bytes[..]).map(Result::unwrap).collect();
-        assert_eq!(read, vec![b"first".to_vec(), vec![], b"third record".to_vec()]);
+        let read: Vec<Vec<u8>> = TfRecordReader::new(&bytes[..])
+            .map(Result::unwrap)
+            .collect();
+        assert_eq!(
+            read,
+            vec![b"first".to_vec(), vec![], b"third record".to_vec()]
+        );
     }
 
     #[test]
     fn crc_is_the_castagnoli_check_value_masked() {
         // crc32c("123456789") = 0xE3069283, the standard check value.
         assert_eq!(crc32c::crc32c(b"123456789"), 0xE306_9283);
-        assert_eq!(masked_crc32c(b"123456789"), 0xE306_9283u32.rotate_right(15).wrapping_add(0xa282_ead8));
+        assert_eq!(
+            masked_crc32c(b"123456789"),
+            0xE306_9283u32.rotate_right(15).wrapping_add(0xa282_ead8)
+        );
     }
 
     #[test]
@@ -194,7 +219,10 @@ mod tests {
         bytes[16 + 3 + 12] ^= 0x01;
         let results: Vec<_> = TfRecordReader::new(&bytes[..]).collect();
         assert_eq!(results.len(), 3);
-        assert!(matches!(results[1].as_ref().unwrap_err().kind, RecordErrorKind::PayloadCrc));
+        assert!(matches!(
+            results[1].as_ref().unwrap_err().kind,
+            RecordErrorKind::PayloadCrc
+        ));
         assert_eq!(results[2].as_ref().unwrap(), b"ij");
     }
 
