@@ -65,11 +65,7 @@ impl Variant {
     fn model(self) -> ReCoAtConfig {
         match self {
             Self::ReCoAt => ReCoAtConfig::tiny(),
-            // History alone: no raster, no neighbours, no centrelines.
-            Self::LstmOnly => ReCoAtConfig::tiny()
-                .with_use_image(false)
-                .with_use_interaction(false)
-                .with_use_paths(false),
+            Self::LstmOnly => ReCoAtConfig::tiny().history_only(),
         }
     }
 }

@@ -23,12 +23,14 @@ fn tensor<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) 
 }
 
 /// The network's inputs for `samples` and their rasters (`images[i]` is HWC RGB of sample i).
+/// Without rasters (all images empty) the image tensor is a `[B, 3, 1, 1]` placeholder, for
+/// models that do not read it.
 pub fn make_input(samples: &[&AgentSample], images: &[&[u8]], device: &Device) -> ModelInput {
     let b = samples.len();
-    let size = RASTER_SIZE as usize;
+    let size = if images.iter().all(|i| i.is_empty()) { 1 } else { RASTER_SIZE as usize };
     let plane = size * size;
     // HWC bytes to CHW floats in [0, 1].
-    let mut pixels = vec![0f32; b * RASTER_BYTES];
+    let mut pixels = vec![0f32; b * 3 * plane];
     for (image, out) in images.iter().zip(pixels.chunks_exact_mut(RASTER_BYTES)) {
         for (p, rgb) in image.chunks_exact(3).enumerate() {
             for c in 0..3 {

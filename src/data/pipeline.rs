@@ -17,7 +17,8 @@ use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
-/// One agent's sample and its 240x240 RGB raster (HWC bytes).
+/// One agent's sample and its 240x240 RGB raster (HWC bytes; empty for a model that does not
+/// look at rasters).
 #[derive(Debug, Clone)]
 pub struct Example {
     pub sample: AgentSample,
@@ -39,6 +40,8 @@ pub struct DataConfig {
     pub strict: bool,
     /// Drop a last incomplete batch (training) or keep it (validation, prediction).
     pub drop_last: bool,
+    /// Draw the rasters (a model without the image encoder does not need them).
+    pub rasters: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -62,20 +65,22 @@ pub struct DataStats {
     pub corrupt_records: Vec<String>,
 }
 
-/// Examples for the agents of `agent_type` (all types if `None`) to predict in one scenario.
+/// Examples for the agents of `agent_type` (all types if `None`) to predict in one scenario,
+/// with rasters unless `rasterizer` is `None`; also the number of agents skipped.
 pub fn build_examples(
     scenario: &Scenario,
     agent_type: Option<AgentType>,
-    rasterizer: &mut Rasterizer,
+    rasterizer: Option<&mut Rasterizer>,
 ) -> (Vec<Example>, usize) {
     let set = SceneIndex::new(scenario).samples(&SampleFilter {
         agent_type,
         track_id: None,
     });
     let mut skipped = set.skipped.total();
-    if set.samples.is_empty() {
-        return (Vec::new(), skipped);
-    }
+    let Some(rasterizer) = rasterizer.filter(|_| !set.samples.is_empty()) else {
+        let examples = set.samples.into_iter().map(|sample| Example { sample, image: Vec::new() });
+        return (examples.collect(), skipped);
+    };
     let geometry = SceneGeometry::new(scenario);
     let mut examples = Vec::with_capacity(set.samples.len());
     for sample in set.samples {
@@ -213,7 +218,9 @@ fn produce(
         |chunk: &mut Vec<Scenario>, buffer: &mut Vec<Example>, stats: &mut DataStats| {
             let built: Vec<(Vec<Example>, usize)> = chunk
                 .par_iter()
-                .map_init(Rasterizer::new, |r, s| build_examples(s, agent_type, r))
+                .map_init(Rasterizer::new, |r, s| {
+                    build_examples(s, agent_type, config.rasters.then_some(r))
+                })
                 .collect();
             stats.scenarios += chunk.len();
             chunk.clear();

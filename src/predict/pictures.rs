@@ -145,19 +145,16 @@ pub fn draw_scenario(
                 .iter()
                 .position(|e| e.sample.track_id == prediction.track_id)
         };
-        let example = match find(&output.examples) {
+        let drawn = find(&output.examples).filter(|&i| !output.examples[i].image.is_empty());
+        let example = match drawn {
             Some(i) => &output.examples[i],
             None => {
-                // Baseline predictions come without a raster: draw one for the picture.
+                // Baselines and models without the image encoder come without a raster: draw
+                // one for the picture.
                 if find(&built).is_none() {
-                    built.extend(
-                        build_examples(
-                            scenario,
-                            Some(prediction.agent_type),
-                            &mut Rasterizer::new(),
-                        )
-                        .0,
-                    );
+                    let mut rasterizer = Rasterizer::new();
+                    let agent_type = Some(prediction.agent_type);
+                    built.extend(build_examples(scenario, agent_type, Some(&mut rasterizer)).0);
                 }
                 match find(&built) {
                     Some(i) => &built[i],

@@ -54,10 +54,12 @@ impl Predictor {
         let built: Vec<Vec<Example>> = scenarios
             .par_iter()
             .map_init(Rasterizer::new, |r, s| {
-                self.models
-                    .keys()
-                    .flat_map(|&t| build_examples(s, Some(t), r).0)
-                    .collect()
+                let mut examples = Vec::new();
+                for (&agent_type, model) in &self.models {
+                    let rasterizer = model.backbone.is_some().then_some(&mut *r);
+                    examples.extend(build_examples(s, Some(agent_type), rasterizer).0);
+                }
+                examples
             })
             .collect();
         let mut outputs = Vec::with_capacity(scenarios.len());

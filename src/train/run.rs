@@ -193,6 +193,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         prefetch_batches: 4,
         strict: config.data.strict,
         drop_last: true,
+        rasters: config.model.use_image,
     };
     let interrupted = interrupt_flag();
     let started = Instant::now();
