@@ -4,7 +4,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn recoat(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recoat")).args(args).output().expect("runs")
+    Command::new(env!("CARGO_BIN_EXE_recoat"))
+        .args(args)
+        .output()
+        .expect("runs")
 }
 
 fn stderr(out: &Output) -> String {
@@ -12,7 +15,8 @@ fn stderr(out: &Output) -> String {
 }
 
 fn real_scenario() -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/womd/motion_data_one_scenario.tfrecord");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/womd/motion_data_one_scenario.tfrecord");
     path.exists().then_some(path).or_else(|| {
         eprintln!("skipped: the real WOMD sample is absent");
         None
@@ -34,7 +38,12 @@ fn inspect_json_reports_the_real_scenario() {
     assert_eq!(s["tracks"]["cyclist"], 3);
     assert_eq!(s["tracks_to_predict"], 3);
     assert_eq!(s["steps_with_signals"], 91);
-    let features: u64 = s["map_features"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    let features: u64 = s["map_features"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
     assert_eq!(features, 301);
     assert_eq!(json["total"]["scenarios"], 1);
     assert_eq!(json["total"]["tracks"]["vehicle"], 70);
@@ -58,17 +67,27 @@ fn bad_inputs_fail_with_one_line_naming_file_and_record() {
         w.write_record(payload).unwrap();
         w.into_inner()
     };
-    let good = recoat::womd::Scenario { id: "x".into(), ..Default::default() }.encode();
+    let good = recoat::womd::Scenario {
+        id: "x".into(),
+        ..Default::default()
+    }
+    .encode();
     let mut corrupt = record(&good);
     let last = corrupt.len() - 6;
     corrupt[last] ^= 0xff;
     let mut truncated = record(&good);
     truncated.extend_from_slice(&record(&good)[..10]);
     let cases = [
-        (write("text.tfrecord", b"this is not a tfrecord file at all"), "record 0"),
+        (
+            write("text.tfrecord", b"this is not a tfrecord file at all"),
+            "record 0",
+        ),
         (write("crc.tfrecord", &corrupt), "payload CRC"),
         (write("truncated.tfrecord", &truncated), "record 1"),
-        (write("notscenario.tfrecord", &record(&[0x10, 0x01])), "not a Scenario"),
+        (
+            write("notscenario.tfrecord", &record(&[0x10, 0x01])),
+            "not a Scenario",
+        ),
         (write("empty.tfrecord", b""), "empty file"),
         (dir.path().join("missing.tfrecord"), "no such file"),
     ];
@@ -78,7 +97,10 @@ fn bad_inputs_fail_with_one_line_naming_file_and_record() {
         assert!(!out.status.success(), "{}: succeeded", path.display());
         assert_eq!(err.trim_end().lines().count(), 1, "{err}");
         let name = path.file_name().unwrap().to_str().unwrap();
-        assert!(err.contains(name) && err.contains(expected), "{name}: {err}");
+        assert!(
+            err.contains(name) && err.contains(expected),
+            "{name}: {err}"
+        );
         assert!(!err.contains("panicked"), "{err}");
     }
 }

@@ -6,7 +6,9 @@ use recoat::womd::{ScenarioReader, TfRecordWriter, inspect, proto};
 use std::path::{Path, PathBuf};
 
 fn real(name: &str) -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/womd").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/womd")
+        .join(name);
     if path.exists() {
         Some(path)
     } else {
@@ -17,13 +19,23 @@ fn real(name: &str) -> Option<PathBuf> {
 
 #[test]
 fn real_scenario_counts_match_waymo() {
-    let Some(path) = real("motion_data_one_scenario.tfrecord") else { return };
+    let Some(path) = real("motion_data_one_scenario.tfrecord") else {
+        return;
+    };
     let report = inspect(&[path]).unwrap();
     assert_eq!(report.scenarios.len(), 1);
     let s = &report.scenarios[0];
     assert_eq!(s.id, "637f20cafde22ff8");
     assert_eq!((s.num_steps, s.current_time_index), (91, 10));
-    assert_eq!((s.tracks.vehicle, s.tracks.pedestrian, s.tracks.cyclist, s.tracks.other), (70, 10, 3, 0));
+    assert_eq!(
+        (
+            s.tracks.vehicle,
+            s.tracks.pedestrian,
+            s.tracks.cyclist,
+            s.tracks.other
+        ),
+        (70, 10, 3, 0)
+    );
     assert_eq!(s.tracks_to_predict, 3);
     assert_eq!(s.map_features.total(), 301);
     assert_eq!(s.steps_with_signals, 91);
@@ -33,8 +45,14 @@ fn real_scenario_counts_match_waymo() {
 #[test]
 fn unknown_top_level_field_is_skipped() {
     // This real file carries a field #3 that today's Scenario does not define.
-    let Some(path) = real("womd_scenario_input.tfrecord") else { return };
-    let record = ScenarioReader::open(&path).unwrap().next().unwrap().unwrap();
+    let Some(path) = real("womd_scenario_input.tfrecord") else {
+        return;
+    };
+    let record = ScenarioReader::open(&path)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
     assert_eq!(record.scenario.tracks.len(), 257);
     assert_eq!(record.scenario.tracks_to_predict.len(), 4);
     assert_eq!(record.scenario.map.num_features(), 215);
@@ -43,7 +61,10 @@ fn unknown_top_level_field_is_skipped() {
 
 #[test]
 fn real_scenarios_round_trip_through_the_view() {
-    for name in ["motion_data_one_scenario.tfrecord", "gpudrive_womd_5scenarios_lossy.tfrecord"] {
+    for name in [
+        "motion_data_one_scenario.tfrecord",
+        "gpudrive_womd_5scenarios_lossy.tfrecord",
+    ] {
         let Some(path) = real(name) else { return };
         for record in ScenarioReader::open(&path).unwrap() {
             let scenario = record.unwrap().scenario;
@@ -55,9 +76,19 @@ fn real_scenarios_round_trip_through_the_view() {
 
 #[test]
 fn tf_example_file_is_not_a_scenario() {
-    let Some(path) = real("motion_data_one_example.tfrecord") else { return };
-    let err = ScenarioReader::open(&path).unwrap().next().unwrap().unwrap_err().to_string();
-    assert!(err.contains("motion_data_one_example.tfrecord") && err.contains("record 0"), "{err}");
+    let Some(path) = real("motion_data_one_example.tfrecord") else {
+        return;
+    };
+    let err = ScenarioReader::open(&path)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("motion_data_one_example.tfrecord") && err.contains("record 0"),
+        "{err}"
+    );
 }
 
 fn write_records(path: &Path, records: &[Vec<u8>]) {
@@ -72,7 +103,11 @@ fn unknown_fields_and_unpacked_or_packed_scalars_decode() {
     let scenario = proto::Scenario {
         scenario_id: Some("abc".into()),
         objects_of_interest: vec![5, 6],
-        tracks: vec![proto::Track { id: Some(5), object_type: Some(1), states: vec![] }],
+        tracks: vec![proto::Track {
+            id: Some(5),
+            object_type: Some(1),
+            states: vec![],
+        }],
         ..Default::default()
     };
     let mut bytes = scenario.encode_to_vec();
@@ -87,12 +122,21 @@ fn unknown_fields_and_unpacked_or_packed_scalars_decode() {
 #[test]
 fn errors_name_file_record_and_offset() {
     let dir = tempfile::tempdir().unwrap();
-    let good = proto::Scenario { scenario_id: Some("one".into()), ..Default::default() }.encode_to_vec();
+    let good = proto::Scenario {
+        scenario_id: Some("one".into()),
+        ..Default::default()
+    }
+    .encode_to_vec();
     let path = dir.path().join("bad.tfrecord");
     // Record 1 is valid framing around bytes that are not a Scenario (field 2 with a wrong wire type).
     write_records(&path, &[good.clone(), vec![0x10, 0x01]]);
     let results: Vec<_> = ScenarioReader::open(&path).unwrap().collect();
     let err = results[1].as_ref().unwrap_err().to_string();
     let offset = 16 + good.len();
-    assert!(err.contains("bad.tfrecord") && err.contains("record 1") && err.contains(&format!("byte offset {offset}")), "{err}");
+    assert!(
+        err.contains("bad.tfrecord")
+            && err.contains("record 1")
+            && err.contains(&format!("byte offset {offset}")),
+        "{err}"
+    );
 }
