@@ -37,15 +37,16 @@ fn fail(step: &str) -> impl FnOnce(String) -> DemoError + '_ {
     move |e| DemoError(format!("{step}: {e}"))
 }
 
-/// Shares of the training budget; the vehicle model, the paper's main case, gets the most.
-const TRAINING_SHARE: f64 = 0.7;
+/// Shares of the training budget. The vehicle model, the paper's main case, gets the most; the
+/// LSTM-only ablations step about ten times faster (no raster), so they get less time.
+const TRAINING_SHARE: f64 = 0.85;
 const RUNS: [(AgentType, Variant, f64); 6] = [
-    (AgentType::Vehicle, Variant::ReCoAt, 0.30),
-    (AgentType::Pedestrian, Variant::ReCoAt, 0.17),
-    (AgentType::Cyclist, Variant::ReCoAt, 0.17),
-    (AgentType::Vehicle, Variant::LstmOnly, 0.14),
-    (AgentType::Pedestrian, Variant::LstmOnly, 0.11),
-    (AgentType::Cyclist, Variant::LstmOnly, 0.11),
+    (AgentType::Vehicle, Variant::ReCoAt, 0.34),
+    (AgentType::Pedestrian, Variant::ReCoAt, 0.20),
+    (AgentType::Cyclist, Variant::ReCoAt, 0.20),
+    (AgentType::Vehicle, Variant::LstmOnly, 0.10),
+    (AgentType::Pedestrian, Variant::LstmOnly, 0.08),
+    (AgentType::Cyclist, Variant::LstmOnly, 0.08),
 ];
 
 #[derive(Debug, Clone, Copy, PartialEq)]

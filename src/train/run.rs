@@ -192,7 +192,8 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         chunk_scenarios: config.data.chunk_scenarios,
         prefetch_batches: 4,
         strict: config.data.strict,
-        drop_last: true,
+        // With fewer agents than a batch, the one incomplete batch is the epoch.
+        drop_last: agents >= t.batch_size,
         rasters: config.model.use_image,
     };
     let interrupted = interrupt_flag();
