@@ -285,7 +285,12 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         let stats = stream.stats().cloned().unwrap_or_default();
         drop(stream);
         bar.finish_and_clear();
-        if stopped_early {
+        let out_of_time = stopped_early
+            && !interrupted.load(Ordering::SeqCst)
+            && t.time_limit_s
+                .is_some_and(|limit| started.elapsed().as_secs_f64() >= limit);
+        if stopped_early && !out_of_time {
+            // Interrupted or out of steps: keep the place within the epoch for --resume.
             checkpoint::save(
                 &t.out,
                 checkpoint::LAST,
@@ -293,40 +298,13 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 Some(&optimizer),
                 &progress,
             )?;
-            let out_of_time = t
-                .time_limit_s
-                .is_some_and(|limit| started.elapsed().as_secs_f64() >= limit)
-                && !interrupted.load(Ordering::SeqCst);
-            if out_of_time {
-                // A time budget ends the run as finished, with a validated last epoch.
-                let log = finish_epoch(
-                    config,
-                    &model,
-                    &device,
-                    &mut progress,
-                    &sums,
-                    lr,
-                    epoch_start,
-                    waited,
-                    &stats,
-                    true,
-                )?;
-                checkpoint::save(
-                    &t.out,
-                    checkpoint::LAST,
-                    &model,
-                    Some(&optimizer),
-                    &progress,
-                )?;
-                append_log(&t.out, &log)?;
-                logs.push(log);
-            }
             return Ok(TrainSummary {
                 out: t.out.clone(),
                 epochs: logs,
-                interrupted: !out_of_time,
+                interrupted: true,
             });
         }
+        // A time budget ends the run as finished, with a validated last epoch.
         let log = finish_epoch(
             config,
             &model,
@@ -337,7 +315,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             epoch_start,
             waited,
             &stats,
-            false,
+            out_of_time,
         )?;
         checkpoint::save(
             &t.out,

@@ -130,7 +130,7 @@ pub fn inspect(inputs: &[PathBuf]) -> Result<InspectReport, WomdError> {
         let mut file_total = TotalSummary::default();
         for record in ScenarioReader::open(&path)? {
             let summary = ScenarioSummary::of(&record?.scenario);
-            file_total += &summary;
+            file_total += &TotalSummary::from(&summary);
             report.scenarios.push(summary);
         }
         report.total += &file_total;

@@ -129,15 +129,17 @@ impl AddAssign<&MapCounts> for MapCounts {
     }
 }
 
-impl AddAssign<&ScenarioSummary> for TotalSummary {
-    fn add_assign(&mut self, s: &ScenarioSummary) {
-        self.scenarios += 1;
-        self.num_steps += s.num_steps;
-        self.tracks += &s.tracks;
-        self.tracks_to_predict += s.tracks_to_predict;
-        self.tracks_to_predict_by_type += &s.tracks_to_predict_by_type;
-        self.map_features += &s.map_features;
-        self.steps_with_signals += s.steps_with_signals;
+impl From<&ScenarioSummary> for TotalSummary {
+    fn from(s: &ScenarioSummary) -> Self {
+        Self {
+            scenarios: 1,
+            num_steps: s.num_steps,
+            tracks: s.tracks,
+            tracks_to_predict: s.tracks_to_predict,
+            tracks_to_predict_by_type: s.tracks_to_predict_by_type,
+            map_features: s.map_features,
+            steps_with_signals: s.steps_with_signals,
+        }
     }
 }
 
