@@ -7,7 +7,13 @@ use recoat::demo::{DemoOptions, run};
 fn short_demo_writes_a_complete_report() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
-    let report = run(&DemoOptions { out: out.clone(), minutes: 0.1, train_scenarios: Some(8), seed: 3 }).unwrap();
+    let report = run(&DemoOptions {
+        out: out.clone(),
+        minutes: 0.1,
+        train_scenarios: Some(8),
+        seed: 3,
+    })
+    .unwrap();
     let text = std::fs::read_to_string(&report).unwrap();
 
     let mut images = 0;
@@ -16,10 +22,16 @@ fn short_demo_writes_a_complete_report() {
         assert!(out.join(path).is_file(), "{path} is missing");
         images += 1;
     }
-    assert!(images >= 4, "{images} images: 3 curves and at least one prediction picture");
+    assert!(
+        images >= 4,
+        "{images} images: 3 curves and at least one prediction picture"
+    );
 
     let mut numbers = 0;
-    for row in text.lines().filter(|l| l.starts_with("| ") && !l.contains("---")) {
+    for row in text
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.contains("---"))
+    {
         for cell in row.split('|').map(str::trim).skip(2) {
             if let Ok(v) = cell.trim_end_matches('%').parse::<f64>() {
                 assert!(v.is_finite(), "{row}");
@@ -32,7 +44,12 @@ fn short_demo_writes_a_complete_report() {
     for method in ["recoat", "lstm-only", "constant-velocity"] {
         assert!(text.contains(&format!("| {method} |")), "{method} row");
     }
-    for command in ["recoat synth", "recoat train --config", "recoat predict", "recoat eval"] {
+    for command in [
+        "recoat synth",
+        "recoat train --config",
+        "recoat predict",
+        "recoat eval",
+    ] {
         assert!(text.contains(command), "{command}");
     }
     assert!(out.join("runs/recoat-vehicle/last/model.bpk").is_file());

@@ -130,8 +130,11 @@ fn outputs(run: &TrainConfig, data: &Path) -> (Vec<f32>, Vec<f32>) {
         .unwrap()
         .unwrap()
         .scenario;
-    let (examples, _) =
-        recoat::data::build_examples(&scenario, None, Some(&mut recoat::raster::Rasterizer::new()));
+    let (examples, _) = recoat::data::build_examples(
+        &scenario,
+        None,
+        Some(&mut recoat::raster::Rasterizer::new()),
+    );
     let batch = recoat::data::make_batch(&examples, &device);
     let out = burn::module::Module::valid(&model).forward(batch.input);
     (

@@ -27,7 +27,11 @@ fn tensor<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) 
 /// models that do not read it.
 pub fn make_input(samples: &[&AgentSample], images: &[&[u8]], device: &Device) -> ModelInput {
     let b = samples.len();
-    let size = if images.iter().all(|i| i.is_empty()) { 1 } else { RASTER_SIZE as usize };
+    let size = if images.iter().all(|i| i.is_empty()) {
+        1
+    } else {
+        RASTER_SIZE as usize
+    };
     let plane = size * size;
     // HWC bytes to CHW floats in [0, 1].
     let mut pixels = vec![0f32; b * 3 * plane];

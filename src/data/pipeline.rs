@@ -78,7 +78,10 @@ pub fn build_examples(
     });
     let mut skipped = set.skipped.total();
     let Some(rasterizer) = rasterizer.filter(|_| !set.samples.is_empty()) else {
-        let examples = set.samples.into_iter().map(|sample| Example { sample, image: Vec::new() });
+        let examples = set.samples.into_iter().map(|sample| Example {
+            sample,
+            image: Vec::new(),
+        });
         return (examples.collect(), skipped);
     };
     let geometry = SceneGeometry::new(scenario);
