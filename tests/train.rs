@@ -208,3 +208,36 @@ fn empty_data_is_a_clear_error() {
         .to_string();
     assert!(err.contains("no vehicle agents to predict"), "{err}");
 }
+
+#[test]
+fn corrupt_records_are_counted_and_skipped_or_fatal_with_strict() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let data = synth(&dir.path().join("data"), 6, 9);
+    let file = std::fs::read_dir(&data)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let mut bytes = std::fs::read(&file).unwrap();
+    // Flip a byte inside the second record's payload.
+    let first_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let second_payload = 16 + first_len + 12;
+    bytes[second_payload + 100] ^= 0xff;
+    std::fs::write(&file, bytes).unwrap();
+
+    let mut c = config(&data, &dir.path().join("lenient"), 1);
+    c.training.max_steps_per_epoch = Some(1);
+    train(&c).unwrap();
+    let log = std::fs::read_to_string(c.training.out.join("log.jsonl")).unwrap();
+    assert!(log.contains("\"corrupt_records\":1"), "{log}");
+
+    c.training.out = dir.path().join("strict");
+    c.data.strict = true;
+    let err = train(&c).unwrap_err().to_string();
+    assert!(
+        err.contains("record 1") && err.contains("payload CRC"),
+        "{err}"
+    );
+}

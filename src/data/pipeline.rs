@@ -133,6 +133,8 @@ pub fn scan_counts(inputs: &[PathBuf], agent_type: AgentType) -> Result<(usize, 
 
 enum Message {
     Batch(Vec<Example>),
+    /// A corrupt record skipped, reported at once so an epoch cut short still counts it.
+    Corrupt(String),
     Failed(DataError),
     Done(DataStats),
 }
@@ -141,7 +143,7 @@ enum Message {
 pub struct EpochStream {
     receiver: Receiver<Message>,
     worker: Option<JoinHandle<()>>,
-    stats: Option<DataStats>,
+    stats: DataStats,
 }
 
 impl EpochStream {
@@ -158,13 +160,13 @@ impl EpochStream {
         Ok(Self {
             receiver,
             worker: Some(worker),
-            stats: None,
+            stats: DataStats::default(),
         })
     }
 
-    /// What the epoch met; complete once the stream has ended.
-    pub fn stats(&self) -> Option<&DataStats> {
-        self.stats.as_ref()
+    /// What the epoch met so far (the counts of scenarios and examples once it has ended).
+    pub fn stats(&self) -> &DataStats {
+        &self.stats
     }
 }
 
@@ -172,14 +174,23 @@ impl Iterator for EpochStream {
     type Item = Result<Vec<Example>, DataError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        match self.receiver.recv() {
-            Ok(Message::Batch(batch)) => Some(Ok(batch)),
-            Ok(Message::Failed(e)) => Some(Err(e)),
-            Ok(Message::Done(stats)) => {
-                self.stats = Some(stats);
-                None
-            }
-            Err(_) => None,
+        loop {
+            return match self.receiver.recv() {
+                Ok(Message::Batch(batch)) => Some(Ok(batch)),
+                Ok(Message::Corrupt(line)) => {
+                    self.stats.corrupt_records.push(line);
+                    continue;
+                }
+                Ok(Message::Failed(e)) => Some(Err(e)),
+                Ok(Message::Done(stats)) => {
+                    self.stats = DataStats {
+                        corrupt_records: std::mem::take(&mut self.stats.corrupt_records),
+                        ..stats
+                    };
+                    None
+                }
+                Err(_) => None,
+            };
         }
     }
 }
@@ -249,7 +260,11 @@ fn produce(
                     let _ = out.send(Message::Failed(e.into()));
                     return;
                 }
-                Err(e) => stats.corrupt_records.push(e.to_string()),
+                Err(e) => {
+                    if out.send(Message::Corrupt(e.to_string())).is_err() {
+                        return;
+                    }
+                }
             }
             if chunk.len() < config.chunk_scenarios.max(1) {
                 continue;

@@ -282,7 +282,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 break;
             }
         }
-        let stats = stream.stats().cloned().unwrap_or_default();
+        let stats = stream.stats().clone();
         drop(stream);
         bar.finish_and_clear();
         let out_of_time = stopped_early
