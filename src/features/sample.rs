@@ -18,6 +18,9 @@ pub const FUTURE_STRIDE: usize = 5;
 pub const MAX_PATHS: usize = 4;
 /// Points per resampled candidate centreline.
 pub const PATH_POINTS: usize = 20;
+/// Arc length between two points of a candidate centreline (metres): 20 points span 0 to 95 m
+/// ahead of the vehicle's projection on its lane.
+pub const PATH_SPACING_M: f64 = 5.0;
 
 /// The agent-centred frame: origin at the agent's current position, +x along its current heading.
 #[derive(Debug, Clone, Copy, PartialEq)]
