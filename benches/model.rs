@@ -1,0 +1,110 @@
+//! The ReCoAt network on each CPU backend: inference forward and training step (forward,
+//! backward, Adam) for the paper's configuration and the tiny one, in images per second.
+//!
+//! `cargo bench --bench model` (add `--features ndarray` for the ndarray backend; a filter such
+//! as `-- tiny` runs a subset). The paper's training step takes seconds, so every benchmark
+//! uses criterion's minimum of 10 samples.
+
+use std::time::Duration;
+
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use burn::tensor::Distribution;
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+
+use recoat::features::{
+    FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
+};
+use recoat::model::{
+    DeviceKind, LossConfig, LossTarget, ModelInput, ReCoAtConfig, autodiff_device, device,
+    recoat_loss,
+};
+
+/// Uniform in `[low, high)`.
+fn uniform<const D: usize>(shape: [usize; D], low: f64, high: f64, device: &Device) -> Tensor<D> {
+    Tensor::random(shape, Distribution::Uniform(low, high), device)
+}
+
+/// Random inputs in realistic ranges (metres, m/s) with every neighbour, path and step present.
+/// The ranges matter: positions a few centimetres apart give attention weights whose
+/// subnormal products slow the CPU down.
+fn batch(size: usize, device: &Device) -> (ModelInput, LossTarget) {
+    let input = ModelInput {
+        images: uniform([size, 3, 240, 240], 0.0, 1.0, device),
+        history: uniform([size, HISTORY_STEPS, STATE_DIM], -10.0, 10.0, device),
+        history_mask: Tensor::ones([size, HISTORY_STEPS], device),
+        neighbors: uniform(
+            [size, MAX_NEIGHBORS, HISTORY_STEPS, STATE_DIM],
+            -30.0,
+            30.0,
+            device,
+        ),
+        neighbor_mask: Tensor::ones([size, MAX_NEIGHBORS], device),
+        paths: uniform([size, MAX_PATHS, PATH_POINTS, 2], -80.0, 80.0, device),
+        path_mask: Tensor::ones([size, MAX_PATHS], device),
+    };
+    let target = LossTarget {
+        future: uniform([size, FUTURE_POINTS, 2], -50.0, 50.0, device),
+        future_mask: Tensor::ones([size, FUTURE_POINTS], device),
+        speed: uniform([size], 0.0, 15.0, device),
+    };
+    (input, target)
+}
+
+fn backends() -> Vec<DeviceKind> {
+    let mut kinds = vec![DeviceKind::Cpu];
+    if cfg!(feature = "ndarray") {
+        kinds.push(DeviceKind::Ndarray);
+    }
+    kinds
+}
+
+fn bench_model(c: &mut Criterion, name: &str, config: &ReCoAtConfig, batch_sizes: &[usize]) {
+    let mut group = c.benchmark_group(name);
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_millis(100));
+    group.measurement_time(Duration::from_secs(1));
+    for &size in batch_sizes {
+        group.throughput(Throughput::Elements(size as u64));
+        for kind in backends() {
+            let label = format!("{kind:?}/batch {size}").to_lowercase();
+
+            let inference = device(kind).unwrap();
+            let model = config.init(&inference);
+            let (input, _) = batch(size, &inference);
+            group.bench_function(BenchmarkId::new("forward", &label), |b| {
+                b.iter(|| {
+                    let output = model.forward(input.clone());
+                    output.probabilities.into_data()
+                })
+            });
+
+            let training = autodiff_device(kind).unwrap();
+            let mut model = Some(config.init(&training));
+            let mut optimizer = AdamConfig::new().init();
+            let (input, target) = batch(size, &training);
+            let loss_config = LossConfig::new();
+            group.bench_function(BenchmarkId::new("train step", &label), |b| {
+                b.iter(|| {
+                    let current = model.take().unwrap();
+                    let output = current.forward(input.clone());
+                    let loss = recoat_loss(&output, &target, &loss_config).total;
+                    let grads = GradientsParams::from_grads(loss.backward(), &current);
+                    let updated = optimizer.step(3e-4, current, grads);
+                    training.sync().unwrap();
+                    model = Some(updated);
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+fn benches(c: &mut Criterion) {
+    bench_model(c, "tiny", &ReCoAtConfig::tiny(), &[8, 32]);
+    bench_model(c, "paper", &ReCoAtConfig::paper(), &[8]);
+}
+
+criterion_group!(model, benches);
+criterion_main!(model);

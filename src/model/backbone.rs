@@ -1,0 +1,515 @@
+//! Environment encoder (§III-C): a ResNet over the raster, global average pooling and a dense
+//! layer to 128 features.
+//!
+//! Field names follow torchvision's ResNet (`conv1`, `bn1`, `downsample`, ...) so that ImageNet
+//! weights load through a handful of key remappings, see [`ResNet::load_torchvision_weights`].
+
+use std::path::{Path, PathBuf};
+
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
+use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
+use burn::prelude::*;
+use burn::store::{
+    ApplyResult, ModuleSnapshot, PyTorchToBurnAdapter, PytorchStore, SafetensorsStore,
+};
+use burn::tensor::activation::relu;
+
+use super::dense::{Dense, DenseConfig};
+
+/// The per-channel mean and standard deviation of ImageNet, the normalisation torchvision's
+/// weights expect; applied whether or not such weights are loaded.
+const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// The residual block of a ResNet.
+#[derive(Config, Debug, PartialEq, Eq, Copy)]
+pub enum BlockKind {
+    /// Two 3x3 convolutions (ResNet18 and 34).
+    Basic,
+    /// 1x1, 3x3, 1x1 convolutions with four times wider outputs (ResNet50 and deeper).
+    Bottleneck,
+}
+
+impl BlockKind {
+    /// Ratio of a block's output channels to its width.
+    pub fn expansion(self) -> usize {
+        match self {
+            BlockKind::Basic => 1,
+            BlockKind::Bottleneck => 4,
+        }
+    }
+}
+
+/// Configuration of the stem, the layers before the first stage.
+///
+/// The default is torchvision's: a 7x7 convolution with stride 2 and a 3x3 max-pool with stride
+/// 2. [`StemConfig::cheap`] average-pools the raster first and drops the max-pool: thin
+/// convolutions over a full-resolution image are what makes small CNNs slow on CPU.
+#[derive(Config, Debug, PartialEq)]
+pub struct StemConfig {
+    /// Average-pooling factor applied to the image before the first convolution (1: none).
+    #[config(default = 1)]
+    pub input_pool: usize,
+    /// Size of the first convolution's square kernel.
+    #[config(default = 7)]
+    pub kernel_size: usize,
+    /// Stride of the first convolution.
+    #[config(default = 2)]
+    pub stride: usize,
+    /// Whether a 3x3 max-pool with stride 2 follows the first convolution.
+    #[config(default = true)]
+    pub max_pool: bool,
+}
+
+impl StemConfig {
+    /// Average-pool by `input_pool`, then a 3x3 convolution with stride 2, no max-pool.
+    pub fn cheap(input_pool: usize) -> Self {
+        Self::new()
+            .with_input_pool(input_pool)
+            .with_kernel_size(3)
+            .with_max_pool(false)
+    }
+
+    /// Total downsampling factor of the stem.
+    pub fn reduction(&self) -> usize {
+        self.input_pool * self.stride * if self.max_pool { 2 } else { 1 }
+    }
+}
+
+/// Configuration of a [`ResNet`].
+#[derive(Config, Debug, PartialEq)]
+pub struct ResNetConfig {
+    /// The residual block.
+    pub block: BlockKind,
+    /// Blocks per stage; stage `i` has width `base_width * 2^i` and, after the first, halves
+    /// the resolution.
+    pub layers: Vec<usize>,
+    /// Width of the stem and of the first stage (torchvision's is 64).
+    #[config(default = 64)]
+    pub base_width: usize,
+    /// The layers before the first stage.
+    #[config(default = "StemConfig::new()")]
+    pub stem: StemConfig,
+    /// Size of the output feature.
+    #[config(default = 128)]
+    pub d_output: usize,
+    /// Dropout after the output layer.
+    #[config(default = 0.5)]
+    pub dropout: f64,
+}
+
+impl ResNetConfig {
+    /// ResNet18: basic blocks 2-2-2-2.
+    pub fn resnet18() -> Self {
+        Self::new(BlockKind::Basic, vec![2, 2, 2, 2])
+    }
+
+    /// ResNet34: basic blocks 3-4-6-3.
+    pub fn resnet34() -> Self {
+        Self::new(BlockKind::Basic, vec![3, 4, 6, 3])
+    }
+
+    /// ResNet50: bottleneck blocks 3-4-6-3, 2048 features before the output layer.
+    pub fn resnet50() -> Self {
+        Self::new(BlockKind::Bottleneck, vec![3, 4, 6, 3])
+    }
+
+    /// Channels of the last stage, the features the global average pool yields.
+    pub fn d_features(&self) -> usize {
+        self.stage_width(self.layers.len().saturating_sub(1)) * self.block.expansion()
+    }
+
+    fn stage_width(&self, stage: usize) -> usize {
+        self.base_width << stage
+    }
+
+    /// Output `[channels, height, width]` of the stem and of each stage for a square image.
+    pub fn feature_shapes(&self, image_size: usize) -> Vec<[usize; 3]> {
+        let halve = |size: usize| size.div_ceil(2);
+        let mut size = image_size / self.stem.input_pool;
+        size = (size - 1) / self.stem.stride + 1;
+        if self.stem.max_pool {
+            size = halve(size);
+        }
+        let mut shapes = vec![[self.base_width, size, size]];
+        for stage in 0..self.layers.len() {
+            if stage > 0 {
+                size = halve(size);
+            }
+            let channels = self.stage_width(stage) * self.block.expansion();
+            shapes.push([channels, size, size]);
+        }
+        shapes
+    }
+
+    /// Returns the initialised network, with random weights.
+    pub fn init(&self, device: &Device) -> ResNet {
+        let stem = &self.stem;
+        let mut channels = self.base_width;
+        let stages = self
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(stage, &num_blocks)| {
+                let width = self.stage_width(stage);
+                let blocks = (0..num_blocks)
+                    .map(|index| {
+                        let stride = if stage > 0 && index == 0 { 2 } else { 1 };
+                        let block = BlockConfig::new(self.block, channels, width, stride);
+                        channels = width * self.block.expansion();
+                        block.init(device)
+                    })
+                    .collect();
+                Stage { blocks }
+            })
+            .collect();
+        ResNet {
+            stem: Stem {
+                input_pool: stem.input_pool.max(1),
+                conv: conv(3, self.base_width, stem.kernel_size, stem.stride, device),
+                norm: BatchNormConfig::new(self.base_width).init(device),
+                max_pool: stem.max_pool.then(|| {
+                    MaxPool2dConfig::new([3, 3])
+                        .with_strides([2, 2])
+                        .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                        .init()
+                }),
+            },
+            stages,
+            projection: DenseConfig::new(channels, self.d_output)
+                .with_dropout(self.dropout)
+                .init(device),
+        }
+    }
+}
+
+/// A bias-free square convolution with "half" padding, as in torchvision.
+fn conv(d_in: usize, d_out: usize, kernel: usize, stride: usize, device: &Device) -> Conv2d {
+    let pad = kernel / 2;
+    Conv2dConfig::new([d_in, d_out], [kernel, kernel])
+        .with_stride([stride, stride])
+        .with_padding(PaddingConfig2d::Explicit(pad, pad, pad, pad))
+        .with_bias(false)
+        .init(device)
+}
+
+/// Configuration of one residual [`Block`].
+#[derive(Config, Debug, PartialEq)]
+pub struct BlockConfig {
+    /// Basic or bottleneck.
+    pub kind: BlockKind,
+    /// Input channels.
+    pub d_input: usize,
+    /// Width of the block; its output has `width * kind.expansion()` channels.
+    pub width: usize,
+    /// Stride of the 3x3 convolution (and of the shortcut's projection).
+    pub stride: usize,
+}
+
+impl BlockConfig {
+    /// Returns the initialised block.
+    pub fn init(&self, device: &Device) -> Block {
+        let d_output = self.width * self.kind.expansion();
+        let norm = |channels| BatchNormConfig::new(channels).init(device);
+        let downsample = (self.stride != 1 || self.d_input != d_output).then(|| Downsample {
+            conv: conv(self.d_input, d_output, 1, self.stride, device),
+            norm: norm(d_output),
+        });
+        match self.kind {
+            BlockKind::Basic => Block {
+                conv1: conv(self.d_input, self.width, 3, self.stride, device),
+                bn1: norm(self.width),
+                conv2: conv(self.width, self.width, 3, 1, device),
+                bn2: norm(self.width),
+                conv3: None,
+                bn3: None,
+                downsample,
+            },
+            // The stride sits on the 3x3 convolution (torchvision's "ResNet v1.5").
+            BlockKind::Bottleneck => Block {
+                conv1: conv(self.d_input, self.width, 1, 1, device),
+                bn1: norm(self.width),
+                conv2: conv(self.width, self.width, 3, self.stride, device),
+                bn2: norm(self.width),
+                conv3: Some(conv(self.width, d_output, 1, 1, device)),
+                bn3: Some(norm(d_output)),
+                downsample,
+            },
+        }
+    }
+}
+
+/// A residual block: basic (`conv1`, `conv2`) or bottleneck (`conv1`, `conv2`, `conv3`).
+#[derive(Module, Debug)]
+pub struct Block {
+    conv1: Conv2d,
+    bn1: BatchNorm,
+    conv2: Conv2d,
+    bn2: BatchNorm,
+    conv3: Option<Conv2d>,
+    bn3: Option<BatchNorm>,
+    downsample: Option<Downsample>,
+}
+
+/// The shortcut's projection where a block changes the resolution or the channels.
+#[derive(Module, Debug)]
+pub struct Downsample {
+    conv: Conv2d,
+    norm: BatchNorm,
+}
+
+impl Block {
+    /// # Shapes
+    /// - `input`: `[batch, d_input, height, width]`
+    /// - output: `[batch, width * expansion, height / stride, width / stride]`
+    pub fn forward(&self, input: Tensor<4>) -> Tensor<4> {
+        let x = relu(self.bn1.forward(self.conv1.forward(input.clone())));
+        let mut x = self.bn2.forward(self.conv2.forward(x));
+        if let (Some(conv3), Some(bn3)) = (&self.conv3, &self.bn3) {
+            x = bn3.forward(conv3.forward(relu(x)));
+        }
+        let shortcut = match &self.downsample {
+            Some(downsample) => downsample.norm.forward(downsample.conv.forward(input)),
+            None => input,
+        };
+        relu(x + shortcut)
+    }
+}
+
+/// The blocks of one resolution.
+#[derive(Module, Debug)]
+pub struct Stage {
+    blocks: Vec<Block>,
+}
+
+/// The layers before the first stage.
+#[derive(Module, Debug)]
+pub struct Stem {
+    input_pool: usize,
+    conv: Conv2d,
+    norm: BatchNorm,
+    max_pool: Option<MaxPool2d>,
+}
+
+impl Stem {
+    /// Average-pools, normalises with ImageNet's statistics (the two commute, and the pooled
+    /// image is smaller), then convolves.
+    ///
+    /// # Shapes
+    /// - `images`: `[batch, 3, height, width]`, RGB in `[0, 1]`
+    /// - output: `[batch, base_width, height / reduction, width / reduction]`
+    pub fn forward(&self, images: Tensor<4>) -> Tensor<4> {
+        let device = images.device();
+        let x = average_pool(images, self.input_pool);
+        let mean = Tensor::<1>::from_floats(IMAGENET_MEAN, &device).reshape([1, 3, 1, 1]);
+        let std = Tensor::<1>::from_floats(IMAGENET_STD, &device).reshape([1, 3, 1, 1]);
+        let x = relu(self.norm.forward(self.conv.forward((x - mean) / std)));
+        match &self.max_pool {
+            Some(pool) => pool.forward(x),
+            None => x,
+        }
+    }
+}
+
+/// Mean over `factor` x `factor` tiles (an average pool with stride = kernel, the remainder
+/// rows and columns dropped), as a reshape and a mean: twice as fast as Burn's pooling kernel
+/// on flex.
+///
+/// # Shapes
+/// - `images`: `[batch, channels, height, width]`
+/// - output: `[batch, channels, height / factor, width / factor]`
+fn average_pool(images: Tensor<4>, factor: usize) -> Tensor<4> {
+    if factor == 1 {
+        return images;
+    }
+    let [batch, channels, height, width] = images.dims();
+    let (rows, columns) = (height / factor, width / factor);
+    images
+        .slice(s![.., .., 0..rows * factor, 0..columns * factor])
+        .reshape([batch, channels, rows, factor, columns, factor])
+        .mean_dims(&[3, 5])
+        .reshape([batch, channels, rows, columns])
+}
+
+/// ResNet, global average pooling, then a dense layer.
+#[derive(Module, Debug)]
+pub struct ResNet {
+    /// The layers before the first stage.
+    pub stem: Stem,
+    /// The residual stages.
+    pub stages: Vec<Stage>,
+    /// The dense layer after global average pooling.
+    pub projection: Dense,
+}
+
+impl ResNet {
+    /// # Shapes
+    /// - `images`: `[batch, 3, height, width]`, RGB in `[0, 1]`
+    /// - output: `[batch, d_output]`
+    pub fn forward(&self, images: Tensor<4>) -> Tensor<2> {
+        let x = self.stem.forward(images);
+        let x = self
+            .stages
+            .iter()
+            .flat_map(|stage| &stage.blocks)
+            .fold(x, |x, block| block.forward(x));
+        let [batch, channels, _, _] = x.dims();
+        let pooled = x.mean_dims(&[2, 3]).reshape([batch, channels]);
+        self.projection.forward(pooled)
+    }
+
+    /// Loads the convolution and batch-norm weights of a torchvision ResNet state dict (`.pth`
+    /// or `.pt` through PyTorch's pickle format, or `.safetensors`), e.g. ImageNet weights.
+    ///
+    /// The classifier (`fc.*`) is ignored and the output layer keeps its initialisation; every
+    /// other tensor of this network must be in the file, with the same shape.
+    pub fn load_torchvision_weights(&mut self, path: &Path) -> Result<(), BackboneWeightsError> {
+        let read_error = |message: String| BackboneWeightsError::Read {
+            path: path.to_path_buf(),
+            message,
+        };
+        let extension = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        let result = match extension {
+            "pth" | "pt" => {
+                let mut store = torchvision_key_remapping()
+                    .into_iter()
+                    .fold(PytorchStore::from_file(path), |store, (from, to)| {
+                        store.with_key_remapping(from, to)
+                    })
+                    .allow_partial(true);
+                self.load_from(&mut store)
+                    .map_err(|error| read_error(error.to_string()))?
+            }
+            "safetensors" => {
+                let mut store = torchvision_key_remapping()
+                    .into_iter()
+                    .fold(SafetensorsStore::from_file(path), |store, (from, to)| {
+                        store.with_key_remapping(from, to)
+                    })
+                    .with_from_adapter(PyTorchToBurnAdapter)
+                    .allow_partial(true);
+                self.load_from(&mut store)
+                    .map_err(|error| read_error(error.to_string()))?
+            }
+            _ => return Err(BackboneWeightsError::UnsupportedFormat(path.to_path_buf())),
+        };
+        check_only_projection_missing(path, &result)
+    }
+}
+
+/// Regexes from torchvision's state-dict keys to this module's paths.
+fn torchvision_key_remapping() -> Vec<(String, String)> {
+    let mut patterns = vec![
+        (r"^conv1\.".to_string(), "stem.conv.".to_string()),
+        (r"^bn1\.".to_string(), "stem.norm.".to_string()),
+        (
+            r"\.downsample\.0\.".to_string(),
+            ".downsample.conv.".to_string(),
+        ),
+        (
+            r"\.downsample\.1\.".to_string(),
+            ".downsample.norm.".to_string(),
+        ),
+    ];
+    patterns.extend((1..=4).map(|layer| {
+        (
+            format!(r"^layer{layer}\."),
+            format!("stages.{}.blocks.", layer - 1),
+        )
+    }));
+    patterns
+}
+
+fn check_only_projection_missing(
+    path: &Path,
+    result: &ApplyResult,
+) -> Result<(), BackboneWeightsError> {
+    let missing: Vec<String> = result
+        .missing
+        .iter()
+        .map(|(tensor, _)| tensor.clone())
+        .filter(|tensor| !tensor.starts_with("projection."))
+        .collect();
+    if missing.is_empty() && result.errors.is_empty() {
+        Ok(())
+    } else {
+        Err(BackboneWeightsError::Mismatch {
+            path: path.to_path_buf(),
+            missing,
+            errors: result.errors.iter().map(ToString::to_string).collect(),
+        })
+    }
+}
+
+/// Why torchvision weights could not be loaded into a [`ResNet`].
+#[derive(Debug, thiserror::Error)]
+pub enum BackboneWeightsError {
+    /// Neither `.pth`/`.pt` nor `.safetensors`.
+    #[error("backbone weights {0}: unsupported format (expected .pth, .pt or .safetensors)")]
+    UnsupportedFormat(PathBuf),
+    /// The file could not be read or parsed.
+    #[error("cannot read backbone weights {path}: {message}")]
+    Read {
+        /// The weights file.
+        path: PathBuf,
+        /// The store's error.
+        message: String,
+    },
+    /// The file does not fit the configured network.
+    #[error(
+        "backbone weights {path} do not fit the configured ResNet: missing {missing:?}, errors {errors:?}"
+    )]
+    Mismatch {
+        /// The weights file.
+        path: PathBuf,
+        /// Tensors of the network the file lacks.
+        missing: Vec<String>,
+        /// Tensors of the wrong shape or type.
+        errors: Vec<String>,
+    },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+    use burn::tensor::module::avg_pool2d;
+    use burn::tensor::ops::AvgPoolOptions;
+
+    #[test]
+    fn feature_shapes_match_the_layers() {
+        let device = Device::flex();
+        let images = Tensor::<4>::random([1, 3, 240, 240], Distribution::Default, &device);
+        for config in [
+            ResNetConfig::new(BlockKind::Basic, vec![1, 1, 1, 1])
+                .with_base_width(2)
+                .with_stem(StemConfig::cheap(4)),
+            ResNetConfig::new(BlockKind::Bottleneck, vec![1, 1, 1]).with_base_width(2),
+        ] {
+            let network = config.init(&device);
+            let mut x = network.stem.forward(images.clone());
+            let mut shapes = vec![x.dims()];
+            for stage in &network.stages {
+                x = stage.blocks.iter().fold(x, |x, block| block.forward(x));
+                shapes.push(x.dims());
+            }
+            let expected: Vec<[usize; 4]> = config
+                .feature_shapes(240)
+                .into_iter()
+                .map(|[c, h, w]| [1, c, h, w])
+                .collect();
+            assert_eq!(shapes, expected);
+        }
+    }
+
+    #[test]
+    fn average_pool_matches_burns_pooling() {
+        let device = Device::flex();
+        let images = Tensor::<4>::random([2, 3, 10, 9], Distribution::Default, &device);
+        let options = AvgPoolOptions::new([4, 4]);
+        let expected = avg_pool2d(images.clone(), options);
+        let actual = average_pool(images, 4);
+        assert!(actual.all_close(expected, None, Some(1e-6)));
+    }
+}
