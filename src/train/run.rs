@@ -174,7 +174,11 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     let mut optimizer: ModuleOptimizer = nadam.init();
     // Initial weights (and later dropout masks) come from the device RNG.
     train_device.seed(t.seed);
-    let mut model: ReCoAt = config.model.init(&train_device);
+    // A fresh run starts from the configured ImageNet backbone weights, if any.
+    let mut model: ReCoAt = config
+        .model
+        .init_pretrained(&train_device)
+        .map_err(|e| TrainError::Device(format!("backbone weights: {e}")))?;
     let mut progress = Progress::default();
     if let Some(dir) = &resume_from {
         progress = checkpoint::load_progress(dir)?;
