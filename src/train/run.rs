@@ -208,6 +208,9 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         config.data.agent_type.name()
     );
 
+    let save_last = |model: &ReCoAt, optimizer: &ModuleOptimizer, progress: &Progress| {
+        checkpoint::save(&t.out, checkpoint::LAST, model, Some(optimizer), progress)
+    };
     while progress.epoch < t.epochs && !progress.finished {
         let epoch = progress.epoch;
         let lr = schedule.lr(epoch);
@@ -295,13 +298,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 .is_some_and(|limit| started.elapsed().as_secs_f64() >= limit);
         if stopped_early && !out_of_time {
             // Interrupted or out of steps: keep the place within the epoch for --resume.
-            checkpoint::save(
-                &t.out,
-                checkpoint::LAST,
-                &model,
-                Some(&optimizer),
-                &progress,
-            )?;
+            save_last(&model, &optimizer, &progress)?;
             return Ok(TrainSummary {
                 out: t.out.clone(),
                 epochs: logs,
@@ -321,24 +318,12 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             &stats,
             out_of_time,
         )?;
-        checkpoint::save(
-            &t.out,
-            checkpoint::LAST,
-            &model,
-            Some(&optimizer),
-            &progress,
-        )?;
+        save_last(&model, &optimizer, &progress)?;
         append_log(&t.out, &log)?;
         logs.push(log);
     }
     progress.finished = true;
-    checkpoint::save(
-        &t.out,
-        checkpoint::LAST,
-        &model,
-        Some(&optimizer),
-        &progress,
-    )?;
+    save_last(&model, &optimizer, &progress)?;
     Ok(TrainSummary {
         out: t.out.clone(),
         epochs: logs,
