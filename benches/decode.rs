@@ -27,7 +27,7 @@ fn bench_file(c: &mut Criterion, name: &str, bytes: Vec<u8>) {
 }
 
 fn decode(c: &mut Criterion) {
-    let real = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/womd");
+    let real = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/womd");
     for name in [
         "motion_data_one_scenario.tfrecord",
         "womd_scenario_input.tfrecord",

@@ -38,7 +38,7 @@ fn features_and_rasters(scenario: &Scenario, rasterizer: &mut Rasterizer, rgb: &
 }
 
 fn raster(c: &mut Criterion) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/womd");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/womd");
     let scenarios: Vec<Scenario> = FILES
         .iter()
         .map(|f| dir.join(f))

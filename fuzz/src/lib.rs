@@ -1,0 +1,1 @@
+//! Fuzz targets over recoat's parsers (filled in by issue 11).
