@@ -1,12 +1,24 @@
-//! Stacks examples into the tensors of [`ModelInput`] and [`LossTarget`].
+//! Stacks examples into the tensors of [`ModelInput`] and [`LossTarget`]; rasters are turned
+//! from bytes into the network's normalised floats here, in one pass.
 
 use super::Example;
 use crate::features::{
     AgentSample, FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
 };
 use crate::model::{LossTarget, ModelInput};
-use crate::raster::{RASTER_BYTES, RASTER_SIZE};
 use burn::tensor::{Device, Tensor, TensorData};
+
+/// The per-channel mean and standard deviation of ImageNet, the normalisation torchvision's
+/// ResNet weights expect; applied whether or not such weights are loaded.
+pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// Normalised value of every byte, per channel: `(byte / 255 - mean) / std`.
+fn normalisation_table() -> [[f32; 256]; 3] {
+    std::array::from_fn(|c| {
+        std::array::from_fn(|v| (v as f32 / 255.0 - IMAGENET_MEAN[c]) / IMAGENET_STD[c])
+    })
+}
 
 /// One training batch.
 pub struct Batch {
@@ -22,23 +34,30 @@ fn tensor<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) 
     Tensor::from_data(TensorData::new(values, shape), device)
 }
 
-/// The network's inputs for `samples` and their rasters (`images[i]` is HWC RGB of sample i).
-/// Without rasters (all images empty) the image tensor is a `[B, 3, 1, 1]` placeholder, for
-/// models that do not read it.
+/// The network's inputs for `samples` and their rasters (`images[i]` is the square HWC RGB
+/// raster of sample i, all of one size). Without rasters (all images empty) the image tensor is
+/// a `[B, 3, 1, 1]` placeholder, for models that do not read it.
 pub fn make_input(samples: &[&AgentSample], images: &[&[u8]], device: &Device) -> ModelInput {
     let b = samples.len();
-    let size = if images.iter().all(|i| i.is_empty()) {
-        1
-    } else {
-        RASTER_SIZE as usize
-    };
+    let image_bytes = images.first().map_or(0, |i| i.len());
+    assert!(
+        images.iter().all(|i| i.len() == image_bytes),
+        "the rasters of a batch have one size"
+    );
+    let size = ((image_bytes / 3) as f64).sqrt() as usize;
+    let size = size.max(1);
     let plane = size * size;
-    // HWC bytes to CHW floats in [0, 1].
+    // HWC bytes to normalised CHW floats.
+    let table = normalisation_table();
     let mut pixels = vec![0f32; b * 3 * plane];
-    for (image, out) in images.iter().zip(pixels.chunks_exact_mut(RASTER_BYTES)) {
-        for (p, rgb) in image.chunks_exact(3).enumerate() {
-            for c in 0..3 {
-                out[c * plane + p] = rgb[c] as f32 / 255.0;
+    if image_bytes > 0 {
+        for (image, out) in images.iter().zip(pixels.chunks_exact_mut(3 * plane)) {
+            let (red, rest) = out.split_at_mut(plane);
+            let (green, blue) = rest.split_at_mut(plane);
+            for (p, rgb) in image.chunks_exact(3).enumerate() {
+                red[p] = table[0][rgb[0] as usize];
+                green[p] = table[1][rgb[1] as usize];
+                blue[p] = table[2][rgb[2] as usize];
             }
         }
     }
@@ -81,7 +100,7 @@ pub fn make_input(samples: &[&AgentSample], images: &[&[u8]], device: &Device) -
 }
 
 /// Inputs and loss targets for a batch of examples.
-pub fn make_batch(examples: &[Example], device: &Device) -> Batch {
+pub fn make_batch(examples: &[&Example], device: &Device) -> Batch {
     let samples: Vec<&AgentSample> = examples.iter().map(|e| &e.sample).collect();
     let images: Vec<&[u8]> = examples.iter().map(|e| &e.image[..]).collect();
     let b = samples.len();

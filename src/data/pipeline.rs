@@ -1,47 +1,48 @@
-//! The training data pipeline: scenarios streamed from TFRecords, the agents of one type turned
+//! The streaming training pipeline: scenarios read from TFRecords, the agents of one type turned
 //! into examples (features + raster) in parallel, a seeded shuffle buffer, batches handed over a
-//! bounded channel so the model never waits while a batch is being prepared.
+//! bounded channel so that the next batches are prepared while the model trains on this one.
+//! Used when the examples do not fit the in-memory cache's budget ([`super::cache`]).
 //!
 //! Deterministic for a given (seed, epoch): files are shuffled with the epoch's RNG, scenarios
 //! are processed in chunks whose results keep their order, and the shuffle buffer draws from the
 //! same RNG. That is what makes a resumed run end with the same weights as an uninterrupted one.
+//!
+//! A worker that fails or panics ends the epoch with an error naming the stage, the file and the
+//! record, never with a silently short epoch.
 
-use crate::features::{AgentSample, SampleFilter, SceneIndex, build_samples};
-use crate::raster::{RASTER_BYTES, Rasterizer, SceneGeometry};
+use super::example::{Example, build_examples};
+use crate::features::{SampleFilter, build_samples};
+use crate::raster::Rasterizer;
 use crate::womd::{AgentType, Scenario, ScenarioReader, WomdError, expand_inputs};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
-
-/// One agent's sample and its 240x240 RGB raster (HWC bytes; empty for a model that does not
-/// look at rasters).
-#[derive(Debug, Clone)]
-pub struct Example {
-    pub sample: AgentSample,
-    pub image: Vec<u8>,
-}
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DataConfig {
     pub inputs: Vec<PathBuf>,
     pub agent_type: AgentType,
     pub batch_size: usize,
-    /// Examples held for shuffling; 0 or 1 keeps file order.
+    /// Examples held for shuffling when streaming; 0 or 1 keeps file order.
     pub shuffle_buffer: usize,
     /// Scenarios turned into examples in parallel at a time.
     pub chunk_scenarios: usize,
-    /// Batches prepared ahead of the model.
+    /// Batches prepared ahead of the model when streaming.
     pub prefetch_batches: usize,
     /// Stop at the first corrupt record instead of counting and skipping it.
     pub strict: bool,
     /// Drop a last incomplete batch (training) or keep it (validation, prediction).
     pub drop_last: bool,
-    /// Draw the rasters (a model without the image encoder does not need them).
-    pub rasters: bool,
+    /// The average-pooling factor of the rasters the model reads, or `None` for a model
+    /// without the image encoder (no rasters are drawn).
+    pub image_pool: Option<usize>,
+    /// The examples are built once and kept in memory when they take at most this many bytes.
+    pub cache_budget_bytes: usize,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -53,6 +54,12 @@ pub enum DataError {
         agent_type: &'static str,
         inputs: String,
     },
+    #[error("{stage} failed on {location}: {message}")]
+    Worker {
+        stage: &'static str,
+        location: String,
+        message: String,
+    },
 }
 
 /// What one pass over the data met.
@@ -63,38 +70,6 @@ pub struct DataStats {
     pub skipped_agents: usize,
     /// One line per corrupt record skipped (file, record, offset, reason).
     pub corrupt_records: Vec<String>,
-}
-
-/// Examples for the agents of `agent_type` (all types if `None`) to predict in one scenario,
-/// with rasters unless `rasterizer` is `None`; also the number of agents skipped.
-pub fn build_examples(
-    scenario: &Scenario,
-    agent_type: Option<AgentType>,
-    rasterizer: Option<&mut Rasterizer>,
-) -> (Vec<Example>, usize) {
-    let set = SceneIndex::new(scenario).samples(&SampleFilter {
-        agent_type,
-        track_id: None,
-    });
-    let mut skipped = set.skipped.total();
-    let Some(rasterizer) = rasterizer.filter(|_| !set.samples.is_empty()) else {
-        let examples = set.samples.into_iter().map(|sample| Example {
-            sample,
-            image: Vec::new(),
-        });
-        return (examples.collect(), skipped);
-    };
-    let geometry = SceneGeometry::new(scenario);
-    let mut examples = Vec::with_capacity(set.samples.len());
-    for sample in set.samples {
-        let mut image = vec![0u8; RASTER_BYTES];
-        match rasterizer.render(&geometry, &sample, &mut image) {
-            Ok(_) => examples.push(Example { sample, image }),
-            // The features were built, so this is a scene the raster cannot show: count it.
-            Err(_) => skipped += 1,
-        }
-    }
-    (examples, skipped)
 }
 
 /// Counts scenarios and agents of the type without rasterising: the size of an epoch, and the
@@ -131,6 +106,106 @@ pub fn scan_counts(inputs: &[PathBuf], agent_type: AgentType) -> Result<(usize, 
     Ok((scenarios, agents))
 }
 
+/// A scenario with where it was read from, for error messages.
+pub(super) struct Located {
+    pub file: PathBuf,
+    pub record: u64,
+    pub scenario: Scenario,
+}
+
+impl Located {
+    fn describe(&self) -> String {
+        format!(
+            "{} record {} (scenario {})",
+            self.file.display(),
+            self.record,
+            self.scenario.id
+        )
+    }
+}
+
+/// The examples of a chunk of scenarios, built in parallel, in the chunk's order; adds what it
+/// met to `stats`. A panic while building one scenario's examples is an error naming it.
+pub(super) fn build_chunk(
+    chunk: &[Located],
+    config: &DataConfig,
+    stats: &mut DataStats,
+) -> Result<Vec<Example>, DataError> {
+    let built: Vec<Result<(Vec<Example>, usize), DataError>> = chunk
+        .par_iter()
+        .map_init(Rasterizer::new, |rasterizer, located| {
+            catch_unwind(AssertUnwindSafe(|| {
+                let rasterizer = config.image_pool.is_some().then_some(rasterizer);
+                let (examples, skipped) =
+                    build_examples(&located.scenario, Some(config.agent_type), rasterizer);
+                let pool = config.image_pool.unwrap_or(1);
+                let examples = examples.into_iter().map(|e| e.pooled(pool)).collect();
+                (examples, skipped)
+            }))
+            .map_err(|panic| DataError::Worker {
+                stage: "building features and rasters",
+                location: located.describe(),
+                message: panic_message(panic.as_ref()),
+            })
+        })
+        .collect();
+    stats.scenarios += chunk.len();
+    let mut examples = Vec::new();
+    for result in built {
+        let (built, skipped) = result?;
+        stats.skipped_agents += skipped;
+        stats.examples += built.len();
+        examples.extend(built);
+    }
+    Ok(examples)
+}
+
+/// The text of a caught panic.
+pub(super) fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a worker panicked".into())
+}
+
+/// Reads the files in order and hands each full chunk of scenarios (and the last partial one)
+/// to `chunk`; corrupt records go to `corrupt` unless strict. Either callback returns `false` to
+/// stop; the result says whether every file was read.
+pub(super) fn for_each_chunk(
+    files: &[PathBuf],
+    config: &DataConfig,
+    mut corrupt: impl FnMut(String) -> bool,
+    mut chunk: impl FnMut(&[Located]) -> Result<bool, DataError>,
+) -> Result<bool, DataError> {
+    let size = config.chunk_scenarios.max(1);
+    let mut pending: Vec<Located> = Vec::with_capacity(size);
+    for path in files {
+        for record in ScenarioReader::open(path)? {
+            match record {
+                Ok(r) => pending.push(Located {
+                    file: r.path,
+                    record: r.index,
+                    scenario: r.scenario,
+                }),
+                Err(e) if config.strict => return Err(e.into()),
+                Err(e) => {
+                    if !corrupt(e.to_string()) {
+                        return Ok(false);
+                    }
+                }
+            }
+            if pending.len() == size {
+                if !chunk(&pending)? {
+                    return Ok(false);
+                }
+                pending.clear();
+            }
+        }
+    }
+    Ok(pending.is_empty() || chunk(&pending)?)
+}
+
 enum Message {
     Batch(Vec<Example>),
     /// A corrupt record skipped, reported at once so an epoch cut short still counts it.
@@ -144,23 +219,46 @@ pub struct EpochStream {
     receiver: Receiver<Message>,
     worker: Option<JoinHandle<()>>,
     stats: DataStats,
+    finished: bool,
 }
 
 impl EpochStream {
     pub fn start(config: &DataConfig, seed: u64, epoch: usize) -> Result<Self, DataError> {
         let mut files = expand_inputs(&config.inputs)?;
-        let mut rng =
-            ChaCha8Rng::seed_from_u64(seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rng = epoch_rng(seed, epoch);
         if config.shuffle_buffer > 1 {
             files.shuffle(&mut rng);
         }
         let (sender, receiver) = sync_channel(config.prefetch_batches.max(1));
         let config = config.clone();
-        let worker = std::thread::spawn(move || produce(files, &config, rng, &sender));
+        let worker = std::thread::Builder::new()
+            .name("recoat-data".into())
+            .spawn(move || {
+                let outcome =
+                    catch_unwind(AssertUnwindSafe(|| produce(&files, &config, rng, &sender)));
+                let message = match outcome {
+                    Ok(Ok(Some(stats))) => Message::Done(stats),
+                    // The consumer went away.
+                    Ok(Ok(None)) => return,
+                    Ok(Err(e)) => Message::Failed(e),
+                    Err(panic) => Message::Failed(DataError::Worker {
+                        stage: "the data pipeline",
+                        location: "its reader thread".into(),
+                        message: panic_message(panic.as_ref()),
+                    }),
+                };
+                let _ = sender.send(message);
+            })
+            .map_err(|e| DataError::Worker {
+                stage: "starting the data pipeline",
+                location: "its reader thread".into(),
+                message: e.to_string(),
+            })?;
         Ok(Self {
             receiver,
             worker: Some(worker),
             stats: DataStats::default(),
+            finished: false,
         })
     }
 
@@ -170,10 +268,18 @@ impl EpochStream {
     }
 }
 
+/// The RNG of one epoch: files, shuffle buffer and the cache's order all draw from it.
+pub(super) fn epoch_rng(seed: u64, epoch: usize) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
 impl Iterator for EpochStream {
     type Item = Result<Vec<Example>, DataError>;
 
     fn next(&mut self) -> Option<Self::Item> {
+        if self.finished {
+            return None;
+        }
         loop {
             return match self.receiver.recv() {
                 Ok(Message::Batch(batch)) => Some(Ok(batch)),
@@ -181,15 +287,27 @@ impl Iterator for EpochStream {
                     self.stats.corrupt_records.push(line);
                     continue;
                 }
-                Ok(Message::Failed(e)) => Some(Err(e)),
+                Ok(Message::Failed(e)) => {
+                    self.finished = true;
+                    Some(Err(e))
+                }
                 Ok(Message::Done(stats)) => {
+                    self.finished = true;
                     self.stats = DataStats {
                         corrupt_records: std::mem::take(&mut self.stats.corrupt_records),
                         ..stats
                     };
                     None
                 }
-                Err(_) => None,
+                // The worker always says how it ended; silence means it died unannounced.
+                Err(_) => {
+                    self.finished = true;
+                    Some(Err(DataError::Worker {
+                        stage: "the data pipeline",
+                        location: "its reader thread".into(),
+                        message: "stopped without finishing the epoch".into(),
+                    }))
+                }
             };
         }
     }
@@ -206,20 +324,20 @@ impl Drop for EpochStream {
     }
 }
 
-/// Reads, builds, shuffles and batches; returns early once the consumer has gone away.
+/// Reads, builds, shuffles and batches; `Ok(None)` once the consumer has gone away.
 fn produce(
-    files: Vec<PathBuf>,
+    files: &[PathBuf],
     config: &DataConfig,
     mut rng: ChaCha8Rng,
     out: &SyncSender<Message>,
-) {
+) -> Result<Option<DataStats>, DataError> {
     let mut stats = DataStats::default();
     let mut buffer: Vec<Example> = Vec::new();
     let mut batch: Vec<Example> = Vec::with_capacity(config.batch_size);
-    let mut chunk: Vec<Scenario> = Vec::with_capacity(config.chunk_scenarios);
-    let agent_type = Some(config.agent_type);
+    let shuffle = config.shuffle_buffer > 1;
 
-    // Moves one example into the current batch, sending the batch when full.
+    // Moves one example into the current batch, sending the batch when full; false once the
+    // consumer has gone away.
     let emit = |example: Example, batch: &mut Vec<Example>| -> bool {
         batch.push(example);
         if batch.len() == config.batch_size {
@@ -228,67 +346,32 @@ fn produce(
         }
         true
     };
-    let flush_chunk =
-        |chunk: &mut Vec<Scenario>, buffer: &mut Vec<Example>, stats: &mut DataStats| {
-            let built: Vec<(Vec<Example>, usize)> = chunk
-                .par_iter()
-                .map_init(Rasterizer::new, |r, s| {
-                    build_examples(s, agent_type, config.rasters.then_some(r))
-                })
-                .collect();
-            stats.scenarios += chunk.len();
-            chunk.clear();
-            for (examples, skipped) in built {
-                stats.skipped_agents += skipped;
-                stats.examples += examples.len();
-                buffer.extend(examples);
-            }
-        };
-
-    for path in &files {
-        let reader = match ScenarioReader::open(path) {
-            Ok(r) => r,
-            Err(e) => {
-                let _ = out.send(Message::Failed(e.into()));
-                return;
-            }
-        };
-        for record in reader {
-            match record {
-                Ok(r) => chunk.push(r.scenario),
-                Err(e) if config.strict => {
-                    let _ = out.send(Message::Failed(e.into()));
-                    return;
-                }
-                Err(e) => {
-                    if out.send(Message::Corrupt(e.to_string())).is_err() {
-                        return;
-                    }
-                }
-            }
-            if chunk.len() < config.chunk_scenarios.max(1) {
-                continue;
-            }
-            flush_chunk(&mut chunk, &mut buffer, &mut stats);
+    let read_all = for_each_chunk(
+        files,
+        config,
+        |line| out.send(Message::Corrupt(line)).is_ok(),
+        |chunk| {
+            buffer.extend(build_chunk(chunk, config, &mut stats)?);
             while buffer.len() > config.shuffle_buffer {
-                let example = take(&mut buffer, config.shuffle_buffer > 1, &mut rng);
-                if !emit(example, &mut batch) {
-                    return;
+                if !emit(take(&mut buffer, shuffle, &mut rng), &mut batch) {
+                    return Ok(false);
                 }
             }
-        }
+            Ok(true)
+        },
+    )?;
+    if !read_all {
+        return Ok(None);
     }
-    flush_chunk(&mut chunk, &mut buffer, &mut stats);
     while !buffer.is_empty() {
-        let example = take(&mut buffer, config.shuffle_buffer > 1, &mut rng);
-        if !emit(example, &mut batch) {
-            return;
+        if !emit(take(&mut buffer, shuffle, &mut rng), &mut batch) {
+            return Ok(None);
         }
     }
     if !batch.is_empty() && !config.drop_last && out.send(Message::Batch(batch)).is_err() {
-        return;
+        return Ok(None);
     }
-    let _ = out.send(Message::Done(stats));
+    Ok(Some(stats))
 }
 
 /// Takes a random example (shuffling) or the oldest one.

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
-use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
+use burn::nn::{BatchNorm, PaddingConfig2d};
 use burn::prelude::*;
 use burn::store::{
     ApplyResult, ModuleSnapshot, PyTorchToBurnAdapter, PytorchStore, SafetensorsStore,
@@ -16,11 +16,7 @@ use burn::store::{
 use burn::tensor::activation::relu;
 
 use super::dense::{Dense, DenseConfig};
-
-/// The per-channel mean and standard deviation of ImageNet, the normalisation torchvision's
-/// weights expect; applied whether or not such weights are loaded.
-const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
-const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+use super::init::{self, KERAS_BATCH_NORM_MOMENTUM, KERAS_RESNET_BATCH_NORM_EPSILON};
 
 /// The residual block of a ResNet.
 #[derive(Config, Debug, PartialEq, Eq, Copy)]
@@ -44,11 +40,13 @@ impl BlockKind {
 /// Configuration of the stem, the layers before the first stage.
 ///
 /// The default is torchvision's: a 7x7 convolution with stride 2 and a 3x3 max-pool with stride
-/// 2. [`StemConfig::cheap`] average-pools the raster first and drops the max-pool: thin
+/// 2. [`StemConfig::cheap`] reads an average-pooled raster and drops the max-pool: thin
 /// convolutions over a full-resolution image are what makes small CNNs slow on CPU.
 #[derive(Config, Debug, PartialEq)]
 pub struct StemConfig {
-    /// Average-pooling factor applied to the image before the first convolution (1: none).
+    /// Average-pooling factor of the raster the network reads (1: the full 240x240). The pooling
+    /// happens once, when an example is built ([`crate::data::Example::pooled`]), not in the
+    /// network.
     #[config(default = 1)]
     pub input_pool: usize,
     /// Size of the first convolution's square kernel.
@@ -63,7 +61,7 @@ pub struct StemConfig {
 }
 
 impl StemConfig {
-    /// Average-pool by `input_pool`, then a 3x3 convolution with stride 2, no max-pool.
+    /// A raster pooled by `input_pool`, then a 3x3 convolution with stride 2, no max-pool.
     pub fn cheap(input_pool: usize) -> Self {
         Self::new()
             .with_input_pool(input_pool)
@@ -97,6 +95,13 @@ pub struct ResNetConfig {
     /// Dropout after the output layer.
     #[config(default = 0.5)]
     pub dropout: f64,
+    /// Share of the running statistics every batch-norm update keeps (Keras's convention and
+    /// default, 0.99).
+    #[config(default = "KERAS_BATCH_NORM_MOMENTUM")]
+    pub batch_norm_momentum: f64,
+    /// The batch norms' epsilon (Keras's ResNet50: 1.001e-5).
+    #[config(default = "KERAS_RESNET_BATCH_NORM_EPSILON")]
+    pub batch_norm_epsilon: f64,
 }
 
 impl ResNetConfig {
@@ -156,7 +161,9 @@ impl ResNetConfig {
                 let blocks = (0..num_blocks)
                     .map(|index| {
                         let stride = if stage > 0 && index == 0 { 2 } else { 1 };
-                        let block = BlockConfig::new(self.block, channels, width, stride);
+                        let block = BlockConfig::new(self.block, channels, width, stride)
+                            .with_batch_norm_momentum(self.batch_norm_momentum)
+                            .with_batch_norm_epsilon(self.batch_norm_epsilon);
                         channels = width * self.block.expansion();
                         block.init(device)
                     })
@@ -168,7 +175,12 @@ impl ResNetConfig {
             stem: Stem {
                 input_pool: stem.input_pool.max(1),
                 conv: conv(3, self.base_width, stem.kernel_size, stem.stride, device),
-                norm: BatchNormConfig::new(self.base_width).init(device),
+                norm: init::batch_norm(
+                    self.base_width,
+                    self.batch_norm_momentum,
+                    self.batch_norm_epsilon,
+                    device,
+                ),
                 max_pool: stem.max_pool.then(|| {
                     MaxPool2dConfig::new([3, 3])
                         .with_strides([2, 2])
@@ -184,14 +196,17 @@ impl ResNetConfig {
     }
 }
 
-/// A bias-free square convolution with "half" padding, as in torchvision.
+/// A bias-free square convolution with "half" padding, as in torchvision (a bias before a batch
+/// norm is absorbed by the norm's shift), with Keras's Glorot-uniform kernel.
 fn conv(d_in: usize, d_out: usize, kernel: usize, stride: usize, device: &Device) -> Conv2d {
     let pad = kernel / 2;
-    Conv2dConfig::new([d_in, d_out], [kernel, kernel])
-        .with_stride([stride, stride])
-        .with_padding(PaddingConfig2d::Explicit(pad, pad, pad, pad))
-        .with_bias(false)
-        .init(device)
+    init::conv2d(
+        Conv2dConfig::new([d_in, d_out], [kernel, kernel])
+            .with_stride([stride, stride])
+            .with_padding(PaddingConfig2d::Explicit(pad, pad, pad, pad))
+            .with_bias(false),
+        device,
+    )
 }
 
 /// Configuration of one residual [`Block`].
@@ -205,13 +220,26 @@ pub struct BlockConfig {
     pub width: usize,
     /// Stride of the 3x3 convolution (and of the shortcut's projection).
     pub stride: usize,
+    /// See [`ResNetConfig::batch_norm_momentum`].
+    #[config(default = "KERAS_BATCH_NORM_MOMENTUM")]
+    pub batch_norm_momentum: f64,
+    /// See [`ResNetConfig::batch_norm_epsilon`].
+    #[config(default = "KERAS_RESNET_BATCH_NORM_EPSILON")]
+    pub batch_norm_epsilon: f64,
 }
 
 impl BlockConfig {
     /// Returns the initialised block.
     pub fn init(&self, device: &Device) -> Block {
         let d_output = self.width * self.kind.expansion();
-        let norm = |channels| BatchNormConfig::new(channels).init(device);
+        let norm = |channels| {
+            init::batch_norm(
+                channels,
+                self.batch_norm_momentum,
+                self.batch_norm_epsilon,
+                device,
+            )
+        };
         let downsample = (self.stride != 1 || self.d_input != d_output).then(|| Downsample {
             conv: conv(self.d_input, d_output, 1, self.stride, device),
             norm: norm(d_output),
@@ -293,43 +321,22 @@ pub struct Stem {
 }
 
 impl Stem {
-    /// Average-pools, normalises with ImageNet's statistics (the two commute, and the pooled
-    /// image is smaller), then convolves.
-    ///
     /// # Shapes
-    /// - `images`: `[batch, 3, height, width]`, RGB in `[0, 1]`
-    /// - output: `[batch, base_width, height / reduction, width / reduction]`
+    /// - `images`: `[batch, 3, height, width]`, the raster pooled by `input_pool` and
+    ///   normalised with ImageNet's statistics ([`crate::data::make_input`])
+    /// - output: `[batch, base_width, height / stride (/ 2), width / stride (/ 2)]`
     pub fn forward(&self, images: Tensor<4>) -> Tensor<4> {
-        let device = images.device();
-        let x = average_pool(images, self.input_pool);
-        let mean = Tensor::<1>::from_floats(IMAGENET_MEAN, &device).reshape([1, 3, 1, 1]);
-        let std = Tensor::<1>::from_floats(IMAGENET_STD, &device).reshape([1, 3, 1, 1]);
-        let x = relu(self.norm.forward(self.conv.forward((x - mean) / std)));
+        let x = relu(self.norm.forward(self.conv.forward(images)));
         match &self.max_pool {
             Some(pool) => pool.forward(x),
             None => x,
         }
     }
-}
 
-/// Mean over `factor` x `factor` tiles (an average pool with stride = kernel, the remainder
-/// rows and columns dropped), as a reshape and a mean: twice as fast as Burn's pooling kernel
-/// on flex.
-///
-/// # Shapes
-/// - `images`: `[batch, channels, height, width]`
-/// - output: `[batch, channels, height / factor, width / factor]`
-fn average_pool(images: Tensor<4>, factor: usize) -> Tensor<4> {
-    if factor == 1 {
-        return images;
+    /// The average-pooling factor of the raster this stem reads.
+    pub fn input_pool(&self) -> usize {
+        self.input_pool
     }
-    let [batch, channels, height, width] = images.dims();
-    let (rows, columns) = (height / factor, width / factor);
-    images
-        .slice(s![.., .., 0..rows * factor, 0..columns * factor])
-        .reshape([batch, channels, rows, factor, columns, factor])
-        .mean_dims(&[3, 5])
-        .reshape([batch, channels, rows, columns])
 }
 
 /// ResNet, global average pooling, then a dense layer.
@@ -345,7 +352,7 @@ pub struct ResNet {
 
 impl ResNet {
     /// # Shapes
-    /// - `images`: `[batch, 3, height, width]`, RGB in `[0, 1]`
+    /// - `images`: `[batch, 3, height, width]`, normalised (see [`Stem::forward`])
     /// - output: `[batch, d_output]`
     pub fn forward(&self, images: Tensor<4>) -> Tensor<2> {
         let x = self.stem.forward(images);
@@ -474,13 +481,10 @@ pub enum BackboneWeightsError {
 mod tests {
     use super::*;
     use burn::tensor::Distribution;
-    use burn::tensor::module::avg_pool2d;
-    use burn::tensor::ops::AvgPoolOptions;
 
     #[test]
     fn feature_shapes_match_the_layers() {
         let device = Device::flex();
-        let images = Tensor::<4>::random([1, 3, 240, 240], Distribution::Default, &device);
         for config in [
             ResNetConfig::new(BlockKind::Basic, vec![1, 1, 1, 1])
                 .with_base_width(2)
@@ -488,7 +492,9 @@ mod tests {
             ResNetConfig::new(BlockKind::Bottleneck, vec![1, 1, 1]).with_base_width(2),
         ] {
             let network = config.init(&device);
-            let mut x = network.stem.forward(images.clone());
+            let side = 240 / config.stem.input_pool;
+            let images = Tensor::<4>::random([1, 3, side, side], Distribution::Default, &device);
+            let mut x = network.stem.forward(images);
             let mut shapes = vec![x.dims()];
             for stage in &network.stages {
                 x = stage.blocks.iter().fold(x, |x, block| block.forward(x));
@@ -501,15 +507,5 @@ mod tests {
                 .collect();
             assert_eq!(shapes, expected);
         }
-    }
-
-    #[test]
-    fn average_pool_matches_burns_pooling() {
-        let device = Device::flex();
-        let images = Tensor::<4>::random([2, 3, 10, 9], Distribution::Default, &device);
-        let options = AvgPoolOptions::new([4, 4]);
-        let expected = avg_pool2d(images.clone(), options);
-        let actual = average_pool(images, 4);
-        assert!(actual.all_close(expected, None, Some(1e-6)));
     }
 }

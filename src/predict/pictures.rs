@@ -6,8 +6,8 @@ use super::predictor::ScenarioOutput;
 use super::records::AgentPrediction;
 use crate::data::{Example, build_examples};
 use crate::raster::{
-    GLYPH_PX, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text, rgb_to_pixmap,
-    save_pixmap_png,
+    GLYPH_PX, RASTER_BYTES, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text,
+    rgb_to_pixmap, save_pixmap_png,
 };
 use crate::womd::Scenario;
 use std::path::{Path, PathBuf};
@@ -145,12 +145,13 @@ pub fn draw_scenario(
                 .iter()
                 .position(|e| e.sample.track_id == prediction.track_id)
         };
-        let drawn = find(&output.examples).filter(|&i| !output.examples[i].image.is_empty());
+        let drawn =
+            find(&output.examples).filter(|&i| output.examples[i].image.len() == RASTER_BYTES);
         let example = match drawn {
             Some(i) => &output.examples[i],
             None => {
-                // Baselines and models without the image encoder come without a raster: draw
-                // one for the picture.
+                // Baselines and models without the image encoder come without a raster, and
+                // small models with a pooled one: draw a full one for the picture.
                 if find(&built).is_none() {
                     let mut rasterizer = Rasterizer::new();
                     let agent_type = Some(prediction.agent_type);

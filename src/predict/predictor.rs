@@ -56,8 +56,10 @@ impl Predictor {
             .map_init(Rasterizer::new, |r, s| {
                 let mut examples = Vec::new();
                 for (&agent_type, model) in &self.models {
-                    let rasterizer = model.backbone.is_some().then_some(&mut *r);
-                    examples.extend(build_examples(s, Some(agent_type), rasterizer).0);
+                    let pool = model.image_pool();
+                    let rasterizer = pool.is_some().then_some(&mut *r);
+                    let (built, _) = build_examples(s, Some(agent_type), rasterizer);
+                    examples.extend(built.into_iter().map(|e| e.pooled(pool.unwrap_or(1))));
                 }
                 examples
             })
