@@ -311,7 +311,7 @@ fn softmax2([a, b]: [f64; 2]) -> [f64; 2] {
     [ea / (ea + eb), eb / (ea + eb)]
 }
 
-fn has_gradient(gradient: Option<Tensor<2>>) -> bool {
+fn has_gradient(gradient: Option<Tensor<3>>) -> bool {
     gradient.is_some_and(|g| g.abs().sum().into_scalar::<f32>() > 0.0)
 }
 
@@ -336,33 +336,36 @@ fn trajectory_loss_reaches_only_the_winner_and_score_loss_every_scoring_head() {
     };
     let loss = |output: &ModelOutput| recoat_loss(output, &target, &LossConfig::new());
 
+    // The decoders' weights are stacked mode first: mode k's gradient is slice k.
+    let per_mode = |gradient: Option<Tensor<3>>| -> Vec<bool> {
+        let gradient = gradient.expect("a gradient");
+        (0..gradient.dims()[0])
+            .map(|k| {
+                let slice = gradient.clone().slice(s![k..k + 1, .., ..]);
+                slice.abs().sum().into_scalar::<f32>() > 0.0
+            })
+            .collect()
+    };
+    let decoder = &model.decoder;
     let trajectory_grads = loss(&output).trajectory.backward();
-    for (mode, decoder) in model.decoder.decoders.iter().enumerate() {
-        let regression = [
-            decoder.x_head.weight.grad(&trajectory_grads),
-            decoder.y_head.weight.grad(&trajectory_grads),
-        ];
-        for gradient in regression {
-            assert_eq!(has_gradient(gradient), mode == winner, "mode {mode}");
-        }
-        assert!(!has_gradient(
-            decoder.score_head.weight.grad(&trajectory_grads)
-        ));
-    }
+    let regression = per_mode(decoder.trajectory_heads.weight.grad(&trajectory_grads));
+    let expected: Vec<bool> = (0..6).map(|mode| mode == winner).collect();
+    assert_eq!(regression, expected, "only the winner's regression learns");
+    assert!(!has_gradient(
+        decoder.score_head.weight.grad(&trajectory_grads)
+    ));
 
     // Burn's tape is consumed by a backward pass: the same forward again for the second term.
     let score_grads = loss(&model.forward(data.input)).score.backward();
-    for (mode, decoder) in model.decoder.decoders.iter().enumerate() {
-        assert!(
-            has_gradient(decoder.score_head.weight.grad(&score_grads)),
-            "mode {mode}"
-        );
-        // The score reads its trajectory detached: no regression head learns from it.
-        assert!(
-            !has_gradient(decoder.x_head.weight.grad(&score_grads)),
-            "mode {mode}"
-        );
-    }
+    assert_eq!(
+        per_mode(decoder.score_head.weight.grad(&score_grads)),
+        vec![true; 6],
+        "every scoring head learns"
+    );
+    // The score reads its trajectory detached: no regression head learns from it.
+    assert!(!has_gradient(
+        decoder.trajectory_heads.weight.grad(&score_grads)
+    ));
 }
 
 #[test]

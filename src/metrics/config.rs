@@ -21,12 +21,14 @@ pub(crate) fn track_step(point: usize) -> usize {
 }
 
 /// Which `ClassifyTrack` rules bucket the trajectories for mAP (spec §3, §6).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Classifier {
     /// The rules since 2024-03, used by the current wheel and server.
     #[default]
+    #[serde(rename = "current")]
     Current,
     /// The rules of the 2021–2023 challenges, to reproduce their mAP numbers.
+    #[serde(rename = "2021")]
     V2021,
 }
 

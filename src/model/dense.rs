@@ -1,8 +1,10 @@
 //! The paper's dense layer (§III-E): a fully connected layer, ELU, then dropout.
 
-use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig};
+use burn::nn::{Dropout, DropoutConfig, Linear};
 use burn::prelude::*;
 use burn::tensor::activation::elu;
+
+use super::init;
 
 /// Configuration of a [`Dense`] layer.
 #[derive(Config, Debug, PartialEq)]
@@ -29,7 +31,7 @@ impl DenseConfig {
     /// Returns the initialised layer.
     pub fn init(&self, device: &Device) -> Dense {
         Dense {
-            linear: LinearConfig::new(self.d_input, self.d_output).init(device),
+            linear: init::dense(self.d_input, self.d_output, device),
             dropout: DropoutConfig::new(self.dropout).init(),
         }
     }

@@ -1,10 +1,12 @@
 //! Trajectory encoder (§III-C): a 1-D convolution over time, then an LSTM whose last hidden state
 //! is the agent's motion feature.
 
+use burn::nn::PaddingConfig1d;
 use burn::nn::conv::{Conv1d, Conv1dConfig};
-use burn::nn::{Lstm, LstmConfig, PaddingConfig1d};
 use burn::prelude::*;
 
+use super::init;
+use super::lstm::{Lstm, LstmConfig};
 use crate::features::STATE_DIM;
 
 /// Configuration of a [`TrajectoryEncoder`].
@@ -38,10 +40,12 @@ impl TrajectoryEncoderConfig {
     /// Returns the initialised encoder.
     pub fn init(&self, device: &Device) -> TrajectoryEncoder {
         TrajectoryEncoder {
-            conv: Conv1dConfig::new(self.state_dim + 1, self.conv_channels, self.kernel_size)
-                .with_padding(PaddingConfig1d::Same)
-                .init(device),
-            lstm: LstmConfig::new(self.conv_channels, self.d_output, true).init(device),
+            conv: init::conv1d(
+                Conv1dConfig::new(self.state_dim + 1, self.conv_channels, self.kernel_size)
+                    .with_padding(PaddingConfig1d::Same),
+                device,
+            ),
+            lstm: LstmConfig::new(self.conv_channels, self.d_output).init(device),
         }
     }
 }
@@ -58,7 +62,6 @@ impl TrajectoryEncoder {
         let mask = step_mask.unsqueeze_dim::<3>(2);
         let steps = Tensor::cat(vec![states * mask.clone(), mask], 2);
         let features = self.conv.forward(steps.swap_dims(1, 2)).swap_dims(1, 2);
-        let (_, state) = self.lstm.forward(features, None);
-        state.hidden
+        self.lstm.forward(features)
     }
 }

@@ -14,7 +14,9 @@ mod decoder;
 mod dense;
 mod device;
 mod encoder;
+pub mod init;
 mod loss;
+mod lstm;
 mod path;
 
 pub use attention::{DistanceAttention, DistanceAttentionConfig};
@@ -22,11 +24,12 @@ pub use backbone::{
     BackboneWeightsError, Block, BlockConfig, BlockKind, Downsample, ResNet, ResNetConfig, Stage,
     Stem, StemConfig,
 };
-pub use decoder::{MultiModalDecoder, MultiModalDecoderConfig, TrajectoryDecoder};
+pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderConfig};
 pub use dense::{Dense, DenseConfig};
 pub use device::{DeviceError, DeviceKind, autodiff_device, device};
 pub use encoder::{TrajectoryEncoder, TrajectoryEncoderConfig};
 pub use loss::{LossConfig, LossParts, LossTarget, recoat_loss};
+pub use lstm::{Lstm, LstmConfig};
 pub use path::{PathEncoder, PathEncoderConfig};
 
 use std::fmt::Write;
@@ -45,7 +48,8 @@ const HEADING: usize = 4;
 /// The network's inputs for a batch, all in the target's agent frame.
 #[derive(Clone, Debug)]
 pub struct ModelInput {
-    /// `[batch, 3, 240, 240]` RGB raster in `[0, 1]`.
+    /// `[batch, 3, 240 / pool, 240 / pool]` the raster, average-pooled by the stem's
+    /// `input_pool` and normalised with ImageNet's statistics (see [`crate::data::make_input`]).
     pub images: Tensor<4>,
     /// `[batch, 10, 5]` the target's (x, y, vx, vy, heading), oldest step first.
     pub history: Tensor<3>,
@@ -158,6 +162,13 @@ impl ReCoAtConfig {
             .with_use_paths(false)
     }
 
+    /// The average-pooling factor of the rasters the network reads, `None` without the image
+    /// encoder (no raster needed).
+    pub fn image_pool(&self) -> Option<usize> {
+        self.use_image
+            .then_some(self.backbone.stem.input_pool.max(1))
+    }
+
     /// Size of the concatenated features the decoder reads.
     pub fn d_features(&self) -> usize {
         let optional = [
@@ -218,6 +229,11 @@ pub struct ReCoAt {
 }
 
 impl ReCoAt {
+    /// The average-pooling factor of the rasters this network reads, `None` if it reads none.
+    pub fn image_pool(&self) -> Option<usize> {
+        self.backbone.as_ref().map(|b| b.stem.input_pool())
+    }
+
     /// # Shapes
     /// - `input`: see [`ModelInput`], batch `B`
     /// - output: trajectories `[B, modes, 16, 2]`, logits and probabilities `[B, modes]`
@@ -362,7 +378,12 @@ pub fn layer_table(config: &ReCoAtConfig, device: &Device) -> String {
         ));
     }
     let modes = decoder_config.num_modes;
-    let decoder_params: usize = model.decoder.decoders.iter().map(Module::num_params).sum();
+    let decoder = &model.decoder;
+    let decoder_params = decoder.regression.num_params()
+        + decoder.trajectory_heads.num_params()
+        + decoder.trajectory_encoder.num_params()
+        + decoder.score_layers.num_params()
+        + decoder.score_head.num_params();
     rows.push((
         format!("decoder.decoders (x{modes})"),
         format!("[B, {modes}, {FUTURE_POINTS}, 2] + [B, {modes}]"),

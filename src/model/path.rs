@@ -12,6 +12,8 @@ use burn::nn::conv::{Conv1d, Conv1dConfig};
 use burn::prelude::*;
 use burn::tensor::activation::elu;
 
+use super::init;
+
 /// Configuration of a [`PathEncoder`].
 #[derive(Config, Debug, PartialEq)]
 pub struct PathEncoderConfig {
@@ -37,9 +39,11 @@ impl PathEncoderConfig {
     /// Returns the initialised encoder.
     pub fn init(&self, device: &Device) -> PathEncoder {
         let conv = |d_in, d_out| {
-            Conv1dConfig::new(d_in, d_out, self.kernel_size)
-                .with_padding(PaddingConfig1d::Same)
-                .init(device)
+            init::conv1d(
+                Conv1dConfig::new(d_in, d_out, self.kernel_size)
+                    .with_padding(PaddingConfig1d::Same),
+                device,
+            )
         };
         PathEncoder {
             point_conv: conv(2, self.hidden_channels),
