@@ -129,12 +129,14 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
                 chunk_scenarios: 8,
                 workers: 0,
                 strict: false,
+                cache_budget_mib: 2048,
             },
             model: variant.model(),
             loss: LossConfig::new(),
             optimizer: OptimizerSection {
                 learning_rate: 1e-3,
                 lr_decay: 0.97,
+                lr_decay_steps: None,
                 beta_1: 0.9,
                 beta_2: 0.999,
                 epsilon: 1e-7,
@@ -148,6 +150,7 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
                 max_steps_per_epoch: None,
                 max_steps: None,
                 time_limit_s: Some(training_budget * share),
+                validation_classifier: Classifier::Current,
             },
         };
         let config_path =

@@ -37,12 +37,14 @@ fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
             chunk_scenarios: 4,
             workers: 0,
             strict: false,
+            cache_budget_mib: 2048,
         },
         model: ReCoAtConfig::tiny(),
         loss: LossConfig::new(),
         optimizer: OptimizerSection {
             learning_rate: 2e-3,
             lr_decay: 0.97,
+            lr_decay_steps: None,
             beta_1: 0.9,
             beta_2: 0.999,
             epsilon: 1e-7,
@@ -56,6 +58,7 @@ fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
             max_steps_per_epoch: Some(4),
             max_steps: None,
             time_limit_s: None,
+            validation_classifier: Default::default(),
         },
     }
 }
@@ -135,7 +138,9 @@ fn outputs(run: &TrainConfig, data: &Path) -> (Vec<f32>, Vec<f32>) {
         None,
         Some(&mut recoat::raster::Rasterizer::new()),
     );
-    let batch = recoat::data::make_batch(&examples, &device);
+    let pool = run.model.image_pool().unwrap_or(1);
+    let examples: Vec<_> = examples.into_iter().map(|e| e.pooled(pool)).collect();
+    let batch = recoat::data::make_batch(&examples.iter().collect::<Vec<_>>(), &device);
     let out = burn::module::Module::valid(&model).forward(batch.input);
     (
         out.trajectories.to_data().to_vec().unwrap(),

@@ -1,6 +1,7 @@
 //! The training config (TOML): validated before any work starts. Unknown or misspelt keys are
 //! errors that name the key, including inside the model section.
 
+use crate::metrics::Classifier;
 use crate::model::{DeviceKind, LossConfig, ReCoAtConfig};
 use crate::womd::AgentType;
 use serde::{Deserialize, Serialize};
@@ -35,6 +36,10 @@ pub struct DataSection {
     /// Threads building features and rasters (0 = one per core).
     #[serde(default)]
     pub workers: usize,
+    /// The training examples are built once and kept in memory when they take at most this
+    /// many MiB; above it they are streamed from the files every epoch.
+    #[serde(default = "default_cache_budget_mib")]
+    pub cache_budget_mib: usize,
     /// Stop at the first corrupt record instead of counting and skipping it.
     #[serde(default)]
     pub strict: bool,
@@ -44,8 +49,12 @@ pub struct DataSection {
 #[serde(deny_unknown_fields)]
 pub struct OptimizerSection {
     pub learning_rate: f64,
-    /// Learning-rate factor applied after every epoch.
+    /// Learning-rate factor applied after every epoch (or every `lr_decay_steps` steps).
     pub lr_decay: f64,
+    /// Apply `lr_decay` every this many steps instead of every epoch: for small data sets, whose
+    /// epochs are a few dozen steps (the paper's were 59,000).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lr_decay_steps: Option<usize>,
     #[serde(default = "default_beta_1")]
     pub beta_1: f64,
     #[serde(default = "default_beta_2")]
@@ -73,6 +82,10 @@ pub struct TrainingSection {
     /// Stop (with a checkpoint) after this many seconds of training.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_limit_s: Option<f64>,
+    /// The trajectory-type rules of the validation mAP that ranks `best/` (the paper's Table I
+    /// was scored under the 2021 rules).
+    #[serde(default)]
+    pub validation_classifier: Classifier,
 }
 
 fn default_shuffle_buffer() -> usize {
@@ -80,6 +93,9 @@ fn default_shuffle_buffer() -> usize {
 }
 fn default_chunk() -> usize {
     8
+}
+fn default_cache_budget_mib() -> usize {
+    2048
 }
 fn default_beta_1() -> f64 {
     0.9

@@ -6,7 +6,7 @@ use super::checkpoint::{self, CheckpointError, Progress};
 use super::nadam::NadamConfig;
 use super::schedule::ExponentialLrSchedule;
 use super::{Overrides, TrainConfig};
-use crate::data::{DataConfig, DataError, DataStats, EpochStream, make_batch, scan_counts};
+use crate::data::{DataConfig, DataError, DataStats, TrainingData, make_batch};
 use crate::metrics::{
     MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
 };
@@ -156,10 +156,6 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     let t = &config.training;
     let device = device(t.device).map_err(|e| TrainError::Device(e.to_string()))?;
     let train_device = autodiff_device(t.device).map_err(|e| TrainError::Device(e.to_string()))?;
-    let (scenarios, agents) = scan_counts(&config.data.train, config.data.agent_type)?;
-    let steps_per_epoch = (agents / t.batch_size)
-        .max(1)
-        .min(t.max_steps_per_epoch.unwrap_or(usize::MAX));
     if config.data.workers > 0 {
         // Only the first configuration of the global pool takes effect; later ones are ignored.
         let _ = rayon::ThreadPoolBuilder::new()
@@ -187,8 +183,9 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     }
     let schedule = ExponentialLrSchedule::new()
         .with_initial(config.optimizer.learning_rate)
-        .with_decay(config.optimizer.lr_decay);
-    let data = DataConfig {
+        .with_decay(config.optimizer.lr_decay)
+        .with_decay_steps(config.optimizer.lr_decay_steps);
+    let data_config = DataConfig {
         inputs: config.data.train.clone(),
         agent_type: config.data.agent_type,
         batch_size: t.batch_size,
@@ -196,15 +193,32 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         chunk_scenarios: config.data.chunk_scenarios,
         prefetch_batches: 4,
         strict: config.data.strict,
-        // With fewer agents than a batch, the one incomplete batch is the epoch.
-        drop_last: agents >= t.batch_size,
-        rasters: config.model.use_image,
+        drop_last: true,
+        image_pool: config.model.image_pool(),
+        cache_budget_bytes: config.data.cache_budget_mib.saturating_mul(1 << 20),
     };
+    let bar = crate::progress::bar(0, "building examples");
+    let data = TrainingData::prepare(&data_config, Some(&bar))?;
+    bar.finish_and_clear();
+    let agents = data.examples();
+    let steps_per_epoch = (agents / t.batch_size)
+        .max(1)
+        .min(t.max_steps_per_epoch.unwrap_or(usize::MAX));
     let interrupted = interrupt_flag();
     let started = Instant::now();
     let mut logs = Vec::new();
+    let held = match &data {
+        TrainingData::Cached(cache) => format!(
+            "held in memory ({:.0} MiB)",
+            cache.bytes() as f64 / (1 << 20) as f64
+        ),
+        TrainingData::Streamed { scenarios, .. } => format!(
+            "streamed from {scenarios} scenarios every epoch (over the {} MiB cache budget)",
+            config.data.cache_budget_mib
+        ),
+    };
     eprintln!(
-        "training {} model on {agents} agents from {scenarios} scenarios, {steps_per_epoch} steps per epoch",
+        "training {} model on {agents} agents, {held}, {steps_per_epoch} steps per epoch",
         config.data.agent_type.name()
     );
 
@@ -213,12 +227,12 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     };
     while progress.epoch < t.epochs && !progress.finished {
         let epoch = progress.epoch;
-        let lr = schedule.lr(epoch);
+        let mut lr = schedule.lr(epoch, progress.global_step);
         let bar = crate::progress::bar(steps_per_epoch as u64, "epoch");
         bar.set_message(format!("epoch {}/{}", epoch + 1, t.epochs));
         bar.set_position(progress.step_in_epoch as u64);
         let mut sums = LossSums::default();
-        let mut stream = EpochStream::start(&data, t.seed, epoch)?;
+        let mut stream = data.epoch(t.batch_size, t.seed, epoch)?;
         let mut waited = 0.0;
         let epoch_start = Instant::now();
         let mut stopped_early = false;
@@ -240,7 +254,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                     .wrapping_mul(1_000_003)
                     .wrapping_add(progress.global_step as u64),
             );
-            let batch = make_batch(&examples, &train_device);
+            let batch = make_batch(&examples.refs(), &train_device);
             let output = model.forward(batch.input);
             let loss = recoat_loss(&output, &batch.target, &config.loss);
             let total: f32 = loss.total.clone().into_scalar();
@@ -266,6 +280,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 source,
             })?;
             let grads = GradientsParams::from_grads(loss.total.backward(), &model);
+            lr = schedule.lr(epoch, progress.global_step);
             model = optimizer.step(lr, model, grads);
             batch_index += 1;
             progress.step_in_epoch = batch_index;
@@ -399,7 +414,10 @@ pub fn validate(
         device: device.clone(),
         batch_size: config.training.batch_size.max(32),
     };
-    let mut metrics = MetricsAccumulator::new(MetricsConfig::default());
+    let mut metrics = MetricsAccumulator::new(MetricsConfig {
+        classifier: config.training.validation_classifier,
+        ..MetricsConfig::default()
+    });
     let mut chunk = Vec::new();
     let mut flush = |chunk: &mut Vec<Scenario>| -> Result<(), TrainError> {
         let of_type: Vec<Scenario> = chunk

@@ -1,0 +1,71 @@
+//! A fixed number of tiny-model training steps, for profilers: instruction counts under
+//! `valgrind --tool=callgrind` do not depend on what else the machine runs, and callgrind's
+//! per-function table shows which operations take the step's time.
+//!
+//! `cargo bench -p recoat-benches --bench step_profile --no-run`, then
+//! `valgrind --tool=callgrind target/release/deps/step_profile-* [variant] [steps]` with variant
+//! one of full, no-image, no-interaction, no-paths, history-only (default full, 3 steps after
+//! one warm-up step).
+
+use burn::optim::GradientsParams;
+use recoat::data::{Example, build_examples, make_batch};
+use recoat::model::{DeviceKind, LossConfig, ReCoAtConfig, autodiff_device, recoat_loss};
+use recoat::raster::Rasterizer;
+use recoat::synth::generate_scenario;
+use recoat::train::nadam::NadamConfig;
+use recoat::womd::AgentType;
+use std::time::Instant;
+
+const BATCH: usize = 32;
+
+fn main() {
+    let mut args = std::env::args().skip(1).filter(|a| a != "--bench");
+    let variant = args.next().unwrap_or_else(|| "full".into());
+    let steps: usize = args.next().map_or(3, |s| s.parse().expect("steps"));
+    let tiny = ReCoAtConfig::tiny();
+    let config = match variant.as_str() {
+        "full" => tiny,
+        "no-image" => tiny.with_use_image(false),
+        "no-interaction" => tiny.with_use_interaction(false),
+        "no-paths" => tiny.with_use_paths(false),
+        "history-only" => tiny.history_only(),
+        other => panic!("unknown variant {other}"),
+    };
+    let mut rasterizer = Rasterizer::new();
+    let mut examples: Vec<Example> = Vec::new();
+    for index in 0.. {
+        let scenario = generate_scenario(5, index);
+        let rasterizer = config.use_image.then_some(&mut rasterizer);
+        examples.extend(build_examples(&scenario, Some(AgentType::Vehicle), rasterizer).0);
+        if examples.len() >= BATCH {
+            break;
+        }
+    }
+    examples.truncate(BATCH);
+    let pool = config.image_pool().unwrap_or(1);
+    let examples: Vec<Example> = examples.into_iter().map(|e| e.pooled(pool)).collect();
+    let examples: Vec<&Example> = examples.iter().collect();
+
+    let device = autodiff_device(DeviceKind::Cpu).unwrap();
+    let mut model = config.init(&device);
+    let mut optimizer = NadamConfig::new().init();
+    let loss_config = LossConfig::new();
+    let mut started = Instant::now();
+    for step in 0..=steps {
+        if step == 1 {
+            started = Instant::now();
+        }
+        let batch = make_batch(&examples, &device);
+        let output = model.forward(batch.input);
+        let loss = recoat_loss(&output, &batch.target, &loss_config).total;
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optimizer.step(1e-3, model, grads);
+        device.sync().unwrap();
+    }
+    let per_step = started.elapsed().as_secs_f64() / steps.max(1) as f64;
+    println!(
+        "{variant}: {:.1} ms per step, {:.0} samples/s",
+        per_step * 1e3,
+        BATCH as f64 / per_step
+    );
+}
