@@ -3,6 +3,7 @@
 
 pub mod baseline;
 pub mod eval;
+pub mod manifest;
 pub mod pictures;
 pub mod predictor;
 pub mod records;
