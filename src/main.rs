@@ -5,8 +5,10 @@ use clap::{Args, Parser, Subcommand};
 use recoat::metrics::Classifier;
 use recoat::model::DeviceKind;
 use recoat::predict::baseline::Baseline;
+use recoat::predict::manifest::{DefaultRuns, PredictManifest};
 use recoat::predict::submission::SubmissionMetadata;
-use std::path::PathBuf;
+use recoat::train::{BUILT_IN_CONFIGS, ConfigSource, Overrides, TrainConfig};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -20,7 +22,7 @@ struct Cli {
 enum Command {
     /// Count scenarios, tracks, tracks to predict, map features and signals in TFRecord files.
     Inspect {
-        /// TFRecord files, directories or glob patterns.
+        /// TFRecord files, directories or glob patterns (quote globs).
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
         /// Print one JSON object instead of the table.
@@ -29,25 +31,32 @@ enum Command {
     },
     /// Write synthetic WOMD-format scenarios (TFRecord shards of Scenario protos).
     Synth {
+        /// Directory for the shards, created if absent (the tiny config reads
+        /// data/synth/training and data/synth/validation).
         #[arg(long)]
         out: PathBuf,
+        /// Scenarios to write.
         #[arg(long, default_value_t = 100)]
         scenarios: usize,
+        /// Random seed: the same seed writes the same bytes.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// TFRecord files to spread the scenarios over.
         #[arg(long, default_value_t = 1)]
         shards: usize,
     },
     /// Draw the bird's-eye-view raster of every agent to predict as PNG.
     Render {
+        /// TFRecord files, directories or glob patterns (quote globs).
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
+        /// Directory for the PNG files, created if absent.
         #[arg(long)]
         out: PathBuf,
-        /// Only this scenario id.
+        /// Only this scenario id (default: every scenario).
         #[arg(long)]
         scenario: Option<String>,
-        /// Only this track id.
+        /// Only this track id (default: every agent to predict).
         #[arg(long)]
         agent: Option<i32>,
         /// Also write one contact sheet per scenario.
@@ -56,8 +65,14 @@ enum Command {
     },
     /// Print the layer table and parameter count of the model in a training config.
     Model {
+        /// Training config: a file, or a name looked up as `train --config` does.
         #[arg(long)]
         config: PathBuf,
+    },
+    /// List the built-in training configs, or print one to copy and edit.
+    Config {
+        #[command(subcommand)]
+        command: ConfigCommand,
     },
     /// Train a type-specific ReCoAt model.
     Train(TrainArgs),
@@ -71,37 +86,58 @@ enum Command {
         /// the submission given apart (`SUB --scenarios A B`).
         #[arg(long, required = true, num_args = 1..)]
         scenarios: Vec<PathBuf>,
+        /// The submission, given apart from --scenarios (default: the last --scenarios value).
         submission: Option<PathBuf>,
     },
     /// The whole pipeline on synthetic data: synth, train, predict, eval, report.
     Demo(DemoArgs),
 }
 
+#[derive(Subcommand)]
+enum ConfigCommand {
+    /// List the built-in configs (and those in ./configs/, which `--config NAME` finds first).
+    List,
+    /// Print a config's TOML, e.g. `recoat config show vehicle > my.toml`.
+    Show {
+        /// A config name (vehicle, pedestrian, cyclist, tiny) or file, found as `--config` is.
+        name: PathBuf,
+    },
+}
+
 #[derive(Args)]
 struct TrainArgs {
-    /// Training config (TOML).
+    /// Training config: a file, or a name (`vehicle`, `vehicle.toml`) looked up in ./configs/
+    /// and then among the built-in configs (`recoat config list`); required unless --resume.
     #[arg(long, required_unless_present = "resume")]
     config: Option<PathBuf>,
-    /// Continue the run in this output directory where it stopped.
+    /// Continue the run in this output directory where it stopped (default: a fresh run from
+    /// --config).
     #[arg(long, conflicts_with = "config")]
     resume: Option<PathBuf>,
+    /// Epochs to train (default: the config's `training.epochs`).
     #[arg(long)]
     epochs: Option<usize>,
+    /// Device to train on (default: the config's `training.device`).
     #[arg(long, value_enum)]
     device: Option<DeviceKind>,
+    /// Output directory for checkpoints and logs (default: the config's `training.out`, such as
+    /// runs/vehicle).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Agents per step (default: the config's `training.batch_size`).
     #[arg(long)]
     batch_size: Option<usize>,
+    /// Seed of the weights, the shuffling and the dropout (default: the config's
+    /// `training.seed`).
     #[arg(long)]
     seed: Option<u64>,
-    /// Stop each epoch after this many steps.
+    /// Stop each epoch after this many steps (default: the config's, else a full pass).
     #[arg(long)]
     max_steps_per_epoch: Option<usize>,
-    /// Stop after this many steps in all; `--resume` continues from there.
+    /// Stop after this many steps in all; `--resume` continues from there (default: no limit).
     #[arg(long)]
     max_steps: Option<usize>,
-    /// Stop after this many seconds of training (a checkpoint is written).
+    /// Stop after this many seconds of training, with a checkpoint (default: no limit).
     #[arg(long)]
     time_limit: Option<f64>,
     /// Make corrupt training records fatal instead of counting and skipping them.
@@ -111,31 +147,37 @@ struct TrainArgs {
 
 #[derive(Args)]
 struct PredictArgs {
+    /// Scenario TFRecord files, directories or glob patterns (quote globs).
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
-    /// Training output directories or checkpoint directories, one per agent type.
-    #[arg(long, num_args = 1.., conflicts_with = "baseline", required_unless_present = "baseline")]
+    /// Training output directories or checkpoint directories, one per agent type (default: those
+    /// of runs/vehicle, runs/pedestrian and runs/cyclist that exist; a type without one is an
+    /// error unless --fallback is given).
+    #[arg(long, num_args = 1.., conflicts_with = "baseline")]
     models: Vec<PathBuf>,
-    /// A physics baseline instead of models.
+    /// A physics baseline instead of models (default: models).
     #[arg(long, value_enum)]
     baseline: Option<Baseline>,
-    /// Agents whose type has no model get this baseline instead of an error.
+    /// Agents whose type has no model get this baseline instead of an error (default: none).
     #[arg(long, value_enum)]
     fallback: Option<Baseline>,
+    /// Device to predict on.
     #[arg(long, value_enum, default_value_t = DeviceKind::Cpu)]
     device: DeviceKind,
-    #[arg(long, default_value_t = 64)]
+    /// Agents per forward pass.
+    #[arg(long, default_value_t = 64, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
     batch_size: usize,
-    /// Predictions as JSON lines.
+    /// Predictions as JSON lines; the scenario files and models used are recorded beside it in
+    /// NAME.manifest.json, where `recoat eval` finds them.
     #[arg(long, default_value = "predictions.jsonl")]
     out: PathBuf,
-    /// Also write a MotionChallengeSubmission proto.
+    /// Also write a MotionChallengeSubmission proto to this file (default: none).
     #[arg(long)]
     submission: Option<PathBuf>,
-    /// Also write the .tar.gz archive the Waymo server takes.
+    /// Also write the .tar.gz archive the Waymo server takes (default: none).
     #[arg(long)]
     submission_tar: Option<PathBuf>,
-    /// Also draw one picture per agent with its predictions.
+    /// Also draw one picture per agent with its predictions in this directory (default: none).
     #[arg(long)]
     png: Option<PathBuf>,
     #[command(flatten)]
@@ -147,38 +189,52 @@ struct MetadataArgs {
     /// Submission: the e-mail address registered with Waymo.
     #[arg(long, default_value = "")]
     account: String,
+    /// Submission: the method's name.
     #[arg(long, default_value = "recoat")]
     method_name: String,
+    /// Submission: the authors, comma-separated (default: none).
     #[arg(long, value_delimiter = ',')]
     authors: Vec<String>,
+    /// Submission: the authors' affiliation.
     #[arg(long, default_value = "")]
     affiliation: String,
+    /// Submission: a description of the method.
     #[arg(
         long,
         default_value = "ReCoAt (Huang, Mo, Lv 2021), reimplemented in Rust with Burn"
     )]
     description: String,
+    /// Submission: a link to the method's paper or code.
     #[arg(long, default_value = "")]
     method_link: String,
+    /// Submission: the method uses the lidar data.
     #[arg(long)]
     uses_lidar: bool,
+    /// Submission: the method uses the camera data.
     #[arg(long)]
     uses_camera: bool,
+    /// Submission: the method uses public pretrained models.
     #[arg(long)]
     uses_public_model_pretraining: bool,
+    /// Submission: the public pretrained models, comma-separated (default: none).
     #[arg(long, value_delimiter = ',')]
     public_model_names: Vec<String>,
 }
 
 #[derive(Args)]
-#[command(group(clap::ArgGroup::new("predictions_source").required(true).args(["submission", "predictions"])))]
 struct EvalArgs {
-    #[arg(long, required = true, num_args = 1..)]
+    /// Scenario files, directories or globs that the predictions answer (default: the files
+    /// `recoat predict` recorded beside the predictions).
+    #[arg(long, num_args = 1..)]
     scenarios: Vec<PathBuf>,
-    #[arg(long)]
+    /// Score this MotionChallengeSubmission proto instead of --predictions (needs --scenarios;
+    /// default: none).
+    #[arg(long, requires = "scenarios", conflicts_with = "predictions")]
     submission: Option<PathBuf>,
-    #[arg(long)]
-    predictions: Option<PathBuf>,
+    /// Predictions as JSON lines, as `recoat predict` writes them.
+    #[arg(long, default_value = "predictions.jsonl")]
+    predictions: PathBuf,
+    /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
     /// Trajectory-type classifier for the mAP buckets.
@@ -197,14 +253,17 @@ enum ClassifierArg {
 
 #[derive(Args)]
 struct DemoArgs {
+    /// Directory for the data, runs, predictions and report.
     #[arg(long, default_value = "demo")]
     out: PathBuf,
-    /// Time budget for the whole demo.
+    /// Time budget for the whole demo, in minutes.
     #[arg(long, default_value_t = 8.0)]
     minutes: f64,
-    /// Scenarios to synthesise for training (validation gets a quarter as many).
+    /// Scenarios to synthesise for training; validation gets a quarter as many (default: as
+    /// many as the time budget allows).
     #[arg(long)]
     scenarios: Option<usize>,
+    /// Seed of the synthetic data and the training.
     #[arg(long, default_value_t = 7)]
     seed: u64,
 }
@@ -220,10 +279,27 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", one_line(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes on one line, each cause once: many errors repeat their source's
+/// message in their own ("FILE: CAUSE"), which `{:#}` would print twice.
+fn one_line(error: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string().replace('\n', " ");
+        if line.contains(text.trim()) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(text.trim());
+    }
+    line
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -272,29 +348,14 @@ fn run(cli: Cli) -> Result<()> {
             println!("{summary}");
         }
         Command::Model { config } => {
-            let config = recoat::train::TrainConfig::load(&config)?;
+            let (config, _) = TrainConfig::find(&config, &Overrides::default())?;
             let device = recoat::model::device(recoat::model::DeviceKind::Cpu)?;
             print!("{}", recoat::model::layer_table(&config.model, &device));
         }
+        Command::Config { command } => config(command)?,
         Command::Train(args) => train(args)?,
         Command::Predict(args) => predict(args)?,
-        Command::Eval(args) => {
-            let classifier = match args.classifier {
-                ClassifierArg::Current => Classifier::Current,
-                ClassifierArg::V2021 => Classifier::V2021,
-            };
-            let source = match (args.submission, args.predictions) {
-                (Some(s), _) => recoat::predict::eval::PredictionSource::Submission(s),
-                (None, Some(p)) => recoat::predict::eval::PredictionSource::Jsonl(p),
-                (None, None) => bail!("give --submission or --predictions"),
-            };
-            let report = recoat::predict::eval::evaluate(&args.scenarios, &source, classifier)?;
-            if args.json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!("{}", report.to_table());
-            }
-        }
+        Command::Eval(args) => eval(args)?,
         Command::ValidateSubmission {
             mut scenarios,
             submission,
@@ -324,7 +385,7 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn train(args: TrainArgs) -> Result<()> {
-    let overrides = recoat::train::Overrides {
+    let overrides = Overrides {
         epochs: args.epochs,
         device: args.device,
         out: args.out,
@@ -338,7 +399,9 @@ fn train(args: TrainArgs) -> Result<()> {
     let summary = match (args.config, args.resume) {
         (_, Some(dir)) => recoat::train::resume(&dir, &overrides),
         (Some(config), None) => {
-            let config = recoat::train::TrainConfig::load(&config)?.with_overrides(&overrides);
+            let (config, source) = TrainConfig::find(&config, &overrides)?;
+            config.check_inputs()?;
+            eprintln!("config: {source}");
             recoat::train::train(&config)
         }
         (None, None) => bail!("give --config or --resume"),
@@ -348,11 +411,49 @@ fn train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+fn config(command: ConfigCommand) -> Result<()> {
+    match command {
+        ConfigCommand::List => {
+            println!("built in (`--config NAME` uses one, `recoat config show NAME` prints it):");
+            for (name, text) in BUILT_IN_CONFIGS {
+                let config = TrainConfig::parse(text, Path::new(name))?;
+                println!("  {name:<11} {}", config.describe());
+            }
+            let files = recoat::train::local_configs();
+            if !files.is_empty() {
+                println!("in ./{}/ (found first):", recoat::train::LOCAL_CONFIG_DIR);
+            }
+            for path in files {
+                let described =
+                    TrainConfig::load(&path).map_or_else(|e| e.to_string(), |c| c.describe());
+                println!("  {} {described}", path.display());
+            }
+        }
+        ConfigCommand::Show { name } => {
+            let (source, text) = recoat::train::find_config(&name)?;
+            if let ConfigSource::File(path) = source {
+                eprintln!("config: {}", path.display());
+            }
+            print!("{text}");
+        }
+    }
+    Ok(())
+}
+
 fn predict(args: PredictArgs) -> Result<()> {
+    let models = if args.models.is_empty() && args.baseline.is_none() {
+        let runs = DefaultRuns::find(Path::new(""), args.fallback)?;
+        eprintln!("{}", runs.describe(args.fallback));
+        runs.found
+    } else {
+        args.models
+    };
+    PredictManifest::remove_beside(&args.out)?;
+    let manifest = PredictManifest::new(&args.inputs, &models, args.baseline, args.fallback)?;
     let m = args.meta;
     let options = recoat::predict::PredictOptions {
         inputs: args.inputs,
-        models: args.models,
+        models,
         baseline: args.baseline,
         fallback: args.fallback,
         device: args.device,
@@ -375,7 +476,67 @@ fn predict(args: PredictArgs) -> Result<()> {
             num_model_parameters: String::new(),
         },
     };
-    let summary = recoat::predict::run(&options)?;
+    let mut summary = recoat::predict::run(&options)?;
+    summary.written.push(manifest.write_beside(&options.jsonl)?);
     println!("{summary}");
     Ok(())
+}
+
+fn eval(args: EvalArgs) -> Result<()> {
+    use recoat::predict::eval::PredictionSource;
+    let classifier = match args.classifier {
+        ClassifierArg::Current => Classifier::Current,
+        ClassifierArg::V2021 => Classifier::V2021,
+    };
+    let (source, scored) = match args.submission {
+        Some(s) => (PredictionSource::Submission(s.clone()), s),
+        None => (
+            PredictionSource::Jsonl(args.predictions.clone()),
+            args.predictions,
+        ),
+    };
+    let (scenarios, recorded_in) = match args.scenarios.is_empty() {
+        true => {
+            let manifest = PredictManifest::read_beside(&scored)?;
+            let path = PredictManifest::path_beside(&scored);
+            (manifest.scenario_files, Some(path))
+        }
+        false => (args.scenarios, None),
+    };
+    let from = recorded_in.map_or(String::new(), |p| format!(" (listed in {})", shown(&p)));
+    eprintln!(
+        "scoring {} against {}{from}",
+        shown(&scored),
+        shown_list(&scenarios)
+    );
+    let report = recoat::predict::eval::evaluate(&scenarios, &source, classifier)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", report.to_table());
+    }
+    Ok(())
+}
+
+/// A path relative to the working directory where it lies below it.
+fn shown(path: &Path) -> String {
+    let cwd = std::env::current_dir().unwrap_or_default();
+    path.strip_prefix(&cwd)
+        .unwrap_or(path)
+        .display()
+        .to_string()
+}
+
+/// Up to three paths and a count of the rest.
+fn shown_list(paths: &[PathBuf]) -> String {
+    let mut text = paths
+        .iter()
+        .take(3)
+        .map(|p| shown(p))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if paths.len() > 3 {
+        text.push_str(&format!(" and {} more", paths.len() - 3));
+    }
+    text
 }

@@ -7,6 +7,7 @@ mod run;
 pub mod schedule;
 
 pub use config::{
-    ConfigError, DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection,
+    BUILT_IN_CONFIGS, ConfigError, ConfigSource, DataSection, LOCAL_CONFIG_DIR, OptimizerSection,
+    Overrides, TrainConfig, TrainingSection, find_config, local_configs,
 };
 pub use run::{EpochLog, TrainError, TrainSummary, resume, train, type_average, validate};

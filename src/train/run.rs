@@ -124,6 +124,7 @@ fn interrupt_flag() -> Arc<AtomicBool> {
 
 /// Starts a fresh run.
 pub fn train(config: &TrainConfig) -> Result<TrainSummary, TrainError> {
+    config.validate()?;
     let out = config.training.out.clone();
     if out.join(checkpoint::LAST).exists() {
         return Err(TrainError::Io {
@@ -146,7 +147,7 @@ pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainEr
     let config = config.with_overrides(&Overrides {
         out: Some(dir.to_owned()),
         ..overrides.clone()
-    });
+    })?;
     checkpoint::write_config(dir, &config)?;
     let last = dir.join(checkpoint::LAST);
     run(&config, Some(last))
