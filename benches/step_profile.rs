@@ -4,8 +4,8 @@
 //!
 //! `cargo bench -p recoat-benches --bench step_profile --no-run`, then
 //! `valgrind --tool=callgrind target/release/deps/step_profile-* [variant] [steps]` with variant
-//! one of full, no-image, no-interaction, no-paths, history-only (default full, 3 steps after
-//! one warm-up step).
+//! one of full, no-image, no-interaction, no-paths, history-only (of the tiny configuration) or a
+//! training config file (`.toml`, its model); default full, 3 steps after one warm-up step.
 
 use burn::optim::GradientsParams;
 use recoat::data::{Example, build_examples, make_batch};
@@ -29,6 +29,11 @@ fn main() {
         "no-interaction" => tiny.with_use_interaction(false),
         "no-paths" => tiny.with_use_paths(false),
         "history-only" => tiny.history_only(),
+        path if path.ends_with(".toml") => {
+            recoat::train::TrainConfig::load(std::path::Path::new(path))
+                .expect("a training config")
+                .model
+        }
         other => panic!("unknown variant {other}"),
     };
     let mut rasterizer = Rasterizer::new();

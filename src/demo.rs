@@ -193,6 +193,7 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
             submission: None,
             submission_tar: None,
             png: (method == "recoat").then(|| pictures.clone()),
+            blank_rasters: false,
             metadata: SubmissionMetadata::default(),
         };
         predict(&options).map_err(|e| fail("prediction")(e.to_string()))?;

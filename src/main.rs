@@ -180,6 +180,10 @@ struct PredictArgs {
     /// Also draw one picture per agent with its predictions in this directory (default: none).
     #[arg(long)]
     png: Option<PathBuf>,
+    /// Give the models an empty raster instead of the scene's: the context ablation, which
+    /// measures what the raster contributes (default: off).
+    #[arg(long)]
+    blank_rasters: bool,
     #[command(flatten)]
     meta: MetadataArgs,
 }
@@ -462,6 +466,7 @@ fn predict(args: PredictArgs) -> Result<()> {
         submission: args.submission,
         submission_tar: args.submission_tar,
         png: args.png,
+        blank_rasters: args.blank_rasters,
         metadata: SubmissionMetadata {
             account_name: m.account,
             method_name: m.method_name,

@@ -6,7 +6,7 @@ use super::AgentPrediction;
 use super::baseline::Baseline;
 use crate::data::{Example, build_examples, make_input};
 use crate::model::{ModelOutput, ReCoAt};
-use crate::raster::Rasterizer;
+use crate::raster::{Rasterizer, blank};
 use crate::womd::{AgentType, Scenario};
 use burn::tensor::Device;
 use rayon::prelude::*;
@@ -19,6 +19,9 @@ pub struct Predictor {
     /// Leave out agents that can be neither modelled nor handled by the fallback, instead of
     /// failing (validation scores only what the model can predict).
     pub skip_unpredictable: bool,
+    /// Give the models empty rasters (only the background), not the scene's: the context
+    /// ablation.
+    pub blank_rasters: bool,
     pub device: Device,
     pub batch_size: usize,
 }
@@ -59,7 +62,13 @@ impl Predictor {
                     let pool = model.image_pool();
                     let rasterizer = pool.is_some().then_some(&mut *r);
                     let (built, _) = build_examples(s, Some(agent_type), rasterizer);
-                    examples.extend(built.into_iter().map(|e| e.pooled(pool.unwrap_or(1))));
+                    examples.extend(built.into_iter().map(|e| {
+                        let mut e = e.pooled(pool.unwrap_or(1));
+                        if self.blank_rasters {
+                            blank(&mut e.image);
+                        }
+                        e
+                    }));
                 }
                 examples
             })

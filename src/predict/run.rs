@@ -27,6 +27,8 @@ pub struct PredictOptions {
     pub submission: Option<PathBuf>,
     pub submission_tar: Option<PathBuf>,
     pub png: Option<PathBuf>,
+    /// Models see empty rasters (the context ablation).
+    pub blank_rasters: bool,
     pub metadata: SubmissionMetadata,
 }
 
@@ -103,6 +105,7 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
         models,
         fallback: options.baseline.or(options.fallback),
         skip_unpredictable: false,
+        blank_rasters: options.blank_rasters,
         device,
         batch_size: options.batch_size,
     };

@@ -14,6 +14,14 @@ use crate::features::polyline::{Bounds, usable_point};
 use crate::womd::{AgentType, SignalColor};
 use tiny_skia::{Color, ColorU8, FillRule, Paint, Path, PathBuilder, Pixmap, Stroke, Transform};
 
+/// Paints an RGB raster (any size) in the background colour only: a scene without anything in it.
+pub fn blank(rgb: &mut [u8]) {
+    let background = palette::BACKGROUND;
+    for pixel in rgb.chunks_exact_mut(3) {
+        pixel.copy_from_slice(&[background.red(), background.green(), background.blue()]);
+    }
+}
+
 /// The colours of the paper's rasters (section III-B).
 pub mod palette {
     use tiny_skia::ColorU8;

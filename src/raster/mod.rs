@@ -15,7 +15,7 @@ mod render;
 mod tests;
 mod view;
 
-pub use draw::{Rasterizer, agent_color, palette};
+pub use draw::{Rasterizer, agent_color, blank, palette};
 pub use geometry::{AgentShape, BIKE_LANE_WIDTH_M, DEFAULT_LANE_WIDTH_M, SceneGeometry, Shape};
 pub use image::{
     GLYPH_PX, copy_rgb, draw_text, encode_png, rgb_to_pixmap, save_pixmap_png, save_png, to_png,

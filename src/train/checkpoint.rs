@@ -29,6 +29,9 @@ pub struct Progress {
     /// Best validation mAP so far.
     pub best_map: Option<f64>,
     pub finished: bool,
+    /// Wall-clock seconds spent in the run so far (training and validation, all sessions).
+    #[serde(default)]
+    pub elapsed_s: f64,
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -69,6 +69,8 @@ pub struct EpochLog {
     pub samples_per_s: f64,
     /// Share of step time the model spent waiting for data.
     pub data_wait_share: f64,
+    /// Wall-clock seconds of the run at the end of this epoch's validation (all sessions).
+    pub elapsed_s: f64,
     pub validation: Option<MetricValues>,
     pub corrupt_records: usize,
 }
@@ -207,6 +209,10 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         .min(t.max_steps_per_epoch.unwrap_or(usize::MAX));
     let interrupted = interrupt_flag();
     let started = Instant::now();
+    let clock = RunClock {
+        session: started,
+        before: progress.elapsed_s,
+    };
     let mut logs = Vec::new();
     let held = match &data {
         TrainingData::Cached(cache) => format!(
@@ -314,6 +320,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 .is_some_and(|limit| started.elapsed().as_secs_f64() >= limit);
         if stopped_early && !out_of_time {
             // Interrupted or out of steps: keep the place within the epoch for --resume.
+            progress.elapsed_s = clock.now();
             save_last(&model, &optimizer, &progress)?;
             return Ok(TrainSummary {
                 out: t.out.clone(),
@@ -333,6 +340,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             waited,
             &stats,
             out_of_time,
+            &clock,
         )?;
         save_last(&model, &optimizer, &progress)?;
         append_log(&t.out, &log)?;
@@ -360,6 +368,7 @@ fn finish_epoch(
     waited: f64,
     stats: &DataStats,
     last: bool,
+    clock: &RunClock,
 ) -> Result<EpochLog, TrainError> {
     let elapsed = epoch_start.elapsed().as_secs_f64().max(1e-9);
     let validation = if config.data.validation.is_empty() {
@@ -371,6 +380,7 @@ fn finish_epoch(
     progress.epoch += 1;
     progress.step_in_epoch = 0;
     progress.finished = last;
+    progress.elapsed_s = clock.now();
     if let Some(v) = &validation
         && progress.best_map.is_none_or(|best| v.map > best)
     {
@@ -395,6 +405,7 @@ fn finish_epoch(
         train_score_loss: sums.score / sums.steps.max(1) as f64,
         samples_per_s: sums.samples as f64 / elapsed,
         data_wait_share: waited / elapsed,
+        elapsed_s: progress.elapsed_s,
         validation,
         corrupt_records: stats.corrupt_records.len(),
     })
@@ -412,6 +423,7 @@ pub fn validate(
         models: BTreeMap::from([(agent_type, model.clone())]),
         fallback: None,
         skip_unpredictable: true,
+        blank_rasters: false,
         device: device.clone(),
         batch_size: config.training.batch_size.max(32),
     };
@@ -470,6 +482,18 @@ pub fn type_average(report: &MetricsReport, agent_type: AgentType) -> MetricValu
         overlap_rate: mean(|v| v.overlap_rate),
         map: mean(|v| v.map),
         soft_map: mean(|v| v.soft_map),
+    }
+}
+
+/// The run's wall clock across sessions: what earlier sessions spent, plus this one.
+struct RunClock {
+    session: Instant,
+    before: f64,
+}
+
+impl RunClock {
+    fn now(&self) -> f64 {
+        self.before + self.session.elapsed().as_secs_f64()
     }
 }
 
