@@ -1,7 +1,12 @@
 //! Compiles `proto/` with prost-build, parsed by protox (pure Rust: no system `protoc`).
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let files = ["scenario.proto", "map.proto", "motion_submission.proto"];
+    let files = [
+        "scenario.proto",
+        "map.proto",
+        "motion_submission.proto",
+        "example.proto",
+    ];
     for file in files {
         println!("cargo:rerun-if-changed=proto/{file}");
     }

@@ -1,9 +1,12 @@
 //! WOMD reading and writing: TFRecord framing, the prost types generated from `proto/`, and the
-//! compact typed [`Scenario`] view every later stage works on. Knows nothing of tensors or images.
+//! compact typed [`Scenario`] view every later stage works on. Reads both WOMD formats, told
+//! apart per record: Scenario protos (`scenario/` files) and tf.Examples (`tf_example/` files).
+//! Knows nothing of tensors or images.
 
 pub mod inputs;
 pub mod scenario;
 pub mod stats;
+pub mod tf_example;
 pub mod tfrecord;
 
 pub use inputs::expand_inputs;
@@ -27,9 +30,9 @@ pub enum WomdError {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{path}: {source}")]
+    #[error("{path}: {source}{}", formats_hint(source))]
     Record { path: PathBuf, source: RecordError },
-    #[error("{path}: record {index} (byte offset {offset}): not a Scenario proto: {reason}")]
+    #[error("{path}: record {index} (byte offset {offset}): {reason}")]
     Decode {
         path: PathBuf,
         index: u64,
@@ -44,6 +47,36 @@ pub enum WomdError {
     Pattern { pattern: String, reason: String },
 }
 
+/// What recoat reads, for errors about files that are neither.
+pub const FORMATS_READ: &str = "recoat reads TFRecord files of WOMD Scenario protos (scenario/) \
+    or of WOMD tf.Examples (tf_example/)";
+
+/// The formats hint for a file whose first record is not TFRecord framing at all.
+fn formats_hint(error: &RecordError) -> String {
+    use tfrecord::RecordErrorKind::{Length, LengthCrc, Truncated};
+    let not_a_tfrecord = matches!(error.kind, LengthCrc | Length(_) | Truncated("header"));
+    if error.index == 0 && not_a_tfrecord {
+        format!("; {FORMATS_READ}")
+    } else {
+        String::new()
+    }
+}
+
+/// Decodes one record of either WOMD format: a `Scenario` proto, else a tf.Example.
+pub fn decode_record(payload: &[u8]) -> Result<Scenario, String> {
+    let scenario_error = match Scenario::decode(payload) {
+        Ok(scenario) => return Ok(scenario),
+        Err(reason) => reason,
+    };
+    match tf_example::decode(payload) {
+        Ok(Some(scenario)) => Ok(scenario),
+        Ok(None) => Err(format!(
+            "not a Scenario proto ({scenario_error}) nor a WOMD tf.Example; {FORMATS_READ}"
+        )),
+        Err(reason) => Err(format!("WOMD tf.Example: {reason}")),
+    }
+}
+
 /// One scenario read from a file, with where it came from.
 #[derive(Debug, Clone)]
 pub struct ScenarioRecord {
@@ -53,7 +86,7 @@ pub struct ScenarioRecord {
     pub scenario: Scenario,
 }
 
-/// Streams the scenarios of one TFRecord file, decoding each record as a `Scenario` proto. A
+/// Streams the scenarios of one TFRecord file, decoding each record with [`decode_record`]. A
 /// file without any record is an error (an empty shard is always a mistake in WOMD data).
 pub struct ScenarioReader {
     path: PathBuf,
@@ -93,7 +126,7 @@ impl Iterator for ScenarioReader {
             }
         };
         Some(
-            Scenario::decode(&payload)
+            decode_record(&payload)
                 .map(|scenario| ScenarioRecord {
                     path: self.path.clone(),
                     index,

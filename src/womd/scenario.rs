@@ -136,7 +136,7 @@ pub enum LaneType {
 }
 
 impl LaneType {
-    fn from_raw(raw: i32) -> Self {
+    pub fn from_raw(raw: i32) -> Self {
         match raw {
             0 => Self::Undefined,
             1 => Self::Freeway,
@@ -226,7 +226,7 @@ pub enum RoadEdgeType {
 }
 
 impl RoadEdgeType {
-    fn from_raw(raw: i32) -> Self {
+    pub fn from_raw(raw: i32) -> Self {
         match raw {
             0 => Self::Unknown,
             1 => Self::Boundary,
