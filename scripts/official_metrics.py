@@ -9,13 +9,17 @@ outside the repository:
 
 Usage:
 
-    official_metrics.py --predictions predictions.jsonl scenarios.tfrecord [more.tfrecord ...]
+    official_metrics.py [--joint] --predictions predictions.jsonl scenarios.tfrecord [more ...]
 
 The predictions file has one JSON object per predicted object:
 {"scenario_id": str, "track_id": int, "trajectories": [K][16][2] global (x, y) at 2 Hz for track
-steps 15, 20, ..., 90, "probabilities": [K]}; other keys are ignored. Every object must have the
-same K. Scenarios without predictions are skipped. All scenarios go to one op call (one batch
-row each), so the metrics aggregate over all of them.
+steps 15, 20, ..., 90, "probabilities": [K]}; other keys are ignored. With --joint (interaction
+predictions, as `recoat predict --joint` writes them) it has one JSON object per scenario:
+{"scenario_id": str, "track_ids": [N] ints, "trajectories": [K][N][16][2], "probabilities": [K]},
+fed to the op as one group of N agents (prediction_trajectory [B, 1, K, N, 16, 2]), which is
+how the op scores joint predictions. Every group must have the same K (and N). Scenarios without
+predictions are skipped. All scenarios go to one op call (one batch row each), so the metrics
+aggregate over all of them.
 
 Prints JSON {"VEHICLE_5": {"min_ade", "min_fde", "miss_rate", "overlap_rate", "map"}, ...} in the
 op's breakdown order; -1 where no object of a type was predicted. (The op does not return soft
@@ -64,8 +68,8 @@ def read_scenarios(paths):
             yield scenario_pb2.Scenario.FromString(record.numpy())
 
 
-def read_predictions(path):
-    """Returns {scenario_id: [(track_id, trajectories [K,16,2], probabilities [K])]}, file order."""
+def read_predictions(path, joint):
+    """Returns {scenario_id: [(track_ids (N,), trajectories [K,N,16,2], probabilities [K])]}."""
     by_scenario = collections.defaultdict(list)
     with open(path) as f:
         for line_number, line in enumerate(f, 1):
@@ -74,20 +78,26 @@ def read_predictions(path):
             p = json.loads(line)
             trajectories = np.asarray(p["trajectories"], dtype=np.float32)
             probabilities = np.asarray(p["probabilities"], dtype=np.float32)
-            if trajectories.ndim != 3 or trajectories.shape[1:] != (NUM_POINTS, 2):
-                sys.exit(f"{path}:{line_number}: trajectories must be [K][{NUM_POINTS}][2]")
+            if joint:
+                track_ids = tuple(int(t) for t in p["track_ids"])
+            else:
+                track_ids = (int(p["track_id"]),)
+                trajectories = trajectories[:, None] if trajectories.ndim == 3 else trajectories
+            if trajectories.ndim != 4 or trajectories.shape[1:] != (len(track_ids), NUM_POINTS, 2):
+                shape = f"[K][{len(track_ids)}][{NUM_POINTS}][2]" if joint else f"[K][{NUM_POINTS}][2]"
+                sys.exit(f"{path}:{line_number}: trajectories must be {shape}")
             if probabilities.shape != (trajectories.shape[0],):
                 sys.exit(f"{path}:{line_number}: need one probability per trajectory")
-            by_scenario[p["scenario_id"]].append((int(p["track_id"]), trajectories, probabilities))
+            by_scenario[p["scenario_id"]].append((track_ids, trajectories, probabilities))
     return by_scenario
 
 
 def build_inputs(scenarios, predictions):
     """The op's padded tensors, one batch row per scenario (spec §5 of waymo_motion_metrics.md)."""
-    modes = {t.shape[0] for objects in predictions.values() for _, t, _ in objects}
-    if len(modes) != 1:
-        sys.exit(f"every object needs the same number of trajectories, found {sorted(modes)}")
-    (k,) = modes
+    shapes = {t.shape[:2] for groups in predictions.values() for _, t, _ in groups}
+    if len(shapes) != 1:
+        sys.exit(f"every group needs the same number of trajectories and agents, found {sorted(shapes)}")
+    ((k, n),) = shapes
     batch = len(scenarios)
     agents = max(len(s.tracks) for s in scenarios)
     groups = max(len(predictions[s.scenario_id]) for s in scenarios)
@@ -96,10 +106,10 @@ def build_inputs(scenarios, predictions):
     gt_valid = np.zeros([batch, agents, NUM_STEPS], bool)
     object_type = np.zeros([batch, agents], np.int64)
     object_id = np.zeros([batch, agents], np.int64)
-    trajectory = np.zeros([batch, groups, k, 1, NUM_POINTS, 2], np.float32)
+    trajectory = np.zeros([batch, groups, k, n, NUM_POINTS, 2], np.float32)
     score = np.zeros([batch, groups, k], np.float32)
-    gt_indices = np.zeros([batch, groups, 1], np.int64)
-    gt_indices_mask = np.zeros([batch, groups, 1], bool)
+    gt_indices = np.zeros([batch, groups, n], np.int64)
+    gt_indices_mask = np.zeros([batch, groups, n], bool)
 
     for b, scenario in enumerate(scenarios):
         index_of_id = {}
@@ -112,13 +122,14 @@ def build_inputs(scenarios, predictions):
             for t, s in enumerate(track.states):
                 gt[b, a, t] = [s.center_x, s.center_y, s.length, s.width, s.heading, s.velocity_x, s.velocity_y]
                 gt_valid[b, a, t] = s.valid
-        for m, (track_id, trajectories, probabilities) in enumerate(predictions[scenario.scenario_id]):
-            if track_id not in index_of_id:
-                sys.exit(f"scenario {scenario.scenario_id}: no track {track_id}")
-            trajectory[b, m, :, 0] = trajectories
+        for m, (track_ids, trajectories, probabilities) in enumerate(predictions[scenario.scenario_id]):
+            for j, track_id in enumerate(track_ids):
+                if track_id not in index_of_id:
+                    sys.exit(f"scenario {scenario.scenario_id}: no track {track_id}")
+                gt_indices[b, m, j] = index_of_id[track_id]
+                gt_indices_mask[b, m, j] = True
+            trajectory[b, m] = trajectories
             score[b, m] = probabilities
-            gt_indices[b, m, 0] = index_of_id[track_id]
-            gt_indices_mask[b, m, 0] = True
     scenario_ids = np.array([s.scenario_id for s in scenarios], dtype=object)
     return dict(
         prediction_trajectory=trajectory,
@@ -136,10 +147,11 @@ def build_inputs(scenarios, predictions):
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--predictions", required=True, help="predictions JSONL")
+    parser.add_argument("--joint", action="store_true", help="joint (interaction) predictions, one line per scenario")
     parser.add_argument("scenarios", nargs="+", help="Scenario TFRecord files")
     args = parser.parse_args()
 
-    predictions = read_predictions(args.predictions)
+    predictions = read_predictions(args.predictions, args.joint)
     scenarios = [s for s in read_scenarios(args.scenarios) if s.scenario_id in predictions]
     unknown = set(predictions) - {s.scenario_id for s in scenarios}
     if unknown:

@@ -1,14 +1,15 @@
 //! The Waymo motion metrics on hand-built scenarios, one rule or edge case of
-//! `shared/spec/waymo_motion_metrics.md` per test, on the real sample scenarios, and (ignored,
-//! needs the official op) against `scripts/official_metrics.py`.
+//! `shared/spec/waymo_motion_metrics.md` per test (marginal, then joint), on the real sample
+//! scenarios, and (ignored, needs the official op) against `scripts/official_metrics.py`.
 
 use recoat::metrics::{
-    Classifier, MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
-    ObjectPrediction, PREDICTION_POINTS, ScenarioPrediction, ScoredTrajectory, TrajectoryType,
-    classify_track,
+    Classifier, JointPrediction, JointTrajectory, MetricValues, MetricsAccumulator, MetricsConfig,
+    MetricsError, MetricsReport, ObjectPrediction, PREDICTION_POINTS, ScenarioPrediction,
+    ScoredTrajectory, TrajectoryType, classify_track, interacting_pair,
 };
 use recoat::womd::{AgentType, ObjectState, RequiredPrediction, Scenario, ScenarioReader, Track};
 use std::f32::consts::{FRAC_PI_2, PI};
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
 const STEPS: usize = 91;
@@ -930,6 +931,276 @@ fn merged_shards_equal_one_pass() {
     assert!(left.merge(&other).is_err());
 }
 
+/// A scenario whose objects of interest (the interacting pair) are its first two tracks.
+fn interaction(id: &str, tracks: Vec<Track>) -> Scenario {
+    let mut s = scenario(id, tracks, &[0, 1]);
+    s.objects_of_interest = vec![s.tracks[0].id, s.tracks[1].id];
+    s
+}
+
+/// A joint prediction of the pair: per mode, the first and second track's points.
+fn joint(s: &Scenario, modes: Vec<([Vec<[f32; 2]>; 2], f32)>) -> JointPrediction {
+    JointPrediction {
+        scenario_id: s.id.clone(),
+        object_ids: vec![s.tracks[0].id, s.tracks[1].id],
+        modes: modes
+            .into_iter()
+            .map(|(trajectories, confidence)| JointTrajectory {
+                trajectories: trajectories.into(),
+                confidence,
+            })
+            .collect(),
+    }
+}
+
+fn joint_report(pairs: &[(&Scenario, &JointPrediction)]) -> MetricsReport {
+    let mut accumulator = MetricsAccumulator::new(MetricsConfig::default());
+    for (scenario, prediction) in pairs {
+        accumulator.add_joint(scenario, prediction).unwrap();
+    }
+    accumulator.finish()
+}
+
+/// The pair's ground truth as its only mode.
+fn perfect_joint(s: &Scenario) -> JointPrediction {
+    joint(s, vec![([0, 1].map(|i| gt_points(&s.tracks[i])), 1.0)])
+}
+
+#[test]
+fn a_joint_group_is_scored_under_its_highest_priority_member_type() {
+    // GetObjectTypePriority: UNSET < OTHER < VEHICLE < PEDESTRIAN < CYCLIST.
+    let member = |id, agent_type| moving(id, agent_type, [0.0, 30.0 * id as f64], 0.0, 1.0);
+    let cases = [
+        (AgentType::Vehicle, AgentType::Vehicle, "VEHICLE"),
+        (AgentType::Vehicle, AgentType::Pedestrian, "PEDESTRIAN"),
+        (AgentType::Cyclist, AgentType::Vehicle, "CYCLIST"),
+        (AgentType::Pedestrian, AgentType::Cyclist, "CYCLIST"),
+        (AgentType::Other, AgentType::Vehicle, "VEHICLE"),
+    ];
+    for (a, b, expected) in cases {
+        let s = interaction("s", vec![member(1, a), member(2, b)]);
+        let r = joint_report(&[(&s, &perfect_joint(&s))]);
+        for (name, values) in &r.breakdown {
+            let scored = name.starts_with(&format!("{expected}_"));
+            assert_eq!(
+                *values != MetricValues::ABSENT,
+                scored,
+                "{a:?}+{b:?}: {name}"
+            );
+        }
+        assert_eq!(at(&r, &format!("{expected}_15")).map, 1.0);
+    }
+}
+
+#[test]
+fn a_joint_mode_matches_only_if_both_members_do_and_its_error_is_their_mean() {
+    // Two vehicles at 12.5 m/s (scale 1), 100 m apart; at step 5 a miss is > 1 m lateral.
+    let s = interaction(
+        "s",
+        vec![vehicle(1, [0.0, 0.0], 12.5), vehicle(2, [0.0, 100.0], 12.5)],
+    );
+    let [a, b] = [0, 1].map(|i| gt_points(&s.tracks[i]));
+    let off = |points: &[[f32; 2]], dy| shifted(points, 0.0, dy);
+    let one_member_off = vec![
+        ([a.clone(), off(&b, 1.5)], 0.6),
+        ([off(&a, 1.5), b.clone()], 0.4),
+    ];
+    let r = joint_report(&[(&s, &joint(&s, one_member_off.clone()))]);
+    let v5 = at(&r, "VEHICLE_5");
+    assert_eq!(v5.miss_rate, 1.0, "every mode misses one member");
+    assert_close(v5.min_ade, 0.75);
+    assert_close(v5.min_fde, 0.75);
+    assert_eq!((v5.map, v5.overlap_rate), (0.0, 0.0));
+    assert_eq!(
+        at(&r, "VEHICLE_15").miss_rate,
+        0.0,
+        "1.5 m is within 3 m at 8 s"
+    );
+    // Marginally, each member has a mode that hits.
+    let marginal = prediction(
+        &s,
+        vec![
+            object(&s.tracks[0], vec![(a.clone(), 0.6), (off(&a, 1.5), 0.4)]),
+            object(&s.tracks[1], vec![(off(&b, 1.5), 0.6), (b.clone(), 0.4)]),
+        ],
+    );
+    assert_eq!(at(&report(&s, &marginal), "VEHICLE_5").miss_rate, 0.0);
+
+    // A third mode with both members 0.5 m off hits: samples 0.6 FP, 0.4 FP, 0.1 TP.
+    let mut modes = one_member_off;
+    modes.push(([off(&a, 0.5), off(&b, -0.5)], 0.1));
+    let v5 = at(&joint_report(&[(&s, &joint(&s, modes))]), "VEHICLE_5").clone();
+    assert_eq!(v5.miss_rate, 0.0);
+    assert_close(v5.min_ade, 0.5);
+    assert_close(v5.map, 1.0 / 3.0);
+}
+
+#[test]
+fn a_joint_member_without_valid_ground_truth_leaves_the_mode_undefined() {
+    let mut s = interaction(
+        "s",
+        vec![vehicle(1, [0.0, 0.0], 12.5), vehicle(2, [0.0, 100.0], 12.5)],
+    );
+    s.tracks[1].states[track_step(5)].valid = false;
+    let half_a_metre_off = [0, 1].map(|i| shifted(&gt_points(&s.tracks[i]), 0.0, 0.5));
+    let r = joint_report(&[(&s, &joint(&s, vec![(half_a_metre_off, 1.0)]))]);
+    let v5 = at(&r, "VEHICLE_5");
+    // No FDE, miss or mAP sample at step 5; the ADE skips member 2's invalid point only.
+    assert_eq!((v5.min_fde, v5.miss_rate, v5.map), (0.0, 0.0, 0.0));
+    assert_close(v5.min_ade, 0.5);
+    let v9 = at(&r, "VEHICLE_9");
+    assert_close(v9.min_fde, 0.5);
+    assert_eq!((v9.miss_rate, v9.map), (0.0, 1.0));
+    // Undefined outranks a miss: member 1 50 m off still gives no miss sample (the op measures
+    // every member before thresholding; a short-circuit would count a miss, rate 1).
+    let first_off = [
+        shifted(&gt_points(&s.tracks[0]), 0.0, 50.0),
+        gt_points(&s.tracks[1]),
+    ];
+    let r = joint_report(&[(&s, &joint(&s, vec![(first_off, 1.0)]))]);
+    assert_eq!(at(&r, "VEHICLE_5").miss_rate, 0.0);
+    assert_eq!(at(&r, "VEHICLE_9").miss_rate, 1.0);
+}
+
+#[test]
+fn a_member_on_its_partners_path_overlaps_its_partner() {
+    // Parallel vehicles 10 m apart: their ground-truth boxes never meet.
+    let s = interaction(
+        "s",
+        vec![vehicle(1, [0.0, 0.0], 12.5), vehicle(2, [0.0, 10.0], 12.5)],
+    );
+    let [a, b] = [0, 1].map(|i| gt_points(&s.tracks[i]));
+    let overlap = |modes| at(&joint_report(&[(&s, &joint(&s, modes))]), "VEHICLE_15").overlap_rate;
+    assert_eq!(overlap(vec![([a.clone(), b.clone()], 1.0)]), 0.0);
+    // Member 1 predicted on member 2's path: its box meets member 2's ground truth.
+    assert_eq!(overlap(vec![([b.clone(), b.clone()], 1.0)]), 1.0);
+    // Only the most confident joint mode is tested.
+    assert_eq!(
+        overlap(vec![([b.clone(), b.clone()], 0.4), ([a, b], 0.6)]),
+        0.0
+    );
+}
+
+/// `track` moved sideways by `dy` at every step.
+fn offset(mut track: Track, dy: f64) -> Track {
+    for state in &mut track.states {
+        state.y += dy;
+    }
+    track
+}
+
+#[test]
+fn joint_map_buckets_by_the_trajectory_type_priority() {
+    // GetTrajectoryTypePriority ranks STRAIGHT_LEFT (3) over STRAIGHT_RIGHT (2), the reverse of
+    // the enum order. Group 1 pairs a straight-left with a straight-right vehicle and hits at
+    // 0.9; group 2 misses at 0.8 and hits at 0.5. In one bucket: 0.9 TP, 0.8 FP, 0.5 TP of 2,
+    // AP = 1 · 1/2 + 2/3 · 1/2 = 5/6; in two buckets: (1 + 1/2) / 2 = 3/4.
+    let left = |id, dy| offset(turning_vehicle(id, [80.0, 10.0], 0.2, 12.5), dy);
+    let right = |id, dy| offset(turning_vehicle(id, [80.0, -10.0], -0.2, 12.5), dy);
+    let class = |t: &Track| classify_track(t, Classifier::Current);
+    assert_eq!(class(&left(1, 0.0)), Some(TrajectoryType::StraightLeft));
+    assert_eq!(class(&right(1, 0.0)), Some(TrajectoryType::StraightRight));
+    let group_1 = interaction("g1", vec![left(1, 0.0), right(2, 100.0)]);
+    let hits = |s: &Scenario| [0, 1].map(|i| gt_points(&s.tracks[i]));
+    let misses = |s: &Scenario| hits(s).map(|p| shifted(&p, 0.0, 50.0));
+    let p1 = joint(&group_1, vec![(hits(&group_1), 0.9)]);
+    let map_with = |group_2: &Scenario| {
+        let p2 = joint(group_2, vec![(misses(group_2), 0.8), (hits(group_2), 0.5)]);
+        at(
+            &joint_report(&[(&group_1, &p1), (group_2, &p2)]),
+            "VEHICLE_15",
+        )
+        .map
+    };
+    assert_close(
+        map_with(&interaction("g2", vec![left(1, 0.0), left(2, 100.0)])),
+        5.0 / 6.0,
+    );
+    assert_close(
+        map_with(&interaction("g2", vec![right(1, 0.0), right(2, 100.0)])),
+        0.75,
+    );
+}
+
+#[test]
+fn joint_predictions_must_be_for_the_interacting_pair() {
+    let tracks = || {
+        vec![
+            vehicle(1, [0.0, 0.0], 5.0),
+            vehicle(2, [0.0, 50.0], 5.0),
+            vehicle(3, [0.0, 100.0], 5.0),
+        ]
+    };
+    let s = interaction("s", tracks());
+    assert_eq!(interacting_pair(&s), Some([0, 1]));
+    let mut reversed = s.clone();
+    reversed.objects_of_interest.reverse();
+    assert_eq!(interacting_pair(&reversed), Some([1, 0]));
+    let good = perfect_joint(&s);
+    let mut accumulator = MetricsAccumulator::new(MetricsConfig::default());
+    let mut not_a_pair = Vec::new();
+    for objects in [vec![1], vec![1, 2, 3], vec![1, 1], vec![1, 99], vec![]] {
+        let mut other = s.clone();
+        other.objects_of_interest = objects;
+        assert_eq!(
+            interacting_pair(&other),
+            None,
+            "{:?}",
+            other.objects_of_interest
+        );
+        not_a_pair.push(other);
+    }
+    for other in &not_a_pair {
+        assert!(matches!(
+            accumulator.add_joint(other, &good),
+            Err(MetricsError::NotInteractive { .. })
+        ));
+    }
+    let mut wrong_objects = good.clone();
+    wrong_objects.object_ids = vec![1, 3];
+    let mut twice = good.clone();
+    twice.object_ids = vec![1, 1];
+    for bad in [wrong_objects, twice] {
+        let err = accumulator.add_joint(&s, &bad).unwrap_err();
+        assert!(matches!(err, MetricsError::JointObjects { .. }), "{err}");
+    }
+    let mut one_member = good.clone();
+    one_member.modes[0].trajectories.pop();
+    assert!(matches!(
+        accumulator.add_joint(&s, &one_member),
+        Err(MetricsError::JointMode {
+            index: 0,
+            found: 1,
+            expected: 2,
+            ..
+        })
+    ));
+    let mut short = good.clone();
+    short.modes[0].trajectories[1].pop();
+    let err = accumulator.add_joint(&s, &short).unwrap_err();
+    assert!(
+        matches!(err, MetricsError::TrajectoryLength { object_id: 2, .. }),
+        "{err}"
+    );
+    let mut no_modes = good.clone();
+    no_modes.modes.clear();
+    assert!(accumulator.add_joint(&s, &no_modes).is_err());
+    let mut elsewhere = good;
+    elsewhere.scenario_id = "other".into();
+    assert!(matches!(
+        accumulator.add_joint(&s, &elsewhere),
+        Err(MetricsError::ScenarioMismatch { .. })
+    ));
+    assert!(
+        accumulator
+            .finish()
+            .breakdown
+            .values()
+            .all(|v| *v == MetricValues::ABSENT),
+        "nothing was added"
+    );
+}
+
 fn shared_data() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/womd")
 }
@@ -1050,30 +1321,6 @@ impl Random {
 /// first 6 count, but all 8 normalise the overlap mode's confidence).
 fn random_predictions(scenarios: &[Scenario], seed: u64) -> Vec<ScenarioPrediction> {
     let mut random = Random(0x9e37_79b9_7f4a_7c15 ^ (seed + 1).wrapping_mul(0xbf58_476d_1ce4_e5b9));
-    let spreads = [0.3, 1.0, 2.0, 4.0, 8.0, 16.0, 3.0, 0.5];
-    let modes = if seed % 4 == 1 { 8 } else { 6 };
-    let mode = |gt: &[[f32; 2]], spread: f64, random: &mut Random| {
-        let drift = [random.normal() * spread, random.normal() * spread];
-        let points = gt
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let f = (i + 1) as f64 / PREDICTION_POINTS as f64;
-                let noise = [
-                    random.normal() * spread * 0.1,
-                    random.normal() * spread * 0.1,
-                ];
-                [0, 1].map(|axis| (f64::from(p[axis]) + drift[axis] * f + noise[axis]) as f32)
-            })
-            .collect();
-        let confidence = match seed {
-            0 => 0.0,
-            s if s % 3 == 0 => (random.uniform() * 10.0).round() as f32 / 10.0,
-            s if s % 5 == 2 => (random.uniform() * 1.5 - 0.5) as f32,
-            _ => random.uniform() as f32,
-        };
-        (points, confidence)
-    };
     scenarios
         .iter()
         .map(|scenario| {
@@ -1082,14 +1329,90 @@ fn random_predictions(scenarios: &[Scenario], seed: u64) -> Vec<ScenarioPredicti
                 .map(|(_, track)| {
                     let gt = held_ground_truth(track);
                     let skill = 2.0 * random.normal().exp();
-                    let modes = spreads[..modes]
+                    let modes = MODE_SPREADS[..random_modes(seed)]
                         .iter()
-                        .map(|&spread| mode(&gt, spread * skill, &mut random))
+                        .map(|&spread| {
+                            let points = noisy_points(&gt, spread * skill, &mut random);
+                            (points, random_confidence(seed, &mut random))
+                        })
                         .collect();
                     object(track, modes)
                 })
                 .collect();
             prediction(scenario, objects)
+        })
+        .collect()
+}
+
+/// The spread of each random mode, in units of an object's skill.
+const MODE_SPREADS: [f64; 8] = [0.3, 1.0, 2.0, 4.0, 8.0, 16.0, 3.0, 0.5];
+
+/// Modes per object: 8 for seeds 1, 5, …, else 6.
+fn random_modes(seed: u64) -> usize {
+    if seed % 4 == 1 { 8 } else { 6 }
+}
+
+/// `gt` with a drift growing over the horizon and some jitter, both of size `spread`.
+fn noisy_points(gt: &[[f32; 2]], spread: f64, random: &mut Random) -> Vec<[f32; 2]> {
+    let drift = [random.normal() * spread, random.normal() * spread];
+    gt.iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let f = (i + 1) as f64 / PREDICTION_POINTS as f64;
+            let noise = [
+                random.normal() * spread * 0.1,
+                random.normal() * spread * 0.1,
+            ];
+            [0, 1].map(|axis| (f64::from(p[axis]) + drift[axis] * f + noise[axis]) as f32)
+        })
+        .collect()
+}
+
+/// A mode's confidence: all zero for seed 0, tenths (ties) for every third seed, possibly
+/// negative for seeds 2, 7, …, else uniform in [0, 1).
+fn random_confidence(seed: u64, random: &mut Random) -> f32 {
+    match seed {
+        0 => 0.0,
+        s if s % 3 == 0 => (random.uniform() * 10.0).round() as f32 / 10.0,
+        s if s % 5 == 2 => (random.uniform() * 1.5 - 0.5) as f32,
+        _ => random.uniform() as f32,
+    }
+}
+
+/// Random joint modes for every interaction scenario, built like [`random_predictions`] per
+/// member. In seeds 2, 5, 8, … every third mode puts each member on its partner's path, so the
+/// most confident mode sometimes overlaps the partner (the op's partner rule).
+fn random_joint_predictions(scenarios: &[Scenario], seed: u64) -> Vec<(Scenario, JointPrediction)> {
+    let mut random = Random(0x2545_f491_4f6c_dd1d ^ (seed + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    scenarios
+        .iter()
+        .filter_map(|scenario| Some((scenario, interacting_pair(scenario)?)))
+        .map(|(scenario, pair)| {
+            let gt = pair.map(|i| held_ground_truth(&scenario.tracks[i]));
+            let skill = [(); 2].map(|_| 2.0 * random.normal().exp());
+            let modes = MODE_SPREADS[..random_modes(seed)]
+                .iter()
+                .enumerate()
+                .map(|(k, &spread)| {
+                    let swapped = seed % 3 == 2 && k % 3 == 0;
+                    let trajectories = (0..2)
+                        .map(|m| {
+                            let path = &gt[if swapped { 1 - m } else { m }];
+                            noisy_points(path, spread * skill[m], &mut random)
+                        })
+                        .collect();
+                    JointTrajectory {
+                        trajectories,
+                        confidence: random_confidence(seed, &mut random),
+                    }
+                })
+                .collect();
+            let prediction = JointPrediction {
+                scenario_id: scenario.id.clone(),
+                object_ids: pair.map(|i| scenario.tracks[i].id).to_vec(),
+                modes,
+            };
+            (scenario.clone(), prediction)
         })
         .collect()
 }
@@ -1111,18 +1434,81 @@ fn write_jsonl(path: &Path, scenarios: &[Scenario], predictions: &[ScenarioPredi
     std::fs::write(path, lines).unwrap();
 }
 
-/// Set RECOAT_OFFICIAL_PYTHON to a python with `waymo-open-dataset-tf-2-12-0==1.6.7`.
-#[test]
-#[ignore = "needs the official op: RECOAT_OFFICIAL_PYTHON=/work/venv-waymo/bin/python"]
-fn matches_the_official_op_on_real_scenarios() {
+fn write_joint_jsonl(path: &Path, predictions: &[(Scenario, JointPrediction)]) {
+    let mut lines = String::new();
+    for (_, p) in predictions {
+        let line = serde_json::json!({
+            "scenario_id": p.scenario_id,
+            "track_ids": p.object_ids,
+            "trajectories": p.modes.iter().map(|m| &m.trajectories).collect::<Vec<_>>(),
+            "probabilities": p.modes.iter().map(|m| m.confidence).collect::<Vec<_>>(),
+        });
+        lines.push_str(&line.to_string());
+        lines.push('\n');
+    }
+    std::fs::write(path, lines).unwrap();
+}
+
+/// The official op's report (`scripts/official_metrics.py`) of a predictions file.
+fn official_report(
+    python: &OsStr,
+    jsonl: &Path,
+    files: &[PathBuf],
+    joint: bool,
+) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/official_metrics.py");
+    let output = std::process::Command::new(python)
+        .arg(&script)
+        .args(joint.then_some("--joint"))
+        .arg("--predictions")
+        .arg(jsonl)
+        .args(files)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
+/// Asserts every breakdown's five op metrics agree to 1e-5; returns the largest difference.
+fn compare_with_official(ours: &MetricsReport, official: &serde_json::Value, seed: u64) -> f64 {
+    let mut max_difference = 0.0f64;
+    for (name, values) in &ours.breakdown {
+        let theirs = &official[name];
+        for (metric, value) in [
+            ("min_ade", values.min_ade),
+            ("min_fde", values.min_fde),
+            ("miss_rate", values.miss_rate),
+            ("overlap_rate", values.overlap_rate),
+            ("map", values.map),
+        ] {
+            let expected = theirs[metric]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{name}.{metric} in {official}"));
+            let difference = (value - expected).abs();
+            max_difference = max_difference.max(difference);
+            assert!(
+                difference <= 1e-5,
+                "seed {seed}: {name}.{metric}: ours {value}, official {expected}"
+            );
+        }
+    }
+    max_difference
+}
+
+/// The Scenario-proto files of the shared data (the tf.Example sample is not one), or `None`
+/// (with the reason printed) when the official op or the data is not there.
+fn official_setup() -> Option<(std::ffi::OsString, Vec<PathBuf>)> {
     let Some(python) = std::env::var_os("RECOAT_OFFICIAL_PYTHON") else {
         eprintln!("skipping: RECOAT_OFFICIAL_PYTHON is not set");
-        return;
+        return None;
     };
     let mut files: Vec<PathBuf> = std::fs::read_dir(shared_data())
         .map(|dir| dir.map(|e| e.unwrap().path()).collect())
         .unwrap_or_default();
-    // motion_data_one_example.tfrecord holds tf.Examples, not Scenario protos.
     files.retain(|p| {
         p.extension().is_some_and(|e| e == "tfrecord")
             && !p.ends_with("motion_data_one_example.tfrecord")
@@ -1130,53 +1516,31 @@ fn matches_the_official_op_on_real_scenarios() {
     files.sort();
     if files.is_empty() {
         eprintln!("skipping: no scenario files in {}", shared_data().display());
-        return;
+        return None;
     }
+    Some((python, files))
+}
+
+/// Set RECOAT_OFFICIAL_PYTHON to a python with `waymo-open-dataset-tf-2-12-0==1.6.7`.
+#[test]
+#[ignore = "needs the official op: RECOAT_OFFICIAL_PYTHON=/work/venv-waymo/bin/python"]
+fn matches_the_official_op_on_real_scenarios() {
+    let Some((python, files)) = official_setup() else {
+        return;
+    };
     let scenarios: Vec<Scenario> = files.iter().flat_map(|f| read_scenarios(f)).collect();
     let objects: usize = scenarios.iter().map(|s| s.tracks_to_predict.len()).sum();
     let dir = tempfile::tempdir().unwrap();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/official_metrics.py");
     let mut max_difference = 0.0f64;
     for seed in 0..12 {
         let predictions = random_predictions(&scenarios, seed);
         let jsonl = dir.path().join(format!("predictions_{seed}.jsonl"));
         write_jsonl(&jsonl, &scenarios, &predictions);
-        let output = std::process::Command::new(&python)
-            .arg(&script)
-            .arg("--predictions")
-            .arg(&jsonl)
-            .args(&files)
-            .output()
-            .unwrap();
-        assert!(
-            output.status.success(),
-            "{}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-        let official: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        let official = official_report(&python, &jsonl, &files, false);
         let pairs: Vec<(&Scenario, &ScenarioPrediction)> =
             scenarios.iter().zip(&predictions).collect();
         let ours = report_with(MetricsConfig::default(), &pairs);
-        for (name, values) in &ours.breakdown {
-            let theirs = &official[name];
-            for (metric, value) in [
-                ("min_ade", values.min_ade),
-                ("min_fde", values.min_fde),
-                ("miss_rate", values.miss_rate),
-                ("overlap_rate", values.overlap_rate),
-                ("map", values.map),
-            ] {
-                let expected = theirs[metric]
-                    .as_f64()
-                    .unwrap_or_else(|| panic!("{name}.{metric} in {official}"));
-                let difference = (value - expected).abs();
-                max_difference = max_difference.max(difference);
-                assert!(
-                    difference <= 1e-5,
-                    "seed {seed}: {name}.{metric}: ours {value}, official {expected}"
-                );
-            }
-        }
+        max_difference = max_difference.max(compare_with_official(&ours, &official, seed));
         if seed == 1 {
             println!("seed 1:\n{}", ours.to_table());
         }
@@ -1185,4 +1549,44 @@ fn matches_the_official_op_on_real_scenarios() {
         "{} scenarios, {objects} objects, 12 seeds: max difference {max_difference:e}",
         scenarios.len()
     );
+}
+
+/// The joint mode: random joint predictions of every interaction scenario of the shared data,
+/// the tf.Example sample included (converted, and written as a Scenario proto for the script).
+#[test]
+#[ignore = "needs the official op: RECOAT_OFFICIAL_PYTHON=/work/venv-waymo/bin/python"]
+fn matches_the_official_op_jointly_on_real_interaction_scenarios() {
+    let Some((python, mut files)) = official_setup() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let example = shared_data().join("motion_data_one_example.tfrecord");
+    if example.exists() {
+        let converted = dir.path().join("converted_example.tfrecord");
+        let mut writer = recoat::womd::TfRecordWriter::new(Vec::new());
+        for scenario in read_scenarios(&example) {
+            writer.write_record(&scenario.encode()).unwrap();
+        }
+        std::fs::write(&converted, writer.into_inner()).unwrap();
+        files.push(converted);
+    }
+    let scenarios: Vec<Scenario> = files.iter().flat_map(|f| read_scenarios(f)).collect();
+    let mut max_difference = 0.0f64;
+    let mut groups = 0;
+    for seed in 0..12 {
+        let predictions = random_joint_predictions(&scenarios, seed);
+        groups = predictions.len();
+        let jsonl = dir.path().join(format!("joint_{seed}.jsonl"));
+        write_joint_jsonl(&jsonl, &predictions);
+        let official = official_report(&python, &jsonl, &files, true);
+        let pairs: Vec<(&Scenario, &JointPrediction)> =
+            predictions.iter().map(|(s, p)| (s, p)).collect();
+        let ours = joint_report(&pairs);
+        max_difference = max_difference.max(compare_with_official(&ours, &official, seed));
+        if seed == 2 {
+            println!("seed 2:\n{}", ours.to_table());
+        }
+    }
+    assert!(groups >= 3, "{groups} interaction scenarios");
+    println!("{groups} interaction scenarios, 12 seeds: max difference {max_difference:e}");
 }

@@ -4,7 +4,8 @@
 use super::MetricsError;
 use super::classify::TrajectoryType;
 use super::config::MetricsConfig;
-use super::object::{GroupContribution, evaluate};
+use super::joint::{JointPrediction, validate_joint};
+use super::object::{Group, GroupContribution, evaluate};
 use super::precision::PrecisionSamples;
 use super::prediction::{ScenarioPrediction, validate};
 use super::report::{MetricValues, MetricsReport};
@@ -127,6 +128,25 @@ impl MetricsAccumulator {
     ) -> Result<(), MetricsError> {
         self.config.validate()?;
         let groups = validate(scenario, prediction)?;
+        self.add_groups(scenario, &groups);
+        Ok(())
+    }
+
+    /// Adds one interaction scenario's joint prediction, scored as one group (its pair); on
+    /// error nothing is added. Marginal and joint predictions may share an accumulator, though
+    /// the challenges score them apart.
+    pub fn add_joint(
+        &mut self,
+        scenario: &Scenario,
+        prediction: &JointPrediction,
+    ) -> Result<(), MetricsError> {
+        self.config.validate()?;
+        let group = validate_joint(scenario, prediction)?;
+        self.add_groups(scenario, &[group]);
+        Ok(())
+    }
+
+    fn add_groups(&mut self, scenario: &Scenario, groups: &[Group]) {
         let contributions: Vec<GroupContribution> = groups
             .iter()
             .map(|group| evaluate(&self.config, scenario, group))
@@ -153,7 +173,6 @@ impl MetricsAccumulator {
                 }
             }
         }
-        Ok(())
     }
 
     /// Adds everything another accumulator has seen, as if its scenarios had been added here

@@ -11,6 +11,7 @@
 //! - `config`: the challenge configuration and step arithmetic.
 //! - `prediction`: the input types and their validation against the scenario.
 //! - `object`: what one predicted object adds (ADE/FDE, matches, overlap, mAP samples).
+//! - `joint`: joint predictions of an interacting pair, scored as one group.
 //! - `classify`, `geometry`, `precision`: trajectory types, box overlap, VOC AP.
 //! - `accumulator`, `report`: streaming aggregation and the report.
 //!
@@ -21,6 +22,7 @@ mod classify;
 mod config;
 mod geometry;
 mod ground_truth;
+mod joint;
 mod object;
 mod precision;
 mod prediction;
@@ -29,6 +31,7 @@ mod report;
 pub use accumulator::MetricsAccumulator;
 pub use classify::{TrajectoryType, classify_track};
 pub use config::{Classifier, MetricsConfig, PREDICTION_POINTS, StepConfig};
+pub use joint::{JointPrediction, JointTrajectory, interacting_pair};
 pub use prediction::{ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
 pub use report::{MetricValues, MetricsReport};
 
@@ -68,6 +71,30 @@ pub enum MetricsError {
         scenario_id: String,
         missing: Vec<i32>,
         extra: Vec<i32>,
+    },
+    #[error(
+        "scenario {scenario_id}: not an interaction scenario (objects_of_interest {objects_of_interest:?} is not a pair of its tracks)"
+    )]
+    NotInteractive {
+        scenario_id: String,
+        objects_of_interest: Vec<i32>,
+    },
+    #[error(
+        "scenario {scenario_id}: the joint prediction is for objects {predicted:?}, the interacting pair is {required:?}"
+    )]
+    JointObjects {
+        scenario_id: String,
+        required: Vec<i32>,
+        predicted: Vec<i32>,
+    },
+    #[error(
+        "scenario {scenario_id}: joint mode {index} has {found} trajectories for {expected} objects"
+    )]
+    JointMode {
+        scenario_id: String,
+        index: usize,
+        found: usize,
+        expected: usize,
     },
     #[error("scenario {scenario_id}: object {object_id} is predicted more than once")]
     DuplicateObject { scenario_id: String, object_id: i32 },

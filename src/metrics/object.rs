@@ -188,7 +188,9 @@ fn member_matches(
     )
 }
 
-/// A joint mode matches when every member does; undefined if any member is.
+/// A joint mode matches when every member does; undefined if any member is, even after a
+/// member that misses (`IsTruePositive` measures every member before it thresholds any; checked
+/// against the op's joint mode).
 fn mode_matches(
     config: &MetricsConfig,
     step: &StepConfig,
@@ -199,7 +201,7 @@ fn mode_matches(
         .iter()
         .zip(&mode.points)
         .map(|(track, points)| member_matches(config, step, track, points))
-        .try_fold(true, |all, m| Some(all && m?))
+        .try_fold(true, |all, m| Some(m? && all))
 }
 
 /// Miss rate sample: 0 at the first defined match in submission order, 1 if the defined modes

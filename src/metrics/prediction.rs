@@ -38,24 +38,8 @@ pub(crate) fn validate<'a>(
     scenario: &'a Scenario,
     prediction: &'a ScenarioPrediction,
 ) -> Result<Vec<Group<'a>>, MetricsError> {
+    check_scenario(scenario, &prediction.scenario_id)?;
     let scenario_id = &scenario.id;
-    if prediction.scenario_id != *scenario_id {
-        return Err(MetricsError::ScenarioMismatch {
-            scenario_id: scenario_id.clone(),
-            predicted_id: prediction.scenario_id.clone(),
-        });
-    }
-    if let Some(track) = scenario
-        .tracks
-        .iter()
-        .find(|t| t.states.len() != TRACK_STEPS)
-    {
-        return Err(MetricsError::TrackSize {
-            scenario_id: scenario_id.clone(),
-            object_id: track.id,
-            found: track.states.len(),
-        });
-    }
     // `ids_to_tracks`: a later track with the same id replaces an earlier one, as in the C++ map.
     let mut required: BTreeMap<i32, &Track> = BTreeMap::new();
     for required_track in &scenario.tracks_to_predict {
@@ -117,41 +101,80 @@ pub(crate) fn validate<'a>(
         .collect()
 }
 
+/// The checks of the scenario itself: the predictions are for it, and every track (not only
+/// the predicted ones: the overlap rate reads all of them) has 91 states.
+pub(crate) fn check_scenario(scenario: &Scenario, predicted_id: &str) -> Result<(), MetricsError> {
+    if predicted_id != scenario.id {
+        return Err(MetricsError::ScenarioMismatch {
+            scenario_id: scenario.id.clone(),
+            predicted_id: predicted_id.to_owned(),
+        });
+    }
+    if let Some(track) = scenario
+        .tracks
+        .iter()
+        .find(|t| t.states.len() != TRACK_STEPS)
+    {
+        return Err(MetricsError::TrackSize {
+            scenario_id: scenario.id.clone(),
+            object_id: track.id,
+            found: track.states.len(),
+        });
+    }
+    Ok(())
+}
+
 fn validate_trajectories(scenario_id: &str, object: &ObjectPrediction) -> Result<(), MetricsError> {
-    let object_id = object.object_id;
     // The op would leave the object's id out and then fail on the id set; say what is wrong.
     if object.trajectories.is_empty() {
         return Err(MetricsError::NoTrajectories {
             scenario_id: scenario_id.to_owned(),
-            object_id,
+            object_id: object.object_id,
         });
     }
     for (index, trajectory) in object.trajectories.iter().enumerate() {
-        let non_finite = |value: String| MetricsError::NonFinite {
+        check_trajectory(
+            scenario_id,
+            object.object_id,
+            index,
+            &trajectory.points,
+            trajectory.confidence,
+        )?;
+    }
+    Ok(())
+}
+
+/// One trajectory (mode `index` of `object_id`): 16 finite points and a finite confidence.
+pub(crate) fn check_trajectory(
+    scenario_id: &str,
+    object_id: i32,
+    index: usize,
+    points: &[[f32; 2]],
+    confidence: f32,
+) -> Result<(), MetricsError> {
+    let non_finite = |value: String| MetricsError::NonFinite {
+        scenario_id: scenario_id.to_owned(),
+        object_id,
+        index,
+        value,
+    };
+    if points.len() != PREDICTION_POINTS {
+        return Err(MetricsError::TrajectoryLength {
             scenario_id: scenario_id.to_owned(),
             object_id,
             index,
-            value,
-        };
-        if trajectory.points.len() != PREDICTION_POINTS {
-            return Err(MetricsError::TrajectoryLength {
-                scenario_id: scenario_id.to_owned(),
-                object_id,
-                index,
-                found: trajectory.points.len(),
-            });
-        }
-        if !trajectory.confidence.is_finite() {
-            return Err(non_finite(format!("confidence {}", trajectory.confidence)));
-        }
-        if let Some((point, [x, y])) = trajectory
-            .points
-            .iter()
-            .enumerate()
-            .find(|(_, p)| !(p[0].is_finite() && p[1].is_finite()))
-        {
-            return Err(non_finite(format!("point {point} ({x}, {y})")));
-        }
+            found: points.len(),
+        });
+    }
+    if !confidence.is_finite() {
+        return Err(non_finite(format!("confidence {confidence}")));
+    }
+    if let Some((point, [x, y])) = points
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(non_finite(format!("point {point} ({x}, {y})")));
     }
     Ok(())
 }
