@@ -138,6 +138,14 @@ struct PredictArgs {
     /// Also draw one picture per agent with its predictions.
     #[arg(long)]
     png: Option<PathBuf>,
+    /// Interaction prediction: for every scenario whose objects of interest are a pair, six
+    /// joint modes from the two agents' predictions; writes one JSONL line per scenario and an
+    /// INTERACTION_PREDICTION submission [default: off].
+    #[arg(long)]
+    joint: bool,
+    /// With --joint: rank mode pairs whose predicted boxes collide last [default: off].
+    #[arg(long, requires = "joint")]
+    drop_colliding: bool,
     #[command(flatten)]
     meta: MetadataArgs,
 }
@@ -184,6 +192,10 @@ struct EvalArgs {
     /// Trajectory-type classifier for the mAP buckets.
     #[arg(long, value_enum, default_value = "current")]
     classifier: ClassifierArg,
+    /// Score joint (interaction) predictions of the scenarios' interacting pairs; detected from
+    /// an INTERACTION_PREDICTION submission or joint JSONL without it [default: off].
+    #[arg(long)]
+    joint: bool,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -288,7 +300,12 @@ fn run(cli: Cli) -> Result<()> {
                 (None, Some(p)) => recoat::predict::eval::PredictionSource::Jsonl(p),
                 (None, None) => bail!("give --submission or --predictions"),
             };
-            let report = recoat::predict::eval::evaluate(&args.scenarios, &source, classifier)?;
+            let evaluate = if args.joint {
+                recoat::predict::eval::evaluate_joint
+            } else {
+                recoat::predict::eval::evaluate
+            };
+            let report = evaluate(&args.scenarios, &source, classifier)?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -375,6 +392,13 @@ fn predict(args: PredictArgs) -> Result<()> {
             num_model_parameters: String::new(),
         },
     };
+    if args.joint {
+        let joint = recoat::predict::joint::JointOptions {
+            drop_colliding: args.drop_colliding,
+        };
+        println!("{}", recoat::predict::joint::run(&options, &joint)?);
+        return Ok(());
+    }
     let summary = recoat::predict::run(&options)?;
     println!("{summary}");
     Ok(())

@@ -32,6 +32,7 @@ pub use accumulator::MetricsAccumulator;
 pub use classify::{TrajectoryType, classify_track};
 pub use config::{Classifier, MetricsConfig, PREDICTION_POINTS, StepConfig};
 pub use joint::{JointPrediction, JointTrajectory, interacting_pair};
+pub(crate) use object::predicted_box;
 pub use prediction::{ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
 pub use report::{MetricValues, MetricsReport};
 

@@ -289,12 +289,8 @@ fn first_overlapping_point(
             .zip(&mode.points)
             .any(|(track, points)| {
                 let own = GtState::of(track, step);
-                let predicted = OrientedBox::new(
-                    [f64::from(points[point][0]), f64::from(points[point][1])],
-                    predicted_heading(points, point),
-                    f64::from(own.length),
-                    f64::from(own.width),
-                );
+                let predicted =
+                    predicted_box(points, point, f64::from(own.length), f64::from(own.width));
                 candidates
                     .iter()
                     .filter(|other| other.id != track.id)
@@ -310,6 +306,22 @@ fn first_overlapping_point(
                     })
             })
     })
+}
+
+/// The box of an object of the given size at `point` of its predicted trajectory, heading
+/// along the trajectory (`PredictionToPolygon`).
+pub(crate) fn predicted_box(
+    points: &[[f32; 2]],
+    point: usize,
+    length: f64,
+    width: f64,
+) -> OrientedBox {
+    OrientedBox::new(
+        [f64::from(points[point][0]), f64::from(points[point][1])],
+        predicted_heading(points, point),
+        length,
+        width,
+    )
 }
 
 /// Heading of a predicted box from its neighbouring points: the direction to the next point at

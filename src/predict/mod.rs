@@ -1,8 +1,11 @@
 //! Prediction: models and baselines to per-agent predictions in global coordinates, the JSONL and
-//! Waymo submission formats, submission validation, evaluation and prediction pictures.
+//! Waymo submission formats, submission validation, evaluation and prediction pictures; joint
+//! predictions of interacting pairs and their interaction-challenge submission.
 
 pub mod baseline;
 pub mod eval;
+pub mod joint;
+pub mod joint_submission;
 pub mod pictures;
 pub mod predictor;
 pub mod records;

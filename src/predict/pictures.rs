@@ -1,15 +1,17 @@
 //! Prediction pictures (as the paper's figure 3): the agent's raster at twice the size, its
 //! ground truth in white, the six predictions coloured by probability with the probability
-//! written at each end point.
+//! written at each end point. Joint predictions get one picture per pair, one colour per mode.
 
+use super::joint::InteractionPrediction;
 use super::predictor::ScenarioOutput;
 use super::records::AgentPrediction;
 use crate::data::{Example, build_examples};
+use crate::features::{FUTURE_POINTS, FUTURE_STRIDE};
 use crate::raster::{
     GLYPH_PX, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text, rgb_to_pixmap,
     save_pixmap_png,
 };
-use crate::womd::Scenario;
+use crate::womd::{AgentType, Scenario};
 use std::path::{Path, PathBuf};
 use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, PixmapPaint, Stroke, Transform};
 
@@ -38,22 +40,42 @@ fn probability_color(p: f32) -> Color {
     Color::from_rgba(r, g, b, 1.0).expect("in range")
 }
 
-/// One picture of one agent's predictions over its raster.
-pub fn draw_prediction(
-    example: &Example,
-    prediction: &AgentPrediction,
-) -> Result<Pixmap, PictureError> {
-    let raster = rgb_to_pixmap(&example.image)?;
-    let size = (RASTER_SIZE as f32 * SCALE) as u32;
-    let mut pixmap = Pixmap::new(size, size).expect("non-zero size");
-    let scale = Transform::from_scale(SCALE, SCALE);
-    pixmap.draw_pixmap(0, 0, raster.as_ref(), &PixmapPaint::default(), scale, None);
-    let view = RasterView::new(example.sample.frame, example.sample.agent_type);
-    let to_pixel = |p: [f64; 2]| {
-        let [c, r] = view.world_to_pixel(p[0], p[1]);
+/// A picture under construction: an example's raster at [`SCALE`] times its size, the raster's
+/// world-to-pixel map, and the labels to draw last (on top of every line).
+struct Canvas {
+    pixmap: Pixmap,
+    view: RasterView,
+    labels: Vec<((f32, f32), String, Color)>,
+}
+
+impl Canvas {
+    fn new(example: &Example) -> Result<Self, PictureError> {
+        let raster = rgb_to_pixmap(&example.image)?;
+        let size = (RASTER_SIZE as f32 * SCALE) as u32;
+        let mut pixmap = Pixmap::new(size, size).expect("non-zero size");
+        let scale = Transform::from_scale(SCALE, SCALE);
+        pixmap.draw_pixmap(0, 0, raster.as_ref(), &PixmapPaint::default(), scale, None);
+        Ok(Self {
+            pixmap,
+            view: RasterView::new(example.sample.frame, example.sample.agent_type),
+            labels: Vec::new(),
+        })
+    }
+
+    fn to_pixel(&self, p: [f64; 2]) -> (f32, f32) {
+        let [c, r] = self.view.world_to_pixel(p[0], p[1]);
         (c * SCALE, r * SCALE)
-    };
-    let mut stroke_polyline = |points: &[(f32, f32)], color: Color, width: f32| {
+    }
+
+    /// Global points to pixels.
+    fn pixels(&self, points: &[[f32; 2]]) -> Vec<(f32, f32)> {
+        points
+            .iter()
+            .map(|p| self.to_pixel([p[0] as f64, p[1] as f64]))
+            .collect()
+    }
+
+    fn stroke(&mut self, points: &[(f32, f32)], color: Color, width: f32) {
         let mut path = PathBuilder::new();
         for (i, &(x, y)) in points.iter().enumerate() {
             if i == 0 {
@@ -70,47 +92,115 @@ pub fn draw_prediction(
             width,
             ..Default::default()
         };
-        pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
-    };
+        self.pixmap
+            .stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+    }
 
+    /// A dot with `text` beside it at the end of `points`, drawn by [`finish`](Self::finish).
+    fn label_end(&mut self, points: &[(f32, f32)], text: String, color: Color) {
+        if let Some(&end) = points.last() {
+            self.labels.push((end, text, color));
+        }
+    }
+
+    fn finish(mut self, title: &str) -> Pixmap {
+        for ((x, y), text, color) in std::mem::take(&mut self.labels) {
+            dot(&mut self.pixmap, x, y, color);
+            draw_text(
+                &mut self.pixmap,
+                x as i32 + 4,
+                y as i32 - GLYPH_PX as i32 / 2,
+                &text,
+                1,
+                color.to_color_u8(),
+            );
+        }
+        draw_text(&mut self.pixmap, 4, 4, title, 1, Color::WHITE.to_color_u8());
+        self.pixmap
+    }
+}
+
+/// One picture of one agent's predictions over its raster.
+pub fn draw_prediction(
+    example: &Example,
+    prediction: &AgentPrediction,
+) -> Result<Pixmap, PictureError> {
+    let mut canvas = Canvas::new(example)?;
     let s = &example.sample;
     let truth: Vec<(f32, f32)> = s
         .future
         .iter()
         .zip(s.future_mask)
         .filter(|(_, valid)| *valid)
-        .map(|(p, _)| to_pixel(s.frame.to_global(*p)))
+        .map(|(p, _)| canvas.to_pixel(s.frame.to_global(*p)))
         .collect();
-    stroke_polyline(&truth, Color::WHITE, 3.0);
+    canvas.stroke(&truth, Color::WHITE, 3.0);
     // Least likely first, so the likeliest is drawn on top.
     let mut order: Vec<usize> = (0..prediction.trajectories.len()).collect();
     order.sort_by(|&a, &b| prediction.probabilities[a].total_cmp(&prediction.probabilities[b]));
-    let mut labels = Vec::new();
     for k in order {
-        let points: Vec<(f32, f32)> = prediction.trajectories[k]
-            .iter()
-            .map(|p| to_pixel([p[0] as f64, p[1] as f64]))
-            .collect();
+        let points = canvas.pixels(&prediction.trajectories[k]);
         let color = probability_color(prediction.probabilities[k]);
-        stroke_polyline(&points, color, 2.0);
-        if let Some(&end) = points.last() {
-            labels.push((end, format!("{:.2}", prediction.probabilities[k]), color));
-        }
-    }
-    for ((x, y), text, color) in labels {
-        dot(&mut pixmap, x, y, color);
-        draw_text(
-            &mut pixmap,
-            x as i32 + 4,
-            y as i32 - GLYPH_PX as i32 / 2,
-            &text,
-            1,
-            color.to_color_u8(),
+        canvas.stroke(&points, color, 2.0);
+        canvas.label_end(
+            &points,
+            format!("{:.2}", prediction.probabilities[k]),
+            color,
         );
     }
     let title = format!("{} {} {}", s.scenario_id, s.track_id, s.agent_type.name());
-    draw_text(&mut pixmap, 4, 4, &title, 1, Color::WHITE.to_color_u8());
-    Ok(pixmap)
+    Ok(canvas.finish(&title))
+}
+
+/// One colour per joint mode, by rank (most probable first).
+const MODE_COLORS: [(u8, u8, u8); 6] = [
+    (255, 64, 64),
+    (255, 170, 0),
+    (255, 255, 64),
+    (64, 220, 64),
+    (64, 200, 255),
+    (220, 96, 255),
+];
+
+/// One picture of a joint prediction over the first agent's raster: both agents' ground truth
+/// in white, and each joint mode's two trajectories in that mode's colour, with its
+/// probability at both ends.
+pub fn draw_joint_prediction(
+    example: &Example,
+    scenario: &Scenario,
+    prediction: &InteractionPrediction,
+) -> Result<Pixmap, PictureError> {
+    let mut canvas = Canvas::new(example)?;
+    let now = scenario.current_time_index;
+    for id in &prediction.track_ids {
+        let Some(track) = scenario.tracks.iter().find(|t| t.id == *id) else {
+            continue;
+        };
+        let truth: Vec<(f32, f32)> = (1..=FUTURE_POINTS)
+            .filter_map(|k| track.states.get(now + k * FUTURE_STRIDE))
+            .filter(|s| s.valid)
+            .map(|s| canvas.to_pixel([s.x, s.y]))
+            .collect();
+        canvas.stroke(&truth, Color::WHITE, 3.0);
+    }
+    let mut order: Vec<usize> = (0..prediction.trajectories.len()).collect();
+    order.sort_by(|&a, &b| prediction.probabilities[b].total_cmp(&prediction.probabilities[a]));
+    // Least likely first, so the likeliest is drawn on top.
+    for (rank, &k) in order.iter().enumerate().rev() {
+        let (r, g, b) = MODE_COLORS[rank % MODE_COLORS.len()];
+        let color = Color::from_rgba8(r, g, b, 255);
+        for trajectory in &prediction.trajectories[k] {
+            let points = canvas.pixels(trajectory);
+            canvas.stroke(&points, color, 2.0);
+            canvas.label_end(
+                &points,
+                format!("{:.2}", prediction.probabilities[k]),
+                color,
+            );
+        }
+    }
+    let ids: Vec<String> = prediction.track_ids.iter().map(i32::to_string).collect();
+    Ok(canvas.finish(&format!("{} {} joint", scenario.id, ids.join("+"))))
 }
 
 fn dot(pixmap: &mut Pixmap, x: f32, y: f32, color: Color) {
@@ -127,44 +217,88 @@ fn dot(pixmap: &mut Pixmap, x: f32, y: f32, color: Color) {
     }
 }
 
+/// The example of `track_id` with its raster: the predictor's, or one drawn now into `built`
+/// (baselines and models without the image encoder come without a raster). `None` if the
+/// track has no features.
+fn example_with_raster<'a>(
+    scenario: &Scenario,
+    output: &'a ScenarioOutput,
+    built: &'a mut Vec<Example>,
+    track_id: i32,
+    agent_type: AgentType,
+) -> Option<&'a Example> {
+    let of_track = |e: &&Example| e.sample.track_id == track_id;
+    if let Some(example) = output
+        .examples
+        .iter()
+        .filter(of_track)
+        .find(|e| !e.image.is_empty())
+    {
+        return Some(example);
+    }
+    if !built.iter().any(|e| e.sample.track_id == track_id) {
+        let mut rasterizer = Rasterizer::new();
+        built.extend(build_examples(scenario, Some(agent_type), Some(&mut rasterizer)).0);
+    }
+    built.iter().find(of_track)
+}
+
 /// Writes `<dir>/<scenario>_<track>.png` for every prediction of the scenario.
 pub fn draw_scenario(
     dir: &Path,
     scenario: &Scenario,
     output: &ScenarioOutput,
 ) -> Result<Vec<PathBuf>, PictureError> {
-    std::fs::create_dir_all(dir).map_err(|source| PictureError::Io {
-        path: dir.to_owned(),
-        source,
-    })?;
+    create_dir(dir)?;
     let mut built: Vec<Example> = Vec::new();
     let mut written = Vec::new();
     for prediction in &output.predictions {
-        let find = |examples: &[Example]| {
-            examples
-                .iter()
-                .position(|e| e.sample.track_id == prediction.track_id)
-        };
-        let drawn = find(&output.examples).filter(|&i| !output.examples[i].image.is_empty());
-        let example = match drawn {
-            Some(i) => &output.examples[i],
-            None => {
-                // Baselines and models without the image encoder come without a raster: draw
-                // one for the picture.
-                if find(&built).is_none() {
-                    let mut rasterizer = Rasterizer::new();
-                    let agent_type = Some(prediction.agent_type);
-                    built.extend(build_examples(scenario, agent_type, Some(&mut rasterizer)).0);
-                }
-                match find(&built) {
-                    Some(i) => &built[i],
-                    None => continue,
-                }
-            }
+        let Some(example) = example_with_raster(
+            scenario,
+            output,
+            &mut built,
+            prediction.track_id,
+            prediction.agent_type,
+        ) else {
+            continue;
         };
         let path = dir.join(format!("{}_{}.png", scenario.id, prediction.track_id));
         save_pixmap_png(&draw_prediction(example, prediction)?, &path)?;
         written.push(path);
     }
     Ok(written)
+}
+
+/// Writes `<dir>/<scenario>_joint_<a>_<b>.png` for a joint prediction, over the raster of its
+/// first agent (or the second's, if the first has none); `None` if neither has one.
+pub fn draw_joint_scenario(
+    dir: &Path,
+    scenario: &Scenario,
+    output: &ScenarioOutput,
+    prediction: &InteractionPrediction,
+) -> Result<Option<PathBuf>, PictureError> {
+    create_dir(dir)?;
+    let mut built: Vec<Example> = Vec::new();
+    let agents = prediction.track_ids.iter().zip(&prediction.agent_types);
+    for (&track_id, &agent_type) in agents {
+        if let Some(example) =
+            example_with_raster(scenario, output, &mut built, track_id, agent_type)
+        {
+            let ids: Vec<String> = prediction.track_ids.iter().map(i32::to_string).collect();
+            let path = dir.join(format!("{}_joint_{}.png", scenario.id, ids.join("_")));
+            save_pixmap_png(
+                &draw_joint_prediction(example, scenario, prediction)?,
+                &path,
+            )?;
+            return Ok(Some(path));
+        }
+    }
+    Ok(None)
+}
+
+fn create_dir(dir: &Path) -> Result<(), PictureError> {
+    std::fs::create_dir_all(dir).map_err(|source| PictureError::Io {
+        path: dir.to_owned(),
+        source,
+    })
 }

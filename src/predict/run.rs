@@ -10,6 +10,7 @@ use super::submission::{
 };
 use crate::model::{DeviceKind, device};
 use crate::train::checkpoint::{self, CheckpointError};
+use crate::womd::proto::MotionChallengeSubmission;
 use crate::womd::{AgentType, Scenario, WomdError, read_scenarios};
 use burn::module::Module;
 use std::collections::BTreeMap;
@@ -48,6 +49,8 @@ pub enum RunError {
     DuplicateType(PathBuf, PathBuf, &'static str),
     #[error("no scenarios in the given files")]
     NoScenarios,
+    #[error("no interaction scenarios (two objects of interest) among the {0} scenarios read")]
+    NoInteractionScenarios(usize),
 }
 
 /// What was predicted.
@@ -77,35 +80,10 @@ impl std::fmt::Display for PredictSummary {
 }
 
 /// Scenarios processed together (examples are built in parallel over a chunk).
-const CHUNK_SCENARIOS: usize = 16;
+pub(super) const CHUNK_SCENARIOS: usize = 16;
 
 pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
-    let device = device(options.device).map_err(|e| RunError::Device(e.to_string()))?;
-    let mut models = BTreeMap::new();
-    let mut sources: BTreeMap<AgentType, PathBuf> = BTreeMap::new();
-    let mut parameters = 0;
-    for path in &options.models {
-        let dir = checkpoint::resolve(path)?;
-        let config = checkpoint::load_config(&dir)?;
-        let agent_type = config.data.agent_type;
-        if let Some(previous) = sources.insert(agent_type, path.clone()) {
-            return Err(RunError::DuplicateType(
-                previous,
-                path.clone(),
-                agent_type.name(),
-            ));
-        }
-        let model = checkpoint::load_model(&dir, &config, &device)?;
-        parameters += model.num_params();
-        models.insert(agent_type, model);
-    }
-    let predictor = Predictor {
-        models,
-        fallback: options.baseline.or(options.fallback),
-        skip_unpredictable: false,
-        device,
-        batch_size: options.batch_size,
-    };
+    let (predictor, parameters) = load_predictor(options)?;
 
     let bar = crate::progress::spinner("predicting scenarios");
     let mut predictions: Vec<AgentPrediction> = Vec::new();
@@ -138,17 +116,36 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
         return Err(RunError::NoScenarios);
     }
 
-    let mut written = vec![options.jsonl.clone()];
     let mut jsonl = Vec::new();
     write_predictions_jsonl(&mut jsonl, &predictions).expect("writing to memory");
-    write_atomically(&options.jsonl, &jsonl)?;
     let agents = predictions.len();
+    let written = write_outputs(options, &jsonl, parameters, |metadata| {
+        build_submission(&group_by_scenario(predictions), metadata)
+    })?;
+    let pictures = options.png.clone().map(|dir| (dir, pictures.len()));
+    Ok(PredictSummary {
+        scenarios,
+        agents,
+        written,
+        pictures,
+    })
+}
+
+/// Writes the JSONL and, if asked for, the submission and its archive (built only then, with
+/// the parameter count in its header); returns the paths written.
+pub(super) fn write_outputs(
+    options: &PredictOptions,
+    jsonl: &[u8],
+    parameters: usize,
+    submission: impl FnOnce(&SubmissionMetadata) -> MotionChallengeSubmission,
+) -> Result<Vec<PathBuf>, RunError> {
+    write_atomically(&options.jsonl, jsonl)?;
+    let mut written = vec![options.jsonl.clone()];
     if options.submission.is_some() || options.submission_tar.is_some() {
-        let metadata = SubmissionMetadata {
+        let submission = submission(&SubmissionMetadata {
             num_model_parameters: format_parameter_count(parameters),
             ..options.metadata.clone()
-        };
-        let submission = build_submission(&group_by_scenario(predictions), &metadata);
+        });
         if let Some(path) = &options.submission {
             write_submission(path, &submission)?;
             written.push(path.clone());
@@ -158,11 +155,36 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
             written.push(path.clone());
         }
     }
-    let pictures = options.png.clone().map(|dir| (dir, pictures.len()));
-    Ok(PredictSummary {
-        scenarios,
-        agents,
-        written,
-        pictures,
-    })
+    Ok(written)
+}
+
+/// The models (one per agent type) or baseline of the options, and the models' parameter count.
+pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usize), RunError> {
+    let device = device(options.device).map_err(|e| RunError::Device(e.to_string()))?;
+    let mut models = BTreeMap::new();
+    let mut sources: BTreeMap<AgentType, PathBuf> = BTreeMap::new();
+    let mut parameters = 0;
+    for path in &options.models {
+        let dir = checkpoint::resolve(path)?;
+        let config = checkpoint::load_config(&dir)?;
+        let agent_type = config.data.agent_type;
+        if let Some(previous) = sources.insert(agent_type, path.clone()) {
+            return Err(RunError::DuplicateType(
+                previous,
+                path.clone(),
+                agent_type.name(),
+            ));
+        }
+        let model = checkpoint::load_model(&dir, &config, &device)?;
+        parameters += model.num_params();
+        models.insert(agent_type, model);
+    }
+    let predictor = Predictor {
+        models,
+        fallback: options.baseline.or(options.fallback),
+        skip_unpredictable: false,
+        device,
+        batch_size: options.batch_size,
+    };
+    Ok((predictor, parameters))
 }

@@ -1,9 +1,11 @@
 //! The Waymo motion-challenge submission: `MotionChallengeSubmission` protos, the `.tar.gz`
 //! archive the server takes, and the server's checks.
 
-use crate::metrics::{ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
+use super::joint_submission;
+use crate::metrics::{ObjectPrediction, ScenarioPrediction, ScoredTrajectory, interacting_pair};
 use crate::womd::proto;
 use crate::womd::proto::challenge_scenario_predictions::PredictionSet as PredictionKind;
+use crate::womd::proto::motion_challenge_submission::SubmissionType;
 use crate::womd::{Scenario, WomdError, read_scenarios};
 use prost::Message;
 use std::collections::{BTreeMap, BTreeSet};
@@ -40,10 +42,13 @@ pub enum SubmissionError {
     },
     #[error("{path}: not a MotionChallengeSubmission proto: {reason}")]
     Decode { path: PathBuf, reason: String },
-    #[error(
-        "{path}: scenario {scenario_id} holds a joint (interaction) prediction; only motion predictions are supported"
-    )]
-    Joint { path: PathBuf, scenario_id: String },
+    #[error("{path}: scenario {scenario_id} holds {holds} in {kind} submission")]
+    Kind {
+        path: PathBuf,
+        scenario_id: String,
+        holds: &'static str,
+        kind: &'static str,
+    },
     #[error(transparent)]
     Scenarios(#[from] WomdError),
     #[error("the submission does not fit the scenarios:\n{}", .0.join("\n"))]
@@ -78,10 +83,7 @@ pub fn build_submission(
                             .trajectories
                             .iter()
                             .map(|t| proto::ScoredTrajectory {
-                                trajectory: Some(proto::Trajectory {
-                                    center_x: t.points.iter().map(|p| p[0]).collect(),
-                                    center_y: t.points.iter().map(|p| p[1]).collect(),
-                                }),
+                                trajectory: Some(trajectory_proto(&t.points)),
                                 confidence: Some(t.confidence),
                             })
                             .collect(),
@@ -90,6 +92,15 @@ pub fn build_submission(
             })),
         })
         .collect();
+    with_header(meta, SubmissionType::MotionPrediction, scenario_predictions)
+}
+
+/// A submission of `submission_type` with the header from `meta`.
+pub(crate) fn with_header(
+    meta: &SubmissionMetadata,
+    submission_type: SubmissionType,
+    scenario_predictions: Vec<proto::ChallengeScenarioPredictions>,
+) -> proto::MotionChallengeSubmission {
     proto::MotionChallengeSubmission {
         account_name: Some(meta.account_name.clone()),
         unique_method_name: Some(meta.method_name.clone()),
@@ -97,9 +108,7 @@ pub fn build_submission(
         affiliation: Some(meta.affiliation.clone()),
         description: Some(meta.description.clone()),
         method_link: Some(meta.method_link.clone()),
-        submission_type: Some(
-            proto::motion_challenge_submission::SubmissionType::MotionPrediction as i32,
-        ),
+        submission_type: Some(submission_type as i32),
         uses_lidar_data: Some(meta.uses_lidar_data),
         uses_camera_data: Some(meta.uses_camera_data),
         uses_public_model_pretraining: Some(meta.uses_public_model_pretraining),
@@ -107,6 +116,24 @@ pub fn build_submission(
         num_model_parameters: Some(meta.num_model_parameters.clone()),
         scenario_predictions,
     }
+}
+
+pub(crate) fn trajectory_proto(points: &[[f32; 2]]) -> proto::Trajectory {
+    proto::Trajectory {
+        center_x: points.iter().map(|p| p[0]).collect(),
+        center_y: points.iter().map(|p| p[1]).collect(),
+    }
+}
+
+/// A trajectory's points (pairs up to the shorter of the two coordinate lists).
+pub(crate) fn trajectory_points(trajectory: Option<&proto::Trajectory>) -> Vec<[f32; 2]> {
+    trajectory.map_or_else(Vec::new, |t| {
+        t.center_x
+            .iter()
+            .zip(&t.center_y)
+            .map(|(&x, &y)| [x, y])
+            .collect()
+    })
 }
 
 /// Writes `bytes` to `path` through a temporary file and a rename, so no partial file is left.
@@ -187,25 +214,19 @@ pub fn submission_predictions(
                     trajectories: o
                         .trajectories
                         .iter()
-                        .map(|t| {
-                            let traj = t.trajectory.clone().unwrap_or_default();
-                            ScoredTrajectory {
-                                points: traj
-                                    .center_x
-                                    .iter()
-                                    .zip(&traj.center_y)
-                                    .map(|(&x, &y)| [x, y])
-                                    .collect(),
-                                confidence: t.confidence(),
-                            }
+                        .map(|t| ScoredTrajectory {
+                            points: trajectory_points(t.trajectory.as_ref()),
+                            confidence: t.confidence(),
                         })
                         .collect(),
                 })
                 .collect(),
             Some(PredictionKind::JointPrediction(_)) => {
-                return Err(SubmissionError::Joint {
+                return Err(SubmissionError::Kind {
                     path: path.to_owned(),
                     scenario_id,
+                    holds: "a joint (interaction) prediction",
+                    kind: "a motion-prediction",
                 });
             }
             None => Vec::new(),
@@ -223,12 +244,21 @@ pub fn submission_predictions(
 
 /// The server's checks of one submission against the scenarios it answers: every scenario and
 /// every object to predict present (and nothing else), at most 6 trajectories of 16 points, finite
-/// values. Returns every problem found, not just the first.
+/// values. An interaction submission (`INTERACTION_PREDICTION`, or holding joint predictions)
+/// answers the interaction scenarios only, with their pair in every joint mode
+/// (`joint_submission::check_scenario`). Returns every problem found, not just the first.
 pub fn validate(
     submission: &proto::MotionChallengeSubmission,
     scenarios: impl IntoIterator<Item = Scenario>,
 ) -> Vec<String> {
     let mut problems = Vec::new();
+    let joint = is_joint(submission);
+    if joint && submission.submission_type() != SubmissionType::InteractionPrediction {
+        problems.push(format!(
+            "submission_type is {}: joint predictions need INTERACTION_PREDICTION",
+            submission.submission_type().as_str_name()
+        ));
+    }
     let mut submitted: BTreeMap<&str, &proto::ChallengeScenarioPredictions> = BTreeMap::new();
     for s in &submission.scenario_predictions {
         if submitted.insert(s.scenario_id(), s).is_some() {
@@ -241,26 +271,47 @@ pub fn validate(
     let mut seen = BTreeSet::new();
     for scenario in scenarios {
         seen.insert(scenario.id.clone());
-        let Some(entry) = submitted.get(scenario.id.as_str()) else {
-            problems.push(format!(
+        let pair = joint.then(|| interacting_pair(&scenario));
+        let entry = submitted.get(scenario.id.as_str());
+        match (entry, pair) {
+            (None, Some(None)) => {}
+            (None, _) => problems.push(format!(
                 "scenario {}: missing from the submission",
                 scenario.id
-            ));
-            continue;
-        };
-        let Some(PredictionKind::SinglePredictions(set)) = &entry.prediction_set else {
-            problems.push(format!(
-                "scenario {}: no single-object predictions",
-                scenario.id
-            ));
-            continue;
-        };
-        check_objects(&scenario, set, &mut problems);
+            )),
+            (Some(_), Some(None)) => problems.push(format!(
+                "scenario {}: not an interaction scenario (objects_of_interest {:?})",
+                scenario.id, scenario.objects_of_interest
+            )),
+            (Some(entry), Some(Some(pair))) => {
+                joint_submission::check_scenario(&scenario, pair, entry, &mut problems)
+            }
+            (Some(entry), None) => {
+                let Some(PredictionKind::SinglePredictions(set)) = &entry.prediction_set else {
+                    problems.push(format!(
+                        "scenario {}: no single-object predictions",
+                        scenario.id
+                    ));
+                    continue;
+                };
+                check_objects(&scenario, set, &mut problems);
+            }
+        }
     }
     for id in submitted.keys().filter(|id| !seen.contains(**id)) {
         problems.push(format!("scenario {id}: not among the given scenarios"));
     }
     problems
+}
+
+/// Whether a submission is for the interaction challenge: by its type, or (type unset or
+/// wrong) by its first scenario holding a joint prediction.
+pub fn is_joint(submission: &proto::MotionChallengeSubmission) -> bool {
+    submission.submission_type() == SubmissionType::InteractionPrediction
+        || submission
+            .scenario_predictions
+            .first()
+            .is_some_and(|s| matches!(s.prediction_set, Some(PredictionKind::JointPrediction(_))))
 }
 
 fn check_objects(scenario: &Scenario, set: &proto::PredictionSet, problems: &mut Vec<String>) {
@@ -275,36 +326,11 @@ fn check_objects(scenario: &Scenario, set: &proto::PredictionSet, problems: &mut
         if !found.insert(id) {
             problems.push(format!("{at}: predicted more than once"));
         }
-        if o.trajectories.is_empty() || o.trajectories.len() > MAX_TRAJECTORIES {
-            problems.push(format!(
-                "{at}: {} trajectories (1 to {MAX_TRAJECTORIES} allowed)",
-                o.trajectories.len()
-            ));
-        }
+        check_count(&at, "trajectories", o.trajectories.len(), problems);
         for (k, t) in o.trajectories.iter().enumerate() {
-            let traj = t.trajectory.clone().unwrap_or_default();
-            if traj.center_x.len() != TRAJECTORY_POINTS || traj.center_y.len() != TRAJECTORY_POINTS
-            {
-                problems.push(format!(
-                    "{at} trajectory {k}: {} x and {} y values ({TRAJECTORY_POINTS} required)",
-                    traj.center_x.len(),
-                    traj.center_y.len()
-                ));
-            }
-            if !t.confidence().is_finite() {
-                problems.push(format!(
-                    "{at} trajectory {k}: confidence {} is not finite",
-                    t.confidence()
-                ));
-            }
-            if traj
-                .center_x
-                .iter()
-                .chain(&traj.center_y)
-                .any(|v| !v.is_finite())
-            {
-                problems.push(format!("{at} trajectory {k}: coordinates are not finite"));
-            }
+            let at = format!("{at} trajectory {k}");
+            check_trajectory(&at, t.trajectory.as_ref(), problems);
+            check_confidence(&at, t.confidence(), problems);
         }
     }
     for id in expected.difference(&found) {
@@ -312,6 +338,40 @@ fn check_objects(scenario: &Scenario, set: &proto::PredictionSet, problems: &mut
             "scenario {} object {id}: missing from the submission",
             scenario.id
         ));
+    }
+}
+
+/// 1 to 6 trajectories (or joint modes).
+pub(crate) fn check_count(at: &str, what: &str, count: usize, problems: &mut Vec<String>) {
+    if count == 0 || count > MAX_TRAJECTORIES {
+        problems.push(format!(
+            "{at}: {count} {what} (1 to {MAX_TRAJECTORIES} allowed)"
+        ));
+    }
+}
+
+/// 16 finite points.
+pub(crate) fn check_trajectory(
+    at: &str,
+    trajectory: Option<&proto::Trajectory>,
+    problems: &mut Vec<String>,
+) {
+    let (x, y) = trajectory.map_or((&[][..], &[][..]), |t| (&t.center_x[..], &t.center_y[..]));
+    if x.len() != TRAJECTORY_POINTS || y.len() != TRAJECTORY_POINTS {
+        problems.push(format!(
+            "{at}: {} x and {} y values ({TRAJECTORY_POINTS} required)",
+            x.len(),
+            y.len()
+        ));
+    }
+    if x.iter().chain(y).any(|v| !v.is_finite()) {
+        problems.push(format!("{at}: coordinates are not finite"));
+    }
+}
+
+pub(crate) fn check_confidence(at: &str, confidence: f32, problems: &mut Vec<String>) {
+    if !confidence.is_finite() {
+        problems.push(format!("{at}: confidence {confidence} is not finite"));
     }
 }
 

@@ -1,0 +1,153 @@
+//! Interaction-challenge submissions: `MotionChallengeSubmission`s of type
+//! `INTERACTION_PREDICTION` whose scenarios each carry a `joint_prediction` (up to six scored
+//! joint trajectories, each holding both objects of interest's trajectories under one
+//! confidence): built from joint predictions, read back into the metrics' form, and checked as
+//! the server checks them.
+
+use super::submission::{
+    SubmissionError, SubmissionMetadata, check_confidence, check_count, check_trajectory,
+    trajectory_points, trajectory_proto, with_header,
+};
+use crate::metrics::{JointPrediction, JointTrajectory};
+use crate::womd::Scenario;
+use crate::womd::proto;
+use crate::womd::proto::challenge_scenario_predictions::PredictionSet as PredictionKind;
+use crate::womd::proto::motion_challenge_submission::SubmissionType;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+/// Builds the interaction submission from per-scenario joint predictions (scenario-id order).
+pub fn build_joint_submission(
+    predictions: &BTreeMap<String, JointPrediction>,
+    meta: &SubmissionMetadata,
+) -> proto::MotionChallengeSubmission {
+    let scenario_predictions = predictions
+        .values()
+        .map(|p| proto::ChallengeScenarioPredictions {
+            scenario_id: Some(p.scenario_id.clone()),
+            prediction_set: Some(PredictionKind::JointPrediction(proto::JointPrediction {
+                joint_trajectories: p
+                    .modes
+                    .iter()
+                    .map(|mode| proto::ScoredJointTrajectory {
+                        trajectories: p
+                            .object_ids
+                            .iter()
+                            .zip(&mode.trajectories)
+                            .map(|(&object_id, points)| proto::ObjectTrajectory {
+                                object_id: Some(object_id),
+                                trajectory: Some(trajectory_proto(points)),
+                            })
+                            .collect(),
+                        confidence: Some(mode.confidence),
+                    })
+                    .collect(),
+            })),
+        })
+        .collect();
+    with_header(
+        meta,
+        SubmissionType::InteractionPrediction,
+        scenario_predictions,
+    )
+}
+
+/// An interaction submission's predictions in the metrics' form, by scenario id. Each mode's
+/// trajectories are put in the first mode's object order; as in the op, every mode must hold the
+/// same objects.
+pub fn joint_submission_predictions(
+    path: &Path,
+    submission: &proto::MotionChallengeSubmission,
+) -> Result<BTreeMap<String, JointPrediction>, SubmissionError> {
+    let mut out = BTreeMap::new();
+    for s in &submission.scenario_predictions {
+        let scenario_id = s.scenario_id().to_string();
+        let invalid = |problem: String| {
+            SubmissionError::Invalid(vec![format!("scenario {scenario_id}: {problem}")])
+        };
+        let joint = match &s.prediction_set {
+            Some(PredictionKind::JointPrediction(joint)) => joint,
+            _ => {
+                return Err(SubmissionError::Kind {
+                    path: path.to_owned(),
+                    scenario_id,
+                    holds: "no joint prediction",
+                    kind: "an interaction",
+                });
+            }
+        };
+        let object_ids: Vec<i32> = joint
+            .joint_trajectories
+            .first()
+            .map(|mode| mode.trajectories.iter().map(|t| t.object_id()).collect())
+            .unwrap_or_default();
+        let mut modes = Vec::with_capacity(joint.joint_trajectories.len());
+        for (k, mode) in joint.joint_trajectories.iter().enumerate() {
+            let by_object: BTreeMap<i32, &proto::ObjectTrajectory> = mode
+                .trajectories
+                .iter()
+                .map(|t| (t.object_id(), t))
+                .collect();
+            let ids: BTreeSet<i32> = by_object.keys().copied().collect();
+            if ids != object_ids.iter().copied().collect() || ids.len() != object_ids.len() {
+                return Err(invalid(format!(
+                    "joint mode {k} is for objects {:?}, joint mode 0 for {object_ids:?} (every mode must hold the same objects, once each)",
+                    mode.trajectories
+                        .iter()
+                        .map(|t| t.object_id())
+                        .collect::<Vec<_>>()
+                )));
+            }
+            modes.push(JointTrajectory {
+                trajectories: object_ids
+                    .iter()
+                    .map(|id| trajectory_points(by_object[id].trajectory.as_ref()))
+                    .collect(),
+                confidence: mode.confidence(),
+            });
+        }
+        let prediction = JointPrediction {
+            scenario_id: scenario_id.clone(),
+            object_ids,
+            modes,
+        };
+        if out.insert(scenario_id.clone(), prediction).is_some() {
+            return Err(invalid("submitted more than once".into()));
+        }
+    }
+    Ok(out)
+}
+
+/// The server's checks of one interaction scenario's entry: a joint prediction of 1 to 6
+/// modes, each with exactly the two objects of interest (`pair`, track indices), 16 finite
+/// points each and a finite confidence.
+pub(crate) fn check_scenario(
+    scenario: &Scenario,
+    pair: [usize; 2],
+    entry: &proto::ChallengeScenarioPredictions,
+    problems: &mut Vec<String>,
+) {
+    let Some(PredictionKind::JointPrediction(joint)) = &entry.prediction_set else {
+        problems.push(format!("scenario {}: no joint prediction", scenario.id));
+        return;
+    };
+    let at = format!("scenario {}", scenario.id);
+    check_count(&at, "joint modes", joint.joint_trajectories.len(), problems);
+    let mut required: Vec<i32> = pair.iter().map(|&i| scenario.tracks[i].id).collect();
+    required.sort_unstable();
+    for (k, mode) in joint.joint_trajectories.iter().enumerate() {
+        let at = format!("{at} joint mode {k}");
+        let mut ids: Vec<i32> = mode.trajectories.iter().map(|t| t.object_id()).collect();
+        ids.sort_unstable();
+        if ids != required {
+            problems.push(format!(
+                "{at}: objects {ids:?}, expected the two objects of interest {required:?}, once each"
+            ));
+        }
+        for t in &mode.trajectories {
+            let at = format!("{at} object {}", t.object_id());
+            check_trajectory(&at, t.trajectory.as_ref(), problems);
+        }
+        check_confidence(&at, mode.confidence(), problems);
+    }
+}
