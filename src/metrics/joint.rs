@@ -2,10 +2,22 @@
 //! interacting objects, joint modes that each give both objects a trajectory under one
 //! confidence. They are scored as one group, as the op's joint mode scores a
 //! `MultimodalPrediction` of two-object `JointTrajectories` (spec §3; the group rules live in
-//! `object`): the breakdown type is the members' highest-priority type, ADE and FDE are the
-//! members' mean, a mode matches only if both members do, a member's predicted box overlapping
-//! any other object's ground truth (its partner's included) is an overlap, and the mAP bucket is
-//! the members' highest-priority trajectory type.
+//! `object`). Where each rule comes from:
+//! - the breakdown type is the members' highest-priority type (spec §3, `GetObjectTypePriority`;
+//!   on the op a vehicle with a pedestrian scores as PEDESTRIAN, with a cyclist as CYCLIST);
+//! - ADE and FDE are the members' mean, a mode matches only if both members do (spec §3);
+//! - a mode with a member whose ground truth is invalid at the step is undefined even if the
+//!   other member misses (found running the op: its `IsTruePositive` measures every member
+//!   before thresholding any);
+//! - a member's predicted box overlapping any other object's ground truth, its partner's
+//!   included, is an overlap (the op's `ComputeOverlapRate` skips only the member itself; on the
+//!   op, one member predicted on its partner's path overlaps in all three real pairs);
+//! - the mAP bucket is the members' highest-priority trajectory type (spec §3,
+//!   `GetTrajectoryTypePriority`);
+//! - the objects to predict are the pair: the op's tensor interface makes the predicted group
+//!   the scenario's `tracks_to_predict`.
+//! The whole was checked against the op with random joint predictions (the ignored test
+//! `matches_the_official_op_jointly_on_real_interaction_scenarios` in `tests/metrics.rs`).
 
 use super::MetricsError;
 use super::object::{Group, Mode};
