@@ -11,7 +11,9 @@ use super::run::{
     CHUNK_SCENARIOS, PredictOptions, PredictSummary, RunError, load_predictor, write_outputs,
 };
 use super::submission::MAX_TRAJECTORIES;
-use crate::metrics::{JointPrediction, JointTrajectory, interacting_pair, predicted_box};
+use crate::metrics::{
+    JointPrediction, JointTrajectory, PREDICTION_POINTS, interacting_pair, predicted_box,
+};
 use crate::womd::{AgentType, RequiredPrediction, Scenario, read_scenarios};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -72,7 +74,8 @@ pub fn write_joint_jsonl(
 /// Reads a joint predictions file, by scenario id; a scenario may appear once.
 pub fn read_joint_jsonl(path: &Path) -> Result<BTreeMap<String, JointPrediction>, PredictionError> {
     let mut by_scenario = BTreeMap::new();
-    for (line, text) in jsonl_lines(path)? {
+    for line in jsonl_lines(path)? {
+        let (line, text) = line?;
         let parse_error = |reason: String| PredictionError::Parse {
             path: path.to_owned(),
             line,
@@ -102,9 +105,10 @@ pub fn read_joint_jsonl(path: &Path) -> Result<BTreeMap<String, JointPrediction>
 
 /// Whether a predictions file holds joint predictions: its first record has `track_ids`.
 pub fn is_joint_jsonl(path: &Path) -> Result<bool, PredictionError> {
-    let Some((line, text)) = jsonl_lines(path)?.into_iter().next() else {
+    let Some(first) = jsonl_lines(path)?.next() else {
         return Ok(false);
     };
+    let (line, text) = first?;
     let value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| PredictionError::Parse {
             path: path.to_owned(),
@@ -114,26 +118,30 @@ pub fn is_joint_jsonl(path: &Path) -> Result<bool, PredictionError> {
     Ok(value.get("track_ids").is_some())
 }
 
-/// The non-empty lines of a file with their 1-based numbers.
-fn jsonl_lines(path: &Path) -> Result<Vec<(usize, String)>, PredictionError> {
+/// The non-empty lines of a file with their 1-based numbers, streamed.
+fn jsonl_lines(
+    path: &Path,
+) -> Result<impl Iterator<Item = Result<(usize, String), PredictionError>>, PredictionError> {
     let io = |source| PredictionError::Io {
         path: path.to_owned(),
         source,
     };
     let file = std::fs::File::open(path).map_err(io)?;
-    let mut lines = Vec::new();
-    for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
-        let line = line.map_err(io)?;
-        if !line.trim().is_empty() {
-            lines.push((i + 1, line));
-        }
-    }
-    Ok(lines)
+    let path = path.to_owned();
+    let lines = std::io::BufReader::new(file).lines().enumerate();
+    Ok(lines.filter_map(move |(i, line)| match line {
+        Ok(text) if text.trim().is_empty() => None,
+        Ok(text) => Some(Ok((i + 1, text))),
+        Err(source) => Some(Err(PredictionError::Io {
+            path: path.clone(),
+            source,
+        })),
+    }))
 }
 
 /// A copy of the scenario that asks to predict exactly its pair (`interacting_pair`), so the
 /// marginal predictor covers both objects of interest whether or not they are tracks to predict.
-pub fn pair_scenario(scenario: &Scenario, pair: [usize; 2]) -> Scenario {
+fn pair_scenario(scenario: &Scenario, pair: [usize; 2]) -> Scenario {
     let difficulty = |index: usize| {
         scenario
             .tracks_to_predict
@@ -205,11 +213,13 @@ pub fn joint_modes(
     }
 }
 
-/// Whether two predicted trajectories' boxes (of the given length and width) overlap at any
-/// common point.
+/// Whether two predicted trajectories' boxes (of the given length and width) overlap at any of
+/// their 16 points.
 fn collide(trajectories: [&[[f32; 2]]; 2], sizes: [(f64, f64); 2]) -> bool {
-    let points = trajectories[0].len().min(trajectories[1].len());
-    (0..points).filter(|_| points > 1).any(|point| {
+    if trajectories.iter().any(|t| t.len() != PREDICTION_POINTS) {
+        return false;
+    }
+    (0..PREDICTION_POINTS).any(|point| {
         let [a, b] = [0, 1].map(|m| predicted_box(trajectories[m], point, sizes[m].0, sizes[m].1));
         a.overlaps(&b)
     })

@@ -65,17 +65,17 @@ pub fn joint_submission_predictions(
         let invalid = |problem: String| {
             SubmissionError::Invalid(vec![format!("scenario {scenario_id}: {problem}")])
         };
-        let joint = match &s.prediction_set {
-            Some(PredictionKind::JointPrediction(joint)) => joint,
-            _ => {
-                return Err(SubmissionError::Kind {
-                    path: path.to_owned(),
-                    scenario_id,
-                    holds: "no joint prediction",
-                    kind: "an interaction",
-                });
-            }
+        let holds = match &s.prediction_set {
+            Some(PredictionKind::JointPrediction(joint)) => Ok(joint),
+            Some(PredictionKind::SinglePredictions(_)) => Err("single-object predictions"),
+            None => Err("no predictions"),
         };
+        let joint = holds.map_err(|holds| SubmissionError::Kind {
+            path: path.to_owned(),
+            scenario_id: scenario_id.clone(),
+            holds,
+            kind: "an interaction",
+        })?;
         let object_ids: Vec<i32> = joint
             .joint_trajectories
             .first()

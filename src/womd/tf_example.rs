@@ -94,7 +94,10 @@ impl Features<'_> {
         };
         let agents = self.numbers("state/id")?.unwrap_or_default();
         let slots = agents.len();
-        let steps = self.period_steps("state", "x", slots)?;
+        if slots == 0 {
+            return Err("feature state/id is empty (no agent slots)".into());
+        }
+        let steps = self.period_steps(slots)?;
         let total: usize = steps.iter().sum();
         let states = AgentStates::read(self, slots, steps)?;
         let per_slot = |key: &str| self.sized(key, slots);
@@ -142,16 +145,16 @@ impl Features<'_> {
         Ok(scenario)
     }
 
-    /// Steps per period, from the length of `{prefix}/{period}/{field}` over `slots` slots.
-    fn period_steps(&self, prefix: &str, field: &str, slots: usize) -> Result<[usize; 3], String> {
+    /// Steps per period, from the length of `state/{period}/x` over `slots` slots.
+    fn period_steps(&self, slots: usize) -> Result<[usize; 3], String> {
         let mut steps = [0; 3];
         for (steps, period) in steps.iter_mut().zip(PERIODS) {
-            let key = format!("{prefix}/{period}/{field}");
+            let key = format!("state/{period}/x");
             let len = self
                 .numbers(&key)?
                 .ok_or_else(|| format!("feature {key} is missing"))?
                 .len();
-            if slots == 0 || len % slots != 0 {
+            if len % slots != 0 {
                 return Err(format!(
                     "feature {key}: {len} values, not a multiple of {slots} slots"
                 ));
@@ -160,7 +163,7 @@ impl Features<'_> {
         }
         if steps[1] != 1 {
             return Err(format!(
-                "feature {prefix}/current/{field}: {} steps, expected 1",
+                "feature state/current/x: {} steps, expected 1",
                 steps[1]
             ));
         }
