@@ -75,20 +75,18 @@ fn real_scenarios_round_trip_through_the_view() {
 }
 
 #[test]
-fn tf_example_file_is_not_a_scenario() {
+fn tf_example_file_reads_as_a_scenario() {
+    // The format's own checks are in tests/tf_example.rs.
     let Some(path) = real("motion_data_one_example.tfrecord") else {
         return;
     };
-    let err = ScenarioReader::open(&path)
+    let records: Vec<_> = ScenarioReader::open(&path)
         .unwrap()
-        .next()
-        .unwrap()
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("motion_data_one_example.tfrecord") && err.contains("record 0"),
-        "{err}"
-    );
+        .map(Result::unwrap)
+        .collect();
+    assert_eq!(records.len(), 1);
+    assert_eq!((records[0].index, records[0].offset), (0, 0));
+    assert_eq!(records[0].scenario.id, "a3bb37c25ce56418");
 }
 
 fn write_records(path: &Path, records: &[Vec<u8>]) {
