@@ -184,6 +184,14 @@ struct PredictArgs {
     /// measures what the raster contributes (default: off).
     #[arg(long)]
     blank_rasters: bool,
+    /// Interaction prediction: for every scenario whose objects of interest are a pair, six
+    /// joint modes from the two agents' predictions; writes one JSONL line per scenario and an
+    /// INTERACTION_PREDICTION submission [default: off].
+    #[arg(long)]
+    joint: bool,
+    /// With --joint: rank mode pairs whose predicted boxes collide last [default: off].
+    #[arg(long, requires = "joint")]
+    drop_colliding: bool,
     #[command(flatten)]
     meta: MetadataArgs,
 }
@@ -244,6 +252,10 @@ struct EvalArgs {
     /// Trajectory-type classifier for the mAP buckets.
     #[arg(long, value_enum, default_value = "current")]
     classifier: ClassifierArg,
+    /// Score joint (interaction) predictions of the scenarios' interacting pairs; detected from
+    /// an INTERACTION_PREDICTION submission or joint JSONL without it [default: off].
+    #[arg(long)]
+    joint: bool,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -481,6 +493,14 @@ fn predict(args: PredictArgs) -> Result<()> {
             num_model_parameters: String::new(),
         },
     };
+    if args.joint {
+        let joint = recoat::predict::joint::JointOptions {
+            drop_colliding: args.drop_colliding,
+        };
+        println!("{}", recoat::predict::joint::run(&options, &joint)?);
+        manifest.write_beside(&options.jsonl)?;
+        return Ok(());
+    }
     let mut summary = recoat::predict::run(&options)?;
     summary.written.push(manifest.write_beside(&options.jsonl)?);
     println!("{summary}");
@@ -514,7 +534,12 @@ fn eval(args: EvalArgs) -> Result<()> {
         shown(&scored),
         shown_list(&scenarios)
     );
-    let report = recoat::predict::eval::evaluate(&scenarios, &source, classifier)?;
+    let evaluate = if args.joint {
+        recoat::predict::eval::evaluate_joint
+    } else {
+        recoat::predict::eval::evaluate
+    };
+    let report = evaluate(&scenarios, &source, classifier)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

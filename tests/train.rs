@@ -143,8 +143,8 @@ fn outputs(run: &TrainConfig, data: &Path) -> (Vec<f32>, Vec<f32>) {
     let batch = recoat::data::make_batch(&examples.iter().collect::<Vec<_>>(), &device);
     let out = burn::module::Module::valid(&model).forward(batch.input);
     (
-        out.trajectories.to_data().to_vec().unwrap(),
-        out.probabilities.to_data().to_vec().unwrap(),
+        out.trajectories.to_data().try_to_vec::<f32>().unwrap(),
+        out.probabilities.to_data().try_to_vec::<f32>().unwrap(),
     )
 }
 

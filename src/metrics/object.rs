@@ -188,7 +188,9 @@ fn member_matches(
     )
 }
 
-/// A joint mode matches when every member does; undefined if any member is.
+/// A joint mode matches when every member does; undefined if any member is, even after a
+/// member that misses (`IsTruePositive` measures every member before it thresholds any; checked
+/// against the op's joint mode).
 fn mode_matches(
     config: &MetricsConfig,
     step: &StepConfig,
@@ -199,7 +201,7 @@ fn mode_matches(
         .iter()
         .zip(&mode.points)
         .map(|(track, points)| member_matches(config, step, track, points))
-        .try_fold(true, |all, m| Some(all && m?))
+        .try_fold(true, |all, m| Some(m? && all))
 }
 
 /// Miss rate sample: 0 at the first defined match in submission order, 1 if the defined modes
@@ -287,12 +289,8 @@ fn first_overlapping_point(
             .zip(&mode.points)
             .any(|(track, points)| {
                 let own = GtState::of(track, step);
-                let predicted = OrientedBox::new(
-                    [f64::from(points[point][0]), f64::from(points[point][1])],
-                    predicted_heading(points, point),
-                    f64::from(own.length),
-                    f64::from(own.width),
-                );
+                let predicted =
+                    predicted_box(points, point, f64::from(own.length), f64::from(own.width));
                 candidates
                     .iter()
                     .filter(|other| other.id != track.id)
@@ -308,6 +306,22 @@ fn first_overlapping_point(
                     })
             })
     })
+}
+
+/// The box of an object of the given size at `point` of its predicted trajectory, heading
+/// along the trajectory (`PredictionToPolygon`).
+pub(crate) fn predicted_box(
+    points: &[[f32; 2]],
+    point: usize,
+    length: f64,
+    width: f64,
+) -> OrientedBox {
+    OrientedBox::new(
+        [f64::from(points[point][0]), f64::from(points[point][1])],
+        predicted_heading(points, point),
+        length,
+        width,
+    )
 }
 
 /// Heading of a predicted box from its neighbouring points: the direction to the next point at

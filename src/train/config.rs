@@ -286,6 +286,14 @@ fn find_config_in(
 }
 
 impl TrainConfig {
+    /// The built-in config `name` (vehicle, pedestrian, cyclist or tiny): a starting point for
+    /// configs made in code (the demo, tests).
+    pub fn built_in(name: &str) -> Option<Self> {
+        let (_, text) = BUILT_IN_CONFIGS.iter().find(|(n, _)| *n == name)?;
+        let config = Self::parse(text, Path::new(&format!("{name}.toml")));
+        Some(config.expect("the built-in configs are valid"))
+    }
+
     /// Reads, checks for unknown keys and validates a config file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
