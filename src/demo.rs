@@ -1,10 +1,16 @@
-//! `recoat demo`: the whole pipeline on a CPU within a time budget. Synthesises training and
-//! validation scenarios, trains tiny ReCoAt models and LSTM-only ablations per agent type,
-//! predicts the validation set with them and with the constant-velocity baseline, scores all
-//! three with the Waymo metrics, and writes `report.md` with tables, curves and pictures.
+//! `recoat demo`: the whole pipeline on a CPU within a time budget, as a user would judge it.
+//!
+//! Synthesises three data sets of different seeds: training, validation (which ranks each run's
+//! `best/` checkpoint) and test (never trained on nor used for any choice: the report's numbers).
+//! For each agent type it trains the tiny ReCoAt configuration within a share of the budget,
+//! then its LSTM-only ablation for as many epochs (the paper's protocol: the same passes over
+//! the same data). It predicts the test set with both, with ReCoAt given empty rasters (the
+//! context ablation: what the raster contributes) and with the constant-velocity baseline,
+//! scores everything with the Waymo metrics, and writes `report.md`: verdicts, tables, the
+//! training table (throughput, data wait, examples in memory), validation mAP against training
+//! time, training curves, pictures and the commands that repeat each step.
 
 use crate::metrics::{Classifier, MetricValues, MetricsReport};
-use crate::model::{DeviceKind, LossConfig, ReCoAtConfig};
 use crate::plot::{Series, line_chart};
 use crate::predict::baseline::Baseline;
 use crate::predict::eval::{PredictionSource, evaluate};
@@ -12,9 +18,7 @@ use crate::predict::submission::SubmissionMetadata;
 use crate::predict::{PredictOptions, run as predict};
 use crate::raster::save_pixmap_png;
 use crate::synth::{SynthConfig, write_dataset};
-use crate::train::{
-    DataSection, OptimizerSection, TrainConfig, TrainingSection, train, type_average,
-};
+use crate::train::{EpochLog, TrainConfig, TrainSummary, train, type_average};
 use crate::womd::AgentType;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -24,7 +28,8 @@ use tiny_skia::Color;
 pub struct DemoOptions {
     pub out: PathBuf,
     pub minutes: f64,
-    /// Training scenarios (validation gets a quarter as many); scaled to the budget if None.
+    /// Training scenarios (validation and test get a sixth as many each); scaled to the budget
+    /// if None.
     pub train_scenarios: Option<usize>,
     pub seed: u64,
 }
@@ -37,17 +42,18 @@ fn fail(step: &str) -> impl FnOnce(String) -> DemoError + '_ {
     move |e| DemoError(format!("{step}: {e}"))
 }
 
-/// Shares of the training budget. The vehicle model, the paper's main case, gets the most; the
-/// LSTM-only ablations step about ten times faster (no raster), so they get less time.
+/// Share of the budget for training; the rest synthesises, predicts and scores.
 const TRAINING_SHARE: f64 = 0.85;
-const RUNS: [(AgentType, Variant, f64); 6] = [
-    (AgentType::Vehicle, Variant::ReCoAt, 0.34),
-    (AgentType::Pedestrian, Variant::ReCoAt, 0.20),
-    (AgentType::Cyclist, Variant::ReCoAt, 0.20),
-    (AgentType::Vehicle, Variant::LstmOnly, 0.10),
-    (AgentType::Pedestrian, Variant::LstmOnly, 0.08),
-    (AgentType::Cyclist, Variant::LstmOnly, 0.08),
+/// Share of the training budget of each type's ReCoAt run, the vehicle model (the paper's main
+/// case, and the type with the most examples) the largest. The LSTM-only runs, which step
+/// several times faster, take what is left for the same number of epochs.
+const RECOAT_SHARES: [(AgentType, f64); 3] = [
+    (AgentType::Vehicle, 0.40),
+    (AgentType::Pedestrian, 0.20),
+    (AgentType::Cyclist, 0.20),
 ];
+/// Training scenarios per second of budget when not given (1,920 for the default 8 minutes).
+const SCENARIOS_PER_SECOND: f64 = 4.0;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Variant {
@@ -62,13 +68,62 @@ impl Variant {
             Self::LstmOnly => "lstm-only",
         }
     }
+}
 
-    fn model(self) -> ReCoAtConfig {
-        match self {
-            Self::ReCoAt => ReCoAtConfig::tiny(),
-            Self::LstmOnly => ReCoAtConfig::tiny().history_only(),
-        }
-    }
+/// A way of predicting the test set.
+struct Method {
+    name: &'static str,
+    /// The training runs whose models it uses (none for a baseline).
+    variant: Option<Variant>,
+    blank_rasters: bool,
+}
+
+const METHODS: [Method; 4] = [
+    Method {
+        name: "recoat",
+        variant: Some(Variant::ReCoAt),
+        blank_rasters: false,
+    },
+    Method {
+        name: "recoat, blank raster",
+        variant: Some(Variant::ReCoAt),
+        blank_rasters: true,
+    },
+    Method {
+        name: "lstm-only",
+        variant: Some(Variant::LstmOnly),
+        blank_rasters: false,
+    },
+    Method {
+        name: "constant-velocity",
+        variant: None,
+        blank_rasters: false,
+    },
+];
+
+struct Run {
+    agent_type: AgentType,
+    variant: Variant,
+    dir: PathBuf,
+    summary: TrainSummary,
+    seconds: f64,
+    held: String,
+}
+
+/// One method's scores.
+struct Scored {
+    method: &'static Method,
+    test: MetricsReport,
+    /// On the validation set, for the constant-velocity line of the validation charts.
+    validation: Option<MetricsReport>,
+}
+
+struct DataSets {
+    train: PathBuf,
+    validation: PathBuf,
+    test: PathBuf,
+    /// Scenarios in each of validation and test.
+    held_out: usize,
 }
 
 pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
@@ -79,29 +134,112 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
         .map_err(|e| fail("creating the output directory")(e.to_string()))?;
     let mut commands = Vec::new();
 
-    // 1. Data.
     let train_scenarios = options
         .train_scenarios
-        .unwrap_or(((budget * 0.6) as usize).clamp(16, 600));
-    let val_scenarios = (train_scenarios / 4).max(4);
-    let train_dir = out.join("data/train");
-    let val_dir = out.join("data/validation");
+        .unwrap_or(((budget * SCENARIOS_PER_SECOND) as usize).clamp(16, 20_000));
+    let sets = synthesise(out, train_scenarios, options.seed, &mut commands)?;
+
+    let training_budget = (budget * TRAINING_SHARE - started.elapsed().as_secs_f64()).max(10.0);
+    let mut runs = Vec::new();
+    for (agent_type, share) in RECOAT_SHARES {
+        let recoat = train_run(
+            out,
+            &sets,
+            agent_type,
+            Variant::ReCoAt,
+            options.seed,
+            training_budget * share,
+            None,
+            &mut commands,
+        )?;
+        // The same number of epochs (the last one may have been cut short by the time limit).
+        let epochs = recoat.summary.epochs.len().max(1);
+        let lstm = train_run(
+            out,
+            &sets,
+            agent_type,
+            Variant::LstmOnly,
+            options.seed,
+            training_budget * share,
+            Some(epochs),
+            &mut commands,
+        )?;
+        runs.extend([recoat, lstm]);
+    }
+
+    let pictures = out.join("pictures");
+    let _ = std::fs::remove_dir_all(&pictures);
+    let mut scores = Vec::new();
+    for method in &METHODS {
+        let models: Vec<PathBuf> = runs
+            .iter()
+            .filter(|r| Some(r.variant) == method.variant)
+            .map(|r| r.dir.clone())
+            .collect();
+        let png = (method.name == "recoat").then(|| pictures.clone());
+        let test = score(out, &sets.test, method, &models, png, "test", &mut commands)?;
+        let validation = match method.variant {
+            None => Some(score(
+                out,
+                &sets.validation,
+                method,
+                &models,
+                None,
+                "validation",
+                &mut Vec::new(),
+            )?),
+            Some(_) => None,
+        };
+        scores.push(Scored {
+            method,
+            test,
+            validation,
+        });
+    }
+
+    let mut charts = write_validation_charts(out, &runs, &scores)?;
+    charts.extend(write_loss_curves(out, &runs)?);
+    let rasters = pick_pictures(out, &pictures);
+    let report = Report {
+        scores: &scores,
+        runs: &runs,
+        charts: &charts,
+        pictures: &rasters,
+        commands: &commands,
+        seconds: started.elapsed().as_secs_f64(),
+        sets: &sets,
+        train_scenarios,
+    };
+    report.write(out)
+}
+
+/// Training, validation and test scenarios of three seeds.
+fn synthesise(
+    out: &Path,
+    train_scenarios: usize,
+    seed: u64,
+    commands: &mut Vec<String>,
+) -> Result<DataSets, DemoError> {
+    let held_out = (train_scenarios / 6).max(4);
+    let sets = DataSets {
+        train: out.join("data/train"),
+        validation: out.join("data/validation"),
+        test: out.join("data/test"),
+        held_out,
+    };
     for (dir, n, seed) in [
-        (&train_dir, train_scenarios, options.seed),
-        (&val_dir, val_scenarios, options.seed + 1),
+        (&sets.train, train_scenarios, seed),
+        (&sets.validation, held_out, seed + 1),
+        (&sets.test, held_out, seed + 2),
     ] {
         let _ = std::fs::remove_dir_all(dir);
         let bar = crate::progress::bar(n as u64, "synthesising");
-        write_dataset(
-            dir,
-            &SynthConfig {
-                scenarios: n,
-                seed,
-                shards: 2,
-            },
-            Some(&bar),
-        )
-        .map_err(|e| fail("synth")(e.to_string()))?;
+        let config = SynthConfig {
+            scenarios: n,
+            seed,
+            shards: 2,
+        };
+        write_dataset(dir, &config, Some(&bar)).map_err(|e| fail("synth")(e.to_string()))?;
         bar.finish_and_clear();
         commands.push(format!(
             "recoat synth --out {} --scenarios {n} --seed {seed} --shards 2",
@@ -109,158 +247,225 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
         ));
     }
     eprintln!(
-        "demo: synthesised {train_scenarios} training and {val_scenarios} validation scenarios"
+        "demo: synthesised {train_scenarios} training, {held_out} validation and {held_out} test scenarios (seeds {seed}, {}, {})",
+        seed + 1,
+        seed + 2
     );
+    Ok(sets)
+}
 
-    // 2. Training, within the budget.
-    let training_budget = (budget * TRAINING_SHARE - started.elapsed().as_secs_f64()).max(10.0);
-    let mut runs = Vec::new();
-    for (agent_type, variant, share) in RUNS {
-        let run_dir = out
-            .join("runs")
-            .join(format!("{}-{}", variant.name(), agent_type.name()));
-        let _ = std::fs::remove_dir_all(&run_dir);
-        let config = TrainConfig {
-            data: DataSection {
-                train: vec![train_dir.clone()],
-                validation: vec![val_dir.clone()],
-                agent_type,
-                shuffle_buffer: 512,
-                chunk_scenarios: 8,
-                workers: 0,
-                strict: false,
-                cache_budget_mib: 2048,
-            },
-            model: variant.model(),
-            loss: LossConfig::new(),
-            optimizer: OptimizerSection {
-                learning_rate: 1e-3,
-                lr_decay: 0.97,
-                lr_decay_steps: None,
-                beta_1: 0.9,
-                beta_2: 0.999,
-                epsilon: 1e-7,
-            },
-            training: TrainingSection {
-                epochs: 1000,
-                batch_size: 32,
-                seed: options.seed,
-                device: DeviceKind::Cpu,
-                out: run_dir.clone(),
-                max_steps_per_epoch: None,
-                max_steps: None,
-                time_limit_s: Some(training_budget * share),
-                validation_classifier: Classifier::Current,
-            },
-        };
-        let config_path =
-            out.join("configs")
-                .join(format!("{}-{}.toml", variant.name(), agent_type.name()));
-        std::fs::create_dir_all(config_path.parent().expect("has a parent"))
-            .map_err(|e| fail("configs")(e.to_string()))?;
-        std::fs::write(&config_path, config.to_toml())
-            .map_err(|e| fail("configs")(e.to_string()))?;
-        commands.push(format!("recoat train --config {}", config_path.display()));
-        eprintln!(
-            "demo: training {} {} for {:.0} s",
-            variant.name(),
-            agent_type.name(),
-            training_budget * share
-        );
-        let summary = train(&config).map_err(|e| fail("training")(e.to_string()))?;
-        runs.push((agent_type, variant, run_dir, summary));
+/// The demo's training config: the built-in tiny one on the demo's data.
+fn run_config(
+    sets: &DataSets,
+    agent_type: AgentType,
+    variant: Variant,
+    seed: u64,
+    dir: &Path,
+    seconds: f64,
+    epochs: Option<usize>,
+) -> TrainConfig {
+    let mut config = TrainConfig::built_in("tiny").expect("the tiny config is built in");
+    config.data.train = vec![sets.train.clone()];
+    config.data.validation = vec![sets.validation.clone()];
+    config.data.agent_type = agent_type;
+    if variant == Variant::LstmOnly {
+        config.model = config.model.history_only();
     }
+    let t = &mut config.training;
+    t.epochs = epochs.unwrap_or(1000);
+    t.seed = seed;
+    t.out = dir.to_owned();
+    t.time_limit_s = Some(seconds);
+    config
+}
 
-    // 3. Prediction and evaluation.
-    let mut scores: Vec<(String, MetricsReport)> = Vec::new();
-    let pictures = out.join("pictures");
-    let _ = std::fs::remove_dir_all(&pictures);
-    for method in ["recoat", "lstm-only", "constant-velocity"] {
-        let jsonl = out.join(format!("predictions-{method}.jsonl"));
-        let models: Vec<PathBuf> = runs
-            .iter()
-            .filter(|r| r.1.name() == method)
-            .map(|r| r.2.clone())
-            .collect();
-        let options = PredictOptions {
-            inputs: vec![val_dir.clone()],
-            baseline: models.is_empty().then_some(Baseline::ConstantVelocity),
-            models: models.clone(),
-            fallback: Some(Baseline::ConstantVelocity),
-            device: DeviceKind::Cpu,
-            batch_size: 64,
-            jsonl: jsonl.clone(),
-            submission: None,
-            submission_tar: None,
-            png: (method == "recoat").then(|| pictures.clone()),
-            blank_rasters: false,
-            metadata: SubmissionMetadata::default(),
-        };
-        predict(&options).map_err(|e| fail("prediction")(e.to_string()))?;
-        let report = evaluate(
-            &[val_dir.clone()],
-            &PredictionSource::Jsonl(jsonl.clone()),
-            Classifier::Current,
-        )
-        .map_err(|e| fail("evaluation")(e.to_string()))?;
-        let how = if models.is_empty() {
-            "--baseline constant-velocity".to_string()
-        } else {
-            format!(
-                "--models {}",
-                models
-                    .iter()
-                    .map(|m| m.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            )
-        };
-        commands.push(format!(
-            "recoat predict {} {how} --fallback constant-velocity --out {}",
-            val_dir.display(),
-            jsonl.display()
-        ));
-        commands.push(format!(
-            "recoat eval --scenarios {} --predictions {}",
-            val_dir.display(),
-            jsonl.display()
-        ));
-        scores.push((method.to_string(), report));
+#[allow(clippy::too_many_arguments)]
+fn train_run(
+    out: &Path,
+    sets: &DataSets,
+    agent_type: AgentType,
+    variant: Variant,
+    seed: u64,
+    seconds: f64,
+    epochs: Option<usize>,
+    commands: &mut Vec<String>,
+) -> Result<Run, DemoError> {
+    let name = format!("{}-{}", variant.name(), agent_type.name());
+    let dir = out.join("runs").join(&name);
+    let _ = std::fs::remove_dir_all(&dir);
+    let config = run_config(sets, agent_type, variant, seed, &dir, seconds, epochs);
+    let config_path = out.join("configs").join(format!("{name}.toml"));
+    std::fs::create_dir_all(config_path.parent().expect("has a parent"))
+        .map_err(|e| fail("configs")(e.to_string()))?;
+    std::fs::write(&config_path, config.to_toml()).map_err(|e| fail("configs")(e.to_string()))?;
+    commands.push(format!("recoat train --config {}", config_path.display()));
+    match epochs {
+        Some(epochs) => {
+            eprintln!("demo: training {name} for {epochs} epochs (at most {seconds:.0} s)")
+        }
+        None => eprintln!("demo: training {name} for {seconds:.0} s"),
     }
+    let started = Instant::now();
+    let summary = train(&config).map_err(|e| fail("training")(e.to_string()))?;
+    Ok(Run {
+        agent_type,
+        variant,
+        dir,
+        held: summary.data.clone(),
+        summary,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
 
-    // 4. The report.
-    let curves = write_curves(out, &runs)?;
-    let rasters = pick_pictures(out, &pictures)?;
-    let report = write_report(
-        out,
-        &scores,
-        &runs,
-        &curves,
-        &rasters,
-        &commands,
-        started.elapsed().as_secs_f64(),
-    )?;
+/// Predicts `scenarios` with the method, writes its predictions and eval JSON, and scores it.
+fn score(
+    out: &Path,
+    scenarios: &Path,
+    method: &Method,
+    models: &[PathBuf],
+    png: Option<PathBuf>,
+    set: &str,
+    commands: &mut Vec<String>,
+) -> Result<MetricsReport, DemoError> {
+    let slug = method.name.replace(", ", "-").replace(' ', "-");
+    let jsonl = out.join(format!("predictions-{slug}-{set}.jsonl"));
+    let options = PredictOptions {
+        inputs: vec![scenarios.to_owned()],
+        baseline: models.is_empty().then_some(Baseline::ConstantVelocity),
+        models: models.to_vec(),
+        fallback: Some(Baseline::ConstantVelocity),
+        device: crate::model::DeviceKind::Cpu,
+        batch_size: 64,
+        jsonl: jsonl.clone(),
+        submission: None,
+        submission_tar: None,
+        png,
+        blank_rasters: method.blank_rasters,
+        metadata: SubmissionMetadata::default(),
+    };
+    predict(&options).map_err(|e| fail("prediction")(e.to_string()))?;
+    let report = evaluate(
+        &[scenarios.to_owned()],
+        &PredictionSource::Jsonl(jsonl.clone()),
+        Classifier::Current,
+    )
+    .map_err(|e| fail("evaluation")(e.to_string()))?;
+    let json = out.join(format!("eval-{slug}-{set}.json"));
+    let text = serde_json::to_string_pretty(&report).expect("a report serialises");
+    std::fs::write(&json, text).map_err(|e| fail("evaluation")(e.to_string()))?;
+    let how = if models.is_empty() {
+        "--baseline constant-velocity".to_string()
+    } else {
+        let dirs: Vec<String> = models.iter().map(|m| m.display().to_string()).collect();
+        format!("--models {}", dirs.join(" "))
+    };
+    let blank = if method.blank_rasters {
+        " --blank-rasters"
+    } else {
+        ""
+    };
+    commands.push(format!(
+        "recoat predict {} {how}{blank} --fallback constant-velocity --out {}",
+        scenarios.display(),
+        jsonl.display()
+    ));
+    commands.push(format!(
+        "recoat eval --scenarios {} --predictions {} --json",
+        scenarios.display(),
+        jsonl.display()
+    ));
     Ok(report)
 }
 
-type Run = (AgentType, Variant, PathBuf, crate::train::TrainSummary);
+/// ReCoAt, LSTM-only and constant velocity in the charts.
+fn colours() -> [Color; 3] {
+    [
+        Color::from_rgba8(255, 80, 80, 255),
+        Color::from_rgba8(80, 160, 255, 255),
+        Color::from_rgba8(170, 170, 170, 255),
+    ]
+}
 
-/// Per-step training loss of every run, one chart per agent type.
-fn write_curves(out: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, DemoError> {
+fn save_chart(out: &Path, name: &str, chart: &tiny_skia::Pixmap) -> Result<PathBuf, DemoError> {
+    let path = out.join(name);
+    save_pixmap_png(chart, &path).map_err(|e| fail("charts")(e.to_string()))?;
+    Ok(path)
+}
+
+/// Validation mAP of each run against its training time, per agent type, with the
+/// constant-velocity baseline's as a flat line.
+fn write_validation_charts(
+    out: &Path,
+    runs: &[Run],
+    scores: &[Scored],
+) -> Result<Vec<PathBuf>, DemoError> {
+    let baseline = scores.iter().find_map(|s| s.validation.as_ref());
+    let [red, blue, grey] = colours();
     let mut charts = Vec::new();
     for agent_type in AgentType::SCORED {
-        let series_data: Vec<(String, Vec<(f64, f64)>)> = runs
+        let curves: Vec<(&str, Vec<(f64, f64)>)> = runs
             .iter()
-            .filter(|r| r.0 == agent_type)
-            .map(|r| (r.1.name().to_string(), read_step_losses(&r.2)))
+            .filter(|r| r.agent_type == agent_type)
+            .map(|r| (r.variant.name(), validation_map(&r.summary.epochs)))
             .collect();
-        let colors = [
-            Color::from_rgba8(255, 80, 80, 255),
-            Color::from_rgba8(80, 160, 255, 255),
-        ];
-        let series: Vec<Series> = series_data
+        let end = curves
             .iter()
-            .zip(colors)
+            .flat_map(|(_, points)| points.iter().map(|p| p.0))
+            .fold(0.0, f64::max);
+        let flat = baseline.map(|b| {
+            let map = type_average(b, agent_type).map;
+            vec![(0.0, map), (end, map)]
+        });
+        let mut series: Vec<Series> = curves
+            .iter()
+            .zip([red, blue])
+            .map(|((name, points), color)| Series {
+                name,
+                points,
+                color,
+            })
+            .collect();
+        if let Some(points) = &flat {
+            series.push(Series {
+                name: "constant-velocity",
+                points,
+                color: grey,
+            });
+        }
+        let chart = line_chart(
+            &format!("{} validation mAP", agent_type.name()),
+            "training seconds",
+            &series,
+        );
+        charts.push(save_chart(
+            out,
+            &format!("validation-map-{}.png", agent_type.name()),
+            &chart,
+        )?);
+    }
+    Ok(charts)
+}
+
+/// (seconds, validation mAP) of every validated epoch.
+fn validation_map(epochs: &[EpochLog]) -> Vec<(f64, f64)> {
+    epochs
+        .iter()
+        .filter_map(|e| Some((e.elapsed_s, e.validation.as_ref()?.map)))
+        .collect()
+}
+
+/// Per-step training loss of every run, one chart per agent type.
+fn write_loss_curves(out: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, DemoError> {
+    let mut charts = Vec::new();
+    for agent_type in AgentType::SCORED {
+        let curves: Vec<(&str, Vec<(f64, f64)>)> = runs
+            .iter()
+            .filter(|r| r.agent_type == agent_type)
+            .map(|r| (r.variant.name(), read_step_losses(&r.dir)))
+            .collect();
+        let series: Vec<Series> = curves
+            .iter()
+            .zip(colours())
             .map(|((name, points), color)| Series {
                 name,
                 points,
@@ -272,9 +477,11 @@ fn write_curves(out: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, DemoError> {
             "step",
             &series,
         );
-        let path = out.join(format!("curve-{}.png", agent_type.name()));
-        save_pixmap_png(&chart, &path).map_err(|e| fail("curves")(e.to_string()))?;
-        charts.push(path);
+        charts.push(save_chart(
+            out,
+            &format!("curve-{}.png", agent_type.name()),
+            &chart,
+        )?);
     }
     Ok(charts)
 }
@@ -303,16 +510,16 @@ fn read_step_losses(run_dir: &Path) -> Vec<(f64, f64)> {
 }
 
 /// A few prediction pictures for the report (the predict step drew one per agent).
-fn pick_pictures(out: &Path, pictures: &Path) -> Result<Vec<PathBuf>, DemoError> {
+fn pick_pictures(out: &Path, pictures: &Path) -> Vec<PathBuf> {
     let mut found: Vec<PathBuf> = std::fs::read_dir(pictures)
         .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).collect())
         .unwrap_or_default();
     found.sort();
-    Ok(found
+    found
         .into_iter()
         .take(6)
         .map(|p| p.strip_prefix(out).map(Path::to_path_buf).unwrap_or(p))
-        .collect())
+        .collect()
 }
 
 fn row(name: &str, v: &MetricValues) -> String {
@@ -322,79 +529,188 @@ fn row(name: &str, v: &MetricValues) -> String {
     )
 }
 
-fn write_report(
-    out: &Path,
-    scores: &[(String, MetricsReport)],
-    runs: &[Run],
-    curves: &[PathBuf],
-    pictures: &[PathBuf],
-    commands: &[String],
+const TABLE_HEAD: &str = "| method | minADE | minFDE | miss rate | overlap rate | mAP | soft mAP |\n|---|---|---|---|---|---|---|\n";
+
+struct Report<'a> {
+    scores: &'a [Scored],
+    runs: &'a [Run],
+    charts: &'a [PathBuf],
+    pictures: &'a [PathBuf],
+    commands: &'a [String],
     seconds: f64,
-) -> Result<PathBuf, DemoError> {
-    let mut md = String::from("# recoat demo report\n\n");
-    let _ = writeln!(
-        md,
-        "Synthetic WOMD-format data, tiny models trained on the CPU; whole demo: {seconds:.0} s.\n"
-    );
-    md += "## Validation metrics (averaged over 3, 5 and 8 s)\n\n";
-    for agent_type in AgentType::SCORED {
-        let _ = writeln!(md, "### {}\n", agent_type.name());
-        md += "| method | minADE | minFDE | miss rate | overlap rate | mAP | soft mAP |\n|---|---|---|---|---|---|---|\n";
-        for (method, report) in scores {
-            md += &row(method, &type_average(report, agent_type));
-        }
-        md += "\n";
-    }
-    let at8 = |method: &str| {
-        scores
+    sets: &'a DataSets,
+    train_scenarios: usize,
+}
+
+/// "beats" or "does NOT beat", for the verdicts.
+fn beats(better: bool) -> &'static str {
+    if better { "beats" } else { "does NOT beat" }
+}
+
+impl Report<'_> {
+    fn method(&self, name: &str) -> &MetricsReport {
+        &self
+            .scores
             .iter()
-            .find(|s| s.0 == method)
-            .and_then(|s| s.1.breakdown.get("VEHICLE_15"))
-            .map(|v| v.min_ade)
-    };
-    if let (Some(recoat), Some(cv)) = (at8("recoat"), at8("constant-velocity")) {
-        let verdict = if recoat < cv { "below" } else { "NOT below" };
+            .find(|s| s.method.name == name)
+            .expect("every method is scored")
+            .test
+    }
+
+    fn write(&self, out: &Path) -> Result<PathBuf, DemoError> {
+        let mut md = String::from("# recoat demo report\n\n");
         let _ = writeln!(
             md,
-            "Vehicle minADE at 8 s: ReCoAt {recoat:.3} m, constant velocity {cv:.3} m: ReCoAt is {verdict} the baseline.\n"
+            "Synthetic WOMD-format scenarios ({} for training, {} for validation, {} for testing, of three different seeds), tiny models trained on the CPU; whole demo: {:.0} s. Every number below is on the **test** set: scenarios of a seed no model was trained on and no choice was made on (validation only picks each run's `best/` checkpoint, by mAP). ReCoAt and its LSTM-only ablation train for the same number of epochs on the same data.\n",
+            self.train_scenarios, self.sets.held_out, self.sets.held_out, self.seconds
         );
-    }
-    md += "## Training\n\n| run | epochs | steps | last loss | samples/s | data wait |\n|---|---|---|---|---|---|\n";
-    for (agent_type, variant, dir, summary) in runs {
-        if let Some(last) = summary.epochs.last() {
-            let steps: usize = summary.epochs.iter().map(|e| e.steps).sum();
+        md += &self.verdicts();
+        md += "\n## Test metrics per type (averaged over 3, 5 and 8 s)\n\n";
+        for agent_type in AgentType::SCORED {
+            let _ = writeln!(md, "### {}\n", agent_type.name());
+            md += TABLE_HEAD;
+            for s in self.scores {
+                md += &row(s.method.name, &type_average(&s.test, agent_type));
+            }
+            md += "\n";
+        }
+        md += "### all types (the leaderboard's average over types and horizons)\n\n";
+        md += TABLE_HEAD;
+        for s in self.scores {
+            md += &row(s.method.name, &s.test.average);
+        }
+        md += "\n";
+        md += &self.training_table(out);
+        for chart in self.charts {
             let _ = writeln!(
                 md,
-                "| {} {} (`{}`) | {} | {steps} | {:.3} | {:.0} | {:.0}% |",
-                variant.name(),
-                agent_type.name(),
-                dir.strip_prefix(out).unwrap_or(dir).display(),
-                summary.epochs.len(),
-                last.train_loss,
-                last.samples_per_s,
-                100.0 * last.data_wait_share
+                "![{0}]({0})",
+                chart.strip_prefix(out).unwrap_or(chart).display()
             );
         }
+        md += "\n## Predictions (ground truth white, predictions by probability: blue unlikely, red likely)\n\n";
+        for p in self.pictures {
+            let _ = writeln!(md, "![{0}]({0})", p.display());
+        }
+        md += "\n## Reproduce each step by hand\n\n```sh\n";
+        for c in self.commands {
+            md += c;
+            md += "\n";
+        }
+        md += "```\n";
+        let path = out.join("report.md");
+        std::fs::write(&path, md).map_err(|e| fail("report")(e.to_string()))?;
+        Ok(path)
     }
-    md += "\n";
-    for c in curves {
+
+    /// The paper's claims, checked one by one on the test numbers.
+    fn verdicts(&self) -> String {
+        let (recoat, blank, lstm, cv) = (
+            self.method("recoat"),
+            self.method("recoat, blank raster"),
+            self.method("lstm-only"),
+            self.method("constant-velocity"),
+        );
+        let mut md = String::from("## Verdicts\n\n");
+        let (r, l, c) = (recoat.average.map, lstm.average.map, cv.average.map);
         let _ = writeln!(
             md,
-            "![{0}]({0})",
-            c.strip_prefix(out).unwrap_or(c).display()
+            "- mAP over all types and horizons: ReCoAt {r:.3}, LSTM-only {l:.3}, constant velocity {c:.3}: ReCoAt {} LSTM-only and {} constant velocity.",
+            beats(r > l),
+            beats(r > c)
         );
+        let at8 = |report: &MetricsReport| {
+            report
+                .breakdown
+                .get("VEHICLE_15")
+                .cloned()
+                .unwrap_or(MetricValues::ABSENT)
+        };
+        let (r8, l8, c8) = (at8(recoat), at8(lstm), at8(cv));
+        for (what, get, lower_is_better) in [
+            (
+                "minADE",
+                (|v: &MetricValues| v.min_ade) as fn(&MetricValues) -> f64,
+                true,
+            ),
+            ("minFDE", |v: &MetricValues| v.min_fde, true),
+            ("mAP", |v: &MetricValues| v.map, false),
+        ] {
+            let (r, l, c) = (get(&r8), get(&l8), get(&c8));
+            let better = |other: f64| {
+                if lower_is_better {
+                    r < other
+                } else {
+                    r > other
+                }
+            };
+            let _ = writeln!(
+                md,
+                "- Vehicle {what} at 8 s: ReCoAt {r:.3}, LSTM-only {l:.3}, constant velocity {c:.3}: ReCoAt {} LSTM-only and {} constant velocity.",
+                beats(better(l)),
+                beats(better(c))
+            );
+        }
+        for agent_type in AgentType::SCORED {
+            let (r, l, c) = (
+                type_average(recoat, agent_type).map,
+                type_average(lstm, agent_type).map,
+                type_average(cv, agent_type).map,
+            );
+            let _ = writeln!(
+                md,
+                "- {} mAP: ReCoAt {r:.3}, LSTM-only {l:.3}, constant velocity {c:.3}: ReCoAt {} constant velocity and {} LSTM-only.",
+                agent_type.name(),
+                beats(r > c),
+                beats(r > l)
+            );
+        }
+        let (with, without) = (&recoat.average, &blank.average);
+        let _ = writeln!(
+            md,
+            "- Context ablation: the same ReCoAt models given empty rasters score mAP {:.3} (with the raster {:.3}) and minADE {:.3} m (with the raster {:.3} m): the raster is worth {:+.3} mAP and {:+.3} m minADE.",
+            without.map,
+            with.map,
+            without.min_ade,
+            with.min_ade,
+            with.map - without.map,
+            with.min_ade - without.min_ade
+        );
+        md
     }
-    md += "\n## Predictions (ground truth white, predictions by probability: blue unlikely, red likely)\n\n";
-    for p in pictures {
-        let _ = writeln!(md, "![{0}]({0})", p.display());
+
+    fn training_table(&self, out: &Path) -> String {
+        let mut md = String::from(
+            "## Training\n\n| run | epochs | steps | seconds | last loss | samples/s | data wait | examples |\n|---|---|---|---|---|---|---|---|\n",
+        );
+        for run in self.runs {
+            let epochs = &run.summary.epochs;
+            let Some(last) = epochs.last() else { continue };
+            let steps: usize = epochs.iter().map(|e| e.steps).sum();
+            let samples: f64 = epochs
+                .iter()
+                .map(|e| e.samples_per_s * e.step_seconds)
+                .sum();
+            let step_seconds: f64 = epochs.iter().map(|e| e.step_seconds).sum();
+            let waited: f64 = epochs
+                .iter()
+                .map(|e| e.data_wait_share * e.step_seconds)
+                .sum();
+            let _ = writeln!(
+                md,
+                "| {} {} (`{}`) | {} | {steps} | {:.0} | {:.3} | {:.0} | {:.1}% | {} |",
+                run.variant.name(),
+                run.agent_type.name(),
+                run.dir.strip_prefix(out).unwrap_or(&run.dir).display(),
+                epochs.len(),
+                run.seconds,
+                last.train_loss,
+                samples / step_seconds.max(1e-9),
+                100.0 * waited / step_seconds.max(1e-9),
+                run.held
+            );
+        }
+        md += "\nData wait is the share of the training steps' time spent waiting for the next batch; seconds include validation after every epoch.\n\n";
+        md
     }
-    md += "\n## Reproduce each step by hand\n\n```sh\n";
-    for c in commands {
-        md += c;
-        md += "\n";
-    }
-    md += "```\n";
-    let path = out.join("report.md");
-    std::fs::write(&path, md).map_err(|e| fail("report")(e.to_string()))?;
-    Ok(path)
 }

@@ -17,6 +17,7 @@ use burn::tensor::activation::relu;
 
 use super::dense::{Dense, DenseConfig};
 use super::init::{self, KERAS_BATCH_NORM_MOMENTUM, KERAS_RESNET_BATCH_NORM_EPSILON};
+use crate::raster::RASTER_SIZE;
 
 /// The residual block of a ResNet.
 #[derive(Config, Debug, PartialEq, Eq, Copy)]
@@ -75,6 +76,16 @@ impl StemConfig {
     }
 }
 
+/// How the last stage's feature map becomes a vector.
+#[derive(Config, Debug, PartialEq, Eq, Copy)]
+pub enum FeaturePooling {
+    /// The mean over all positions, as ResNet50 gives the paper's 2048 features.
+    GlobalAverage,
+    /// Every position's features side by side: keeps where things are in the raster, which a
+    /// small network's few positions would otherwise average away.
+    Flatten,
+}
+
 /// Configuration of a [`ResNet`].
 #[derive(Config, Debug, PartialEq)]
 pub struct ResNetConfig {
@@ -89,6 +100,9 @@ pub struct ResNetConfig {
     /// The layers before the first stage.
     #[config(default = "StemConfig::new()")]
     pub stem: StemConfig,
+    /// How the last feature map becomes the vector the output layer reads.
+    #[config(default = "FeaturePooling::GlobalAverage")]
+    pub pooling: FeaturePooling,
     /// Size of the output feature.
     #[config(default = 128)]
     pub d_output: usize,
@@ -129,11 +143,24 @@ impl ResNetConfig {
         self.base_width << stage
     }
 
+    /// Size of the pooled feature vector the output layer reads, for the 240-pixel raster.
+    pub fn d_pooled(&self) -> usize {
+        let [channels, height, width] = *self
+            .feature_shapes(RASTER_SIZE as usize)
+            .last()
+            .expect("the stem's shape at least");
+        match self.pooling {
+            FeaturePooling::GlobalAverage => channels,
+            FeaturePooling::Flatten => channels * height * width,
+        }
+    }
+
     /// Output `[channels, height, width]` of the stem and of each stage for a square image.
     pub fn feature_shapes(&self, image_size: usize) -> Vec<[usize; 3]> {
         let halve = |size: usize| size.div_ceil(2);
         let mut size = image_size / self.stem.input_pool;
-        size = (size - 1) / self.stem.stride + 1;
+        let (kernel, stride) = (self.stem.kernel_size, self.stem.stride);
+        size = (size + 2 * padding(kernel, stride) - kernel) / stride + 1;
         if self.stem.max_pool {
             size = halve(size);
         }
@@ -189,17 +216,24 @@ impl ResNetConfig {
                 }),
             },
             stages,
-            projection: DenseConfig::new(channels, self.d_output)
+            projection: DenseConfig::new(self.d_pooled(), self.d_output)
                 .with_dropout(self.dropout)
                 .init(device),
+            flatten: self.pooling == FeaturePooling::Flatten,
         }
     }
 }
 
-/// A bias-free square convolution with "half" padding, as in torchvision (a bias before a batch
-/// norm is absorbed by the norm's shift), with Keras's Glorot-uniform kernel.
+/// The padding of a convolution: torchvision's `kernel / 2` for its odd kernels (7 with stride
+/// 2, 3 and 1), none for a patch embedding whose kernel equals its stride.
+fn padding(kernel: usize, stride: usize) -> usize {
+    (kernel.saturating_sub(stride) + 1) / 2
+}
+
+/// A bias-free square convolution, as in torchvision (a bias before a batch norm is absorbed by
+/// the norm's shift), with Keras's Glorot-uniform kernel.
 fn conv(d_in: usize, d_out: usize, kernel: usize, stride: usize, device: &Device) -> Conv2d {
-    let pad = kernel / 2;
+    let pad = padding(kernel, stride);
     init::conv2d(
         Conv2dConfig::new([d_in, d_out], [kernel, kernel])
             .with_stride([stride, stride])
@@ -339,15 +373,17 @@ impl Stem {
     }
 }
 
-/// ResNet, global average pooling, then a dense layer.
+/// ResNet, global average pooling (or flattening), then a dense layer.
 #[derive(Module, Debug)]
 pub struct ResNet {
     /// The layers before the first stage.
     pub stem: Stem,
     /// The residual stages.
     pub stages: Vec<Stage>,
-    /// The dense layer after global average pooling.
+    /// The dense layer after the pooling.
     pub projection: Dense,
+    /// Flatten the last feature map instead of averaging it.
+    flatten: bool,
 }
 
 impl ResNet {
@@ -361,8 +397,12 @@ impl ResNet {
             .iter()
             .flat_map(|stage| &stage.blocks)
             .fold(x, |x, block| block.forward(x));
-        let [batch, channels, _, _] = x.dims();
-        let pooled = x.mean_dims(&[2, 3]).reshape([batch, channels]);
+        let [batch, channels, height, width] = x.dims();
+        let pooled = if self.flatten {
+            x.reshape([batch, channels * height * width])
+        } else {
+            x.mean_dims(&[2, 3]).reshape([batch, channels])
+        };
         self.projection.forward(pooled)
     }
 
@@ -490,6 +530,10 @@ mod tests {
                 .with_base_width(2)
                 .with_stem(StemConfig::cheap(4)),
             ResNetConfig::new(BlockKind::Bottleneck, vec![1, 1, 1]).with_base_width(2),
+            // A patch-embedding stem: kernel = stride, no padding.
+            ResNetConfig::new(BlockKind::Basic, vec![1, 1])
+                .with_base_width(4)
+                .with_stem(StemConfig::cheap(4).with_kernel_size(4).with_stride(4)),
         ] {
             let network = config.init(&device);
             let side = 240 / config.stem.input_pool;
@@ -507,5 +551,20 @@ mod tests {
                 .collect();
             assert_eq!(shapes, expected);
         }
+    }
+
+    #[test]
+    fn flattened_features_keep_every_position() {
+        let device = Device::flex();
+        let config = ResNetConfig::new(BlockKind::Basic, vec![1, 1])
+            .with_base_width(4)
+            .with_stem(StemConfig::cheap(4).with_kernel_size(4).with_stride(4))
+            .with_pooling(FeaturePooling::Flatten)
+            .with_d_output(5);
+        // 60 pixels, patches of 4 to 15, the second stage halves to 8: 8 channels x 8 x 8.
+        assert_eq!(config.d_pooled(), 8 * 8 * 8);
+        let network = config.init(&device);
+        let images = Tensor::<4>::random([2, 3, 60, 60], Distribution::Default, &device);
+        assert_eq!(network.forward(images).dims(), [2, 5]);
     }
 }

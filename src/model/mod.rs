@@ -21,8 +21,8 @@ mod path;
 
 pub use attention::{DistanceAttention, DistanceAttentionConfig};
 pub use backbone::{
-    BackboneWeightsError, Block, BlockConfig, BlockKind, Downsample, ResNet, ResNetConfig, Stage,
-    Stem, StemConfig,
+    BackboneWeightsError, Block, BlockConfig, BlockKind, Downsample, FeaturePooling, ResNet,
+    ResNetConfig, Stage, Stem, StemConfig,
 };
 pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderConfig};
 pub use dense::{Dense, DenseConfig};

@@ -69,6 +69,8 @@ pub struct EpochLog {
     pub samples_per_s: f64,
     /// Share of step time the model spent waiting for data.
     pub data_wait_share: f64,
+    /// Seconds of the epoch's training steps (data wait included, validation not).
+    pub step_seconds: f64,
     /// Wall-clock seconds of the run at the end of this epoch's validation (all sessions).
     pub elapsed_s: f64,
     pub validation: Option<MetricValues>,
@@ -81,6 +83,8 @@ pub struct TrainSummary {
     pub out: PathBuf,
     pub epochs: Vec<EpochLog>,
     pub interrupted: bool,
+    /// How the training examples were held: in memory (and how much) or streamed.
+    pub data: String,
 }
 
 impl std::fmt::Display for TrainSummary {
@@ -92,19 +96,29 @@ impl std::fmt::Display for TrainSummary {
         };
         writeln!(f, "training {state}: {}", self.out.display())?;
         for e in &self.epochs {
+            writeln!(f, "{e}")?;
+        }
+        Ok(())
+    }
+}
+
+/// One line per epoch: loss, throughput, data wait and the validation metrics.
+impl std::fmt::Display for EpochLog {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "epoch {:>3}: loss {:.4} ({:.0} samples/s, data wait {:.1}%)",
+            self.epoch,
+            self.train_loss,
+            self.samples_per_s,
+            100.0 * self.data_wait_share
+        )?;
+        if let Some(v) = &self.validation {
             write!(
                 f,
-                "epoch {:>3}: loss {:.4} ({:.0} samples/s)",
-                e.epoch, e.train_loss, e.samples_per_s
+                "  val minADE {:.3} minFDE {:.3} miss {:.3} mAP {:.3}",
+                v.min_ade, v.min_fde, v.miss_rate, v.map
             )?;
-            if let Some(v) = &e.validation {
-                write!(
-                    f,
-                    "  val minADE {:.3} minFDE {:.3} miss {:.3} mAP {:.3}",
-                    v.min_ade, v.min_fde, v.miss_rate, v.map
-                )?;
-            }
-            writeln!(f)?;
         }
         Ok(())
     }
@@ -326,6 +340,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 out: t.out.clone(),
                 epochs: logs,
                 interrupted: true,
+                data: held,
             });
         }
         // A time budget ends the run as finished, with a validated last epoch.
@@ -344,6 +359,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         )?;
         save_last(&model, &optimizer, &progress)?;
         append_log(&t.out, &log)?;
+        eprintln!("{log}");
         logs.push(log);
     }
     progress.finished = true;
@@ -352,6 +368,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         out: t.out.clone(),
         epochs: logs,
         interrupted: false,
+        data: held,
     })
 }
 
@@ -405,6 +422,7 @@ fn finish_epoch(
         train_score_loss: sums.score / sums.steps.max(1) as f64,
         samples_per_s: sums.samples as f64 / elapsed,
         data_wait_share: waited / elapsed,
+        step_seconds: elapsed,
         elapsed_s: progress.elapsed_s,
         validation,
         corrupt_records: stats.corrupt_records.len(),
