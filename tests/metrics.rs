@@ -205,6 +205,68 @@ fn invalid_ground_truth_at_the_measurement_step_gives_no_fde_miss_or_map_sample(
 }
 
 #[test]
+fn non_finite_ground_truth_is_invalid_and_counted_never_a_hit_or_a_nan() {
+    // A's ground truth at track step 40 (point 5) is NaN but flagged valid; its mode is 100 m off
+    // there and exact elsewhere. B is valid everywhere and 10 m off at point 5 (a miss). Read as
+    // a number, A's NaN would be a hit (NaN compares as within the thresholds) and a NaN minADE.
+    let mut a = vehicle(1, [0.0, 0.0], 12.5);
+    a.states[40].x = f64::NAN;
+    // Finite in f64, infinite in the op's f32: just as invalid.
+    a.states[41].y = 1e300;
+    let b = vehicle(2, [0.0, 100.0], 12.5);
+    let s = scenario("s", vec![a, b], &[0, 1]);
+    let a_points = moved_at(&gt_points(&vehicle(1, [0.0, 0.0], 12.5)), 5, 100.0, 0.0);
+    let b_points = moved_at(&gt_points(&s.tracks[1]), 5, 10.0, 0.0);
+    let p = prediction(
+        &s,
+        vec![
+            object(&s.tracks[0], vec![(a_points, 1.0)]),
+            object(&s.tracks[1], vec![(b_points, 1.0)]),
+        ],
+    );
+    let r = report(&s, &p);
+    let v = at(&r, "VEHICLE_5");
+    assert_close(v.min_ade, (0.0 + 10.0 / 6.0) / 2.0); // A over its 5 finite points
+    assert_close(v.min_fde, 10.0); // B only
+    assert_close(v.miss_rate, 1.0); // B misses; A adds nothing
+    assert_eq!(r.non_finite_ground_truth, 2);
+    assert!(
+        r.to_table()
+            .contains("2 ground-truth states flagged valid have a non-finite field"),
+        "{}",
+        r.to_table()
+    );
+    // A NaN speed at the current step would scale the thresholds to NaN: every mode a hit.
+    let mut c = vehicle(1, [0.0, 0.0], 12.5);
+    c.states[CURRENT].vx = f32::NAN;
+    let s = scenario("s", vec![c], &[0]);
+    let off = moved_at(&gt_points(&s.tracks[0]), 5, 50.0, 0.0);
+    let p = prediction(&s, vec![object(&s.tracks[0], vec![(off, 1.0)])]);
+    assert_close(at(&report(&s, &p), "VEHICLE_5").miss_rate, 1.0);
+}
+
+#[test]
+fn a_current_time_index_other_than_10_is_an_error() {
+    let mut s = scenario("s", vec![vehicle(1, [0.0, 0.0], 12.5)], &[0]);
+    s.current_time_index = 11;
+    let p = prediction(
+        &s,
+        vec![object(&s.tracks[0], vec![(gt_points(&s.tracks[0]), 1.0)])],
+    );
+    let mut accumulator = MetricsAccumulator::new(MetricsConfig::default());
+    let error = accumulator.add(&s, &p).unwrap_err();
+    assert!(
+        matches!(error, MetricsError::CurrentTimeIndex { found: 11, .. }),
+        "{error}"
+    );
+    assert!(
+        error
+            .to_string()
+            .contains("scenario s: current_time_index is 11")
+    );
+}
+
+#[test]
 fn on_the_threshold_is_a_hit() {
     let track = || vehicle(1, [0.0, 0.0], 12.5);
     assert_eq!(miss_rate_at_step_5(track(), 0.0, 1.0), 0.0);

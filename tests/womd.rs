@@ -140,3 +140,81 @@ fn errors_name_file_record_and_offset() {
         "{err}"
     );
 }
+
+fn track(id: i32) -> proto::Track {
+    proto::Track {
+        id: Some(id),
+        object_type: Some(1),
+        states: vec![proto::ObjectState::default(); 3],
+    }
+}
+
+fn required(track_index: i32, difficulty: i32) -> proto::RequiredPrediction {
+    proto::RequiredPrediction {
+        track_index: Some(track_index),
+        difficulty: Some(difficulty),
+    }
+}
+
+#[test]
+fn duplicate_track_ids_are_an_error_naming_both_indices() {
+    let scenario = proto::Scenario {
+        scenario_id: Some("dup".into()),
+        tracks: vec![track(7), track(8), track(7)],
+        ..Default::default()
+    };
+    let err = recoat::womd::Scenario::decode(&scenario.encode_to_vec()).unwrap_err();
+    assert_eq!(
+        err,
+        "field tracks: track id 7 at indices 0 and 2 (ids must be unique)"
+    );
+}
+
+#[test]
+fn a_track_to_predict_listed_twice_is_kept_once_at_its_first_place() {
+    let scenario = proto::Scenario {
+        scenario_id: Some("twice".into()),
+        tracks: vec![track(1), track(2), track(3)],
+        tracks_to_predict: vec![
+            required(2, 1),
+            required(0, 2),
+            required(2, 2),
+            required(0, 0),
+        ],
+        ..Default::default()
+    };
+    let decoded = recoat::womd::Scenario::decode(&scenario.encode_to_vec()).unwrap();
+    let kept: Vec<(usize, i32)> = decoded
+        .tracks_to_predict
+        .iter()
+        .map(|r| (r.track_index, r.difficulty))
+        .collect();
+    assert_eq!(kept, [(2, 1), (0, 2)]);
+}
+
+#[test]
+fn inspect_counts_valid_states_with_non_finite_fields() {
+    let mut scenario = recoat::womd::Scenario {
+        id: "nan".into(),
+        tracks: vec![recoat::womd::Track {
+            id: 1,
+            agent_type: recoat::womd::AgentType::Vehicle,
+            states: vec![
+                recoat::womd::ObjectState {
+                    valid: true,
+                    ..Default::default()
+                };
+                5
+            ],
+        }],
+        ..Default::default()
+    };
+    let states = &mut scenario.tracks[0].states;
+    states[1].x = f64::NAN;
+    states[2].vy = f32::INFINITY;
+    states[3].y = 1e300; // finite in f64, infinite as the metrics' f32
+    states[4].heading = f32::NAN;
+    states[4].valid = false; // invalid anyway: not counted
+    let summary = recoat::womd::ScenarioSummary::of(&scenario);
+    assert_eq!(summary.non_finite_valid_states, 3);
+}

@@ -106,6 +106,8 @@ pub struct MetricsAccumulator {
     /// Per object type, one bundle per configured step. A type appears as soon as one object of
     /// that type was predicted (spec §4).
     bundles: BTreeMap<AgentType, Vec<Bundle>>,
+    /// Ground-truth states flagged valid but with a non-finite field, read as invalid.
+    non_finite_ground_truth: u64,
 }
 
 impl MetricsAccumulator {
@@ -115,6 +117,7 @@ impl MetricsAccumulator {
         Self {
             config,
             bundles: BTreeMap::new(),
+            non_finite_ground_truth: 0,
         }
     }
 
@@ -131,6 +134,12 @@ impl MetricsAccumulator {
             .iter()
             .map(|group| evaluate(&self.config, scenario, group))
             .collect();
+        self.non_finite_ground_truth += scenario
+            .tracks
+            .iter()
+            .flat_map(|t| &t.states)
+            .filter(|s| s.is_valid_but_non_finite())
+            .count() as u64;
         let steps = self.config.steps.len();
         for contribution in contributions {
             let bundles = self
@@ -165,6 +174,7 @@ impl MetricsAccumulator {
                 self.config, other.config
             )));
         }
+        self.non_finite_ground_truth += other.non_finite_ground_truth;
         for (agent_type, theirs) in &other.bundles {
             let mine = self
                 .bundles
@@ -190,6 +200,9 @@ impl MetricsAccumulator {
                 );
             }
         }
-        MetricsReport::new(breakdown)
+        MetricsReport {
+            non_finite_ground_truth: self.non_finite_ground_truth,
+            ..MetricsReport::new(breakdown)
+        }
     }
 }

@@ -87,7 +87,7 @@ pub fn classify_track(track: &Track, classifier: Classifier) -> Option<Trajector
     use TrajectoryType::*;
     let last = (CURRENT_TRACK_STEP + 1..track.states.len())
         .rev()
-        .find(|&i| track.states[i].valid)?;
+        .find(|&i| GtState::of(track, i).valid)?;
     let start = GtState::of(track, CURRENT_TRACK_STEP);
     if !start.valid {
         return None;

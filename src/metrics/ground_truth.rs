@@ -1,5 +1,7 @@
 //! Ground-truth states as the official op sees them: every field rounded to f32 (its
 //! `ground_truth_trajectory` tensor is float32; spec §5), so results match it to float precision.
+//! A state with a non-finite field (NaN, or beyond f32) reads as an invalid all-zero state, so
+//! that no NaN reaches a distance, a match (NaN compares as "within the threshold") or a box.
 
 use crate::womd::Track;
 
@@ -20,6 +22,18 @@ impl GtState {
     /// The state of `track` at `step`; the caller has checked the track has all 91 states.
     pub fn of(track: &Track, step: usize) -> Self {
         let s = &track.states[step];
+        if !s.is_finite() {
+            return Self {
+                x: 0.0,
+                y: 0.0,
+                length: 0.0,
+                width: 0.0,
+                heading: 0.0,
+                vx: 0.0,
+                vy: 0.0,
+                valid: false,
+            };
+        }
         Self {
             x: s.x as f32,
             y: s.y as f32,

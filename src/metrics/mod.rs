@@ -54,6 +54,10 @@ pub enum MetricsError {
         found: usize,
     },
     #[error(
+        "scenario {scenario_id}: current_time_index is {found}; the metrics score predictions from step 10 (1 s of history) only"
+    )]
+    CurrentTimeIndex { scenario_id: String, found: usize },
+    #[error(
         "scenario {scenario_id}: tracks_to_predict index {track_index} out of range (0..{num_tracks})"
     )]
     TrackIndex {

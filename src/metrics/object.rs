@@ -277,7 +277,7 @@ fn first_overlapping_point(
     let candidates: Vec<&Track> = scenario
         .tracks
         .iter()
-        .filter(|t| t.states[CURRENT_TRACK_STEP].valid)
+        .filter(|t| GtState::of(t, CURRENT_TRACK_STEP).valid)
         .collect();
     (0..=last).find(|&point| {
         let step = track_step(point);

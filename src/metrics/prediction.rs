@@ -2,7 +2,7 @@
 //! their validation against the scenario (`ValidatePredictions`, `ValidateTracks`; spec §2).
 
 use super::MetricsError;
-use super::config::{PREDICTION_POINTS, TRACK_STEPS};
+use super::config::{CURRENT_TRACK_STEP, PREDICTION_POINTS, TRACK_STEPS};
 use super::object::{Group, Mode};
 use crate::womd::{Scenario, Track};
 use std::collections::{BTreeMap, BTreeSet};
@@ -43,6 +43,14 @@ pub(crate) fn validate<'a>(
         return Err(MetricsError::ScenarioMismatch {
             scenario_id: scenario_id.clone(),
             predicted_id: prediction.scenario_id.clone(),
+        });
+    }
+    // The step arithmetic (prediction point k is track step 15 + 5k) assumes the current step
+    // is 10, as in every WOMD split; anything else would be scored against the wrong steps.
+    if scenario.current_time_index != CURRENT_TRACK_STEP {
+        return Err(MetricsError::CurrentTimeIndex {
+            scenario_id: scenario_id.clone(),
+            found: scenario.current_time_index,
         });
     }
     if let Some(track) = scenario

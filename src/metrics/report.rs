@@ -59,6 +59,9 @@ pub struct MetricsReport {
     /// over the 3 horizons and then over the 3 types, which with all 9 present is this mean of 9;
     /// with some types absent it is the mean over the present ones. -1 if none exists.
     pub average: MetricValues,
+    /// Ground-truth states flagged valid but with a non-finite field, scored as invalid.
+    #[serde(default)]
+    pub non_finite_ground_truth: u64,
 }
 
 const COLUMNS: [&str; 6] = [
@@ -88,7 +91,11 @@ impl MetricsReport {
                 present.iter().map(|f| f[i]).sum::<f64>() / present.len() as f64
             }))
         };
-        Self { breakdown, average }
+        Self {
+            breakdown,
+            average,
+            non_finite_ground_truth: 0,
+        }
     }
 
     /// An aligned text table, breakdowns in the official order (by type, then step), then the
@@ -122,6 +129,13 @@ impl MetricsReport {
                 }
             }
             table.push('\n');
+        }
+        if self.non_finite_ground_truth > 0 {
+            let _ = writeln!(
+                table,
+                "{} ground-truth states flagged valid have a non-finite field: scored as invalid",
+                self.non_finite_ground_truth
+            );
         }
         table
     }

@@ -102,6 +102,21 @@ impl ObjectState {
     pub fn speed(&self) -> f32 {
         self.vx.hypot(self.vy)
     }
+
+    /// Whether every field the features and the metrics read (position, size, heading,
+    /// velocity) is finite in f32, the metrics' precision. A state flagged valid that fails this
+    /// is treated as invalid everywhere (and counted by `inspect` and `eval`).
+    pub fn is_finite(&self) -> bool {
+        [self.x as f32, self.y as f32]
+            .into_iter()
+            .chain([self.length, self.width, self.heading, self.vx, self.vy])
+            .all(f32::is_finite)
+    }
+
+    /// Flagged valid but with a non-finite field: see [`Self::is_finite`].
+    pub fn is_valid_but_non_finite(&self) -> bool {
+        self.valid && !self.is_finite()
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -454,7 +469,10 @@ impl Scenario {
         copy
     }
 
-    /// Decodes one serialized `Scenario` proto and checks what later stages rely on.
+    /// Decodes one serialized `Scenario` proto and checks what later stages rely on: track ids
+    /// are unique (an error otherwise) and `tracks_to_predict` indices are in range; an index
+    /// listed twice is kept once, at its first place and with its first difficulty, so it is
+    /// predicted and scored once.
     pub fn decode(bytes: &[u8]) -> Result<Self, String> {
         let proto = proto::Scenario::decode(bytes).map_err(|e| e.to_string())?;
         Self::from_proto(proto)
@@ -482,23 +500,32 @@ impl Scenario {
                 states: t.states.iter().map(state_from_proto).collect(),
             })
             .collect();
-        let tracks_to_predict = p
-            .tracks_to_predict
-            .iter()
-            .map(|r| {
-                let index = r.track_index();
-                if index < 0 || index as usize >= tracks.len() {
-                    return Err(format!(
-                        "field tracks_to_predict: track_index {index} out of range (0..{})",
-                        tracks.len()
-                    ));
-                }
-                Ok(RequiredPrediction {
+        let mut first_index_of_id = std::collections::HashMap::with_capacity(tracks.len());
+        for (index, track) in tracks.iter().enumerate() {
+            if let Some(first) = first_index_of_id.insert(track.id, index) {
+                return Err(format!(
+                    "field tracks: track id {} at indices {first} and {index} (ids must be unique)",
+                    track.id
+                ));
+            }
+        }
+        let mut listed = vec![false; tracks.len()];
+        let mut tracks_to_predict = Vec::new();
+        for r in &p.tracks_to_predict {
+            let index = r.track_index();
+            if index < 0 || index as usize >= tracks.len() {
+                return Err(format!(
+                    "field tracks_to_predict: track_index {index} out of range (0..{})",
+                    tracks.len()
+                ));
+            }
+            if !std::mem::replace(&mut listed[index as usize], true) {
+                tracks_to_predict.push(RequiredPrediction {
                     track_index: index as usize,
                     difficulty: r.difficulty.unwrap_or(0),
-                })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+                });
+            }
+        }
         let mut map = RoadMap::default();
         for feature in p.map_features {
             add_feature(&mut map, feature);

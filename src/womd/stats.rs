@@ -61,6 +61,8 @@ pub struct ScenarioSummary {
     pub tracks_to_predict_by_type: TypeCounts,
     pub map_features: MapCounts,
     pub steps_with_signals: usize,
+    /// States flagged valid with a non-finite field: features and metrics treat them as invalid.
+    pub non_finite_valid_states: usize,
 }
 
 impl ScenarioSummary {
@@ -92,6 +94,12 @@ impl ScenarioSummary {
                 driveway: m.driveways.len(),
             },
             steps_with_signals: scenario.steps_with_signals(),
+            non_finite_valid_states: scenario
+                .tracks
+                .iter()
+                .flat_map(|t| &t.states)
+                .filter(|s| s.is_valid_but_non_finite())
+                .count(),
         }
     }
 }
@@ -106,6 +114,7 @@ pub struct TotalSummary {
     pub tracks_to_predict_by_type: TypeCounts,
     pub map_features: MapCounts,
     pub steps_with_signals: usize,
+    pub non_finite_valid_states: usize,
 }
 
 impl AddAssign<&TypeCounts> for TypeCounts {
@@ -139,6 +148,7 @@ impl From<&ScenarioSummary> for TotalSummary {
             tracks_to_predict_by_type: s.tracks_to_predict_by_type,
             map_features: s.map_features,
             steps_with_signals: s.steps_with_signals,
+            non_finite_valid_states: s.non_finite_valid_states,
         }
     }
 }
@@ -152,6 +162,7 @@ impl AddAssign<&TotalSummary> for TotalSummary {
         self.tracks_to_predict_by_type += &s.tracks_to_predict_by_type;
         self.map_features += &s.map_features;
         self.steps_with_signals += s.steps_with_signals;
+        self.non_finite_valid_states += s.non_finite_valid_states;
     }
 }
 
@@ -225,6 +236,12 @@ impl InspectReport {
         }
         out += &row("TOTAL", &self.total);
         out += "(predict = tracks to predict as vehicle/pedestrian/cyclist; steps and signals are summed over scenarios)\n";
+        if self.total.non_finite_valid_states > 0 {
+            out += &format!(
+                "{} states flagged valid have a non-finite field: treated as invalid\n",
+                self.total.non_finite_valid_states
+            );
+        }
         out
     }
 }

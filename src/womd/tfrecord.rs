@@ -7,8 +7,13 @@
 use std::io::{self, Read, Write};
 
 const MASK_DELTA: u32 = 0xa282_ead8;
-/// Larger records are refused as corrupt rather than allocated (real scenarios are a few MB).
-const MAX_RECORD_BYTES: u64 = 1 << 31;
+/// Larger records are refused as corrupt rather than allocated: real scenarios are about 1 MB,
+/// and prost can expand a crafted record about 50-fold in memory (an empty nested message costs
+/// 2 bytes on the wire and ~100 in RAM), so this keeps one decode under a few GB.
+pub const MAX_RECORD_BYTES: u64 = 64 << 20;
+/// The payload buffer grows as bytes arrive, from at most this much: a header that claims a
+/// large record in a short (truncated or crafted) file never allocates what is not there.
+const INITIAL_PAYLOAD_BYTES: u64 = 1 << 20;
 
 /// The CRC as TFRecord stores it: rotated and offset so that CRCs of CRCs stay well mixed.
 pub fn masked_crc32c(bytes: &[u8]) -> u32 {
@@ -112,8 +117,12 @@ impl<R: Read> TfRecordReader<R> {
         if len > MAX_RECORD_BYTES {
             return Err(self.error(RecordErrorKind::Length(len)));
         }
-        let mut payload = vec![0u8; len as usize];
-        self.fill(&mut payload, "payload", false)?;
+        let mut payload = Vec::with_capacity(len.min(INITIAL_PAYLOAD_BYTES) as usize);
+        match (&mut self.inner).take(len).read_to_end(&mut payload) {
+            Ok(_) if payload.len() as u64 == len => {}
+            Ok(_) => return Err(self.error(RecordErrorKind::Truncated("payload"))),
+            Err(e) => return Err(self.error(RecordErrorKind::Io(e))),
+        }
         let mut footer = [0u8; 4];
         self.fill(&mut footer, "payload CRC", false)?;
         let error = (masked_crc32c(&payload) != u32::from_le_bytes(footer)).then(|| RecordError {
@@ -245,6 +254,40 @@ mod tests {
         assert_eq!(err.index, 2);
         assert_eq!(err.offset, 2 * 16 + 6);
         assert!(err.to_string().contains("truncated"), "{err}");
+    }
+
+    /// A length field with a valid CRC claiming `len` bytes, followed by `body`.
+    fn claimed(len: u64, body: &[u8]) -> Vec<u8> {
+        let mut bytes = len.to_le_bytes().to_vec();
+        bytes.extend_from_slice(&masked_crc32c(&len.to_le_bytes()).to_le_bytes());
+        bytes.extend_from_slice(body);
+        bytes
+    }
+
+    #[test]
+    fn oversized_length_is_refused_before_allocating() {
+        for len in [MAX_RECORD_BYTES + 1, 1 << 30, u64::MAX] {
+            let err = TfRecordReader::new(&claimed(len, b"xy")[..])
+                .next()
+                .unwrap()
+                .unwrap_err();
+            assert!(
+                matches!(err.kind, RecordErrorKind::Length(l) if l == len),
+                "{err}"
+            );
+        }
+    }
+
+    #[test]
+    fn large_claim_in_a_short_file_is_truncated_not_allocated() {
+        let err = TfRecordReader::new(&claimed(MAX_RECORD_BYTES, b"only a few bytes")[..])
+            .next()
+            .unwrap()
+            .unwrap_err();
+        assert!(
+            matches!(err.kind, RecordErrorKind::Truncated("payload")),
+            "{err}"
+        );
     }
 
     #[test]
