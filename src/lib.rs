@@ -14,3 +14,4 @@ pub mod raster;
 pub mod synth;
 pub mod train;
 pub mod womd;
+pub mod worker;

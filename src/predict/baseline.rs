@@ -2,7 +2,7 @@
 //! trajectory each with probability 1.
 
 use super::AgentPrediction;
-use crate::features::{FUTURE_POINTS, FUTURE_STRIDE};
+use crate::features::{FUTURE_POINTS, FUTURE_STRIDE, is_finite_state};
 use crate::womd::{ObjectState, Scenario};
 
 /// Seconds between 10 Hz track steps.
@@ -28,11 +28,15 @@ impl Baseline {
         }
     }
 
-    /// The prediction for the track at `track_index`, or `None` if its current state is invalid.
+    /// The prediction for the track at `track_index`, or `None` if its current state is invalid
+    /// or not finite (as for the features: [`is_finite_state`]).
     pub fn predict(self, scenario: &Scenario, track_index: usize) -> Option<AgentPrediction> {
         let track = scenario.tracks.get(track_index)?;
         let now = scenario.current_time_index;
-        let current = track.states.get(now).filter(|s| s.valid)?;
+        let current = track
+            .states
+            .get(now)
+            .filter(|s| s.valid && is_finite_state(s))?;
         let accel = match self {
             Self::ConstantVelocity => 0.0,
             Self::ConstantAcceleration => longitudinal_acceleration(&track.states[..=now]),
@@ -158,5 +162,18 @@ mod tests {
         let mut scenario = scenario_with_speeds(|_| 1.0);
         scenario.tracks[0].states[10].valid = false;
         assert!(Baseline::ConstantVelocity.predict(&scenario, 0).is_none());
+    }
+
+    #[test]
+    fn non_finite_current_state_gives_none_and_a_huge_speed_a_non_finite_prediction() {
+        let mut scenario = scenario_with_speeds(|_| 1.0);
+        scenario.tracks[0].states[10].vx = f32::NAN;
+        assert!(Baseline::ConstantVelocity.predict(&scenario, 0).is_none());
+        scenario.tracks[0].states[10].vx = f32::MAX;
+        let p = Baseline::ConstantVelocity.predict(&scenario, 0).unwrap();
+        assert_eq!(
+            p.first_non_finite().as_deref(),
+            Some("trajectory 0 point 2 (inf, 5)")
+        );
     }
 }

@@ -1,8 +1,13 @@
 //! `recoat eval`: scores a submission or a predictions file against the scenarios' ground truth,
 //! streaming the scenarios through the one metrics code path (shared with training validation).
+//! Before anything is scored, every scenario's predictions pass the validator's checks
+//! ([`SubmissionCheck`]): a predictions file is checked as the submission it would make.
 
 use super::records::{PredictionError, read_predictions_jsonl};
-use super::submission::{SubmissionError, read_submission, submission_predictions};
+use super::submission::{
+    SubmissionCheck, SubmissionError, SubmissionMetadata, build_submission, read_submission,
+    submission_predictions,
+};
 use crate::metrics::{Classifier, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport};
 use crate::womd::{WomdError, read_scenarios};
 use std::path::PathBuf;
@@ -22,10 +27,11 @@ pub enum EvalError {
     Submission(#[from] SubmissionError),
     #[error(transparent)]
     Metrics(#[from] MetricsError),
-    #[error("no prediction for scenario(s) {0}")]
-    MissingScenarios(String),
-    #[error("predictions for scenario(s) not in the scenario files: {0}")]
-    ExtraScenarios(String),
+    #[error("{} does not fit the scenarios (nothing was scored):\n{}", path.display(), problems.join("\n"))]
+    Invalid {
+        path: PathBuf,
+        problems: Vec<String>,
+    },
     #[error("no scenarios in the given files")]
     NoScenarios,
 }
@@ -37,45 +43,40 @@ pub fn evaluate(
     source: &PredictionSource,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
-    let mut predictions = match source {
-        PredictionSource::Jsonl(path) => read_predictions_jsonl(path)?,
-        PredictionSource::Submission(path) => {
-            submission_predictions(path, &read_submission(path)?)?
+    let (path, submission, noun) = match source {
+        PredictionSource::Jsonl(path) => {
+            let by_scenario = read_predictions_jsonl(path)?;
+            let submission = build_submission(&by_scenario, &SubmissionMetadata::default());
+            (path, submission, "predictions")
         }
+        PredictionSource::Submission(path) => (path, read_submission(path)?, "submission"),
     };
+    let mut predictions = submission_predictions(path, &submission)?;
+    let mut check = SubmissionCheck::new(&submission, noun);
     let mut metrics = MetricsAccumulator::new(MetricsConfig {
         classifier,
         ..Default::default()
     });
-    let mut missing = Vec::new();
     let mut scenarios = 0;
     for record in read_scenarios(scenario_inputs)? {
         let scenario = record?.scenario;
         scenarios += 1;
-        match predictions.remove(&scenario.id) {
-            Some(prediction) => metrics.add(&scenario, &prediction)?,
-            None => missing.push(scenario.id),
+        if !check.scenario(&scenario) {
+            continue;
+        }
+        if let Some(prediction) = predictions.remove(&scenario.id) {
+            metrics.add(&scenario, &prediction)?;
         }
     }
     if scenarios == 0 {
         return Err(EvalError::NoScenarios);
     }
-    if !missing.is_empty() {
-        return Err(EvalError::MissingScenarios(list(missing)));
-    }
-    if !predictions.is_empty() {
-        return Err(EvalError::ExtraScenarios(list(
-            predictions.into_keys().collect(),
-        )));
+    let problems = check.finish();
+    if !problems.is_empty() {
+        return Err(EvalError::Invalid {
+            path: path.clone(),
+            problems,
+        });
     }
     Ok(metrics.finish())
-}
-
-/// Up to ten ids and a count of the rest.
-fn list(ids: Vec<String>) -> String {
-    let shown = ids.iter().take(10).cloned().collect::<Vec<_>>().join(", ");
-    match ids.len() {
-        n if n > 10 => format!("{shown} and {} more", n - 10),
-        _ => shown,
-    }
 }

@@ -6,8 +6,8 @@ use super::predictor::ScenarioOutput;
 use super::records::AgentPrediction;
 use crate::data::{Example, build_examples};
 use crate::raster::{
-    GLYPH_PX, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text, rgb_to_pixmap,
-    save_pixmap_png,
+    GLYPH_PX, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text, file_stem,
+    rgb_to_pixmap, save_pixmap_png,
 };
 use crate::womd::Scenario;
 use std::path::{Path, PathBuf};
@@ -127,7 +127,8 @@ fn dot(pixmap: &mut Pixmap, x: f32, y: f32, color: Color) {
     }
 }
 
-/// Writes `<dir>/<scenario>_<track>.png` for every prediction of the scenario.
+/// Writes `<dir>/<scenario>_<track>.png` for every prediction of the scenario, the scenario id
+/// encoded by [`file_stem`] so that no id writes outside `dir`.
 pub fn draw_scenario(
     dir: &Path,
     scenario: &Scenario,
@@ -162,7 +163,11 @@ pub fn draw_scenario(
                 }
             }
         };
-        let path = dir.join(format!("{}_{}.png", scenario.id, prediction.track_id));
+        let path = dir.join(format!(
+            "{}_{}.png",
+            file_stem(&scenario.id),
+            prediction.track_id
+        ));
         save_pixmap_png(&draw_prediction(example, prediction)?, &path)?;
         written.push(path);
     }

@@ -1,6 +1,11 @@
 //! Runs type-specific models (or baselines) over scenarios: examples are built in parallel with
 //! the same feature and raster code as training, batched through the model, and mapped back to
 //! global coordinates. Training validation and `recoat predict` share this path.
+//!
+//! Nothing leaves it unchecked: a panic while building one scenario's examples or running the
+//! model is an error naming the stage and the scenario, and a prediction with a non-finite
+//! point or probability (diverged weights, an absurd velocity) is an error naming the agent,
+//! before anything is written (JSONL, submission, pictures).
 
 use super::AgentPrediction;
 use super::baseline::Baseline;
@@ -8,6 +13,7 @@ use crate::data::{Example, build_examples, make_input};
 use crate::model::{ModelOutput, ReCoAt};
 use crate::raster::Rasterizer;
 use crate::womd::{AgentType, Scenario};
+use crate::worker::catch_panic;
 use burn::tensor::Device;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
@@ -39,6 +45,19 @@ pub enum PredictError {
         track: i32,
         reason: String,
     },
+    #[error("scenario {scenario}: {stage} failed: {message}")]
+    Worker {
+        stage: &'static str,
+        scenario: String,
+        message: String,
+    },
+    #[error("scenario {scenario}: track {track}: the {source_name} predicted a non-finite {value}")]
+    NonFinite {
+        scenario: String,
+        track: i32,
+        source_name: String,
+        value: String,
+    },
 }
 
 /// The predictions of one scenario and the examples (with rasters) they came from.
@@ -51,38 +70,55 @@ impl Predictor {
     /// Predicts every track to predict of every scenario; order: scenarios, then tracks to
     /// predict as the scenario lists them.
     pub fn predict(&self, scenarios: &[Scenario]) -> Result<Vec<ScenarioOutput>, PredictError> {
-        let built: Vec<Vec<Example>> = scenarios
+        let built: Vec<Result<Vec<Example>, PredictError>> = scenarios
             .par_iter()
             .map_init(Rasterizer::new, |r, s| {
-                let mut examples = Vec::new();
-                for (&agent_type, model) in &self.models {
-                    let rasterizer = model.backbone.is_some().then_some(&mut *r);
-                    examples.extend(build_examples(s, Some(agent_type), rasterizer).0);
-                }
-                examples
+                catch_panic(|| {
+                    let mut examples = Vec::new();
+                    for (&agent_type, model) in &self.models {
+                        let rasterizer = model.backbone.is_some().then_some(&mut *r);
+                        examples.extend(build_examples(s, Some(agent_type), rasterizer).0);
+                    }
+                    examples
+                })
+                .map_err(|message| PredictError::Worker {
+                    stage: "building features and rasters",
+                    scenario: s.id.clone(),
+                    message,
+                })
             })
             .collect();
         let mut outputs = Vec::with_capacity(scenarios.len());
         for (scenario, examples) in scenarios.iter().zip(built) {
+            let examples = examples?;
             let mut by_track: BTreeMap<i32, AgentPrediction> = BTreeMap::new();
-            for agent_type in self.models.keys() {
+            for (agent_type, model) in &self.models {
                 let of_type: Vec<&Example> = examples
                     .iter()
                     .filter(|e| e.sample.agent_type == *agent_type)
                     .collect();
                 for chunk in of_type.chunks(self.batch_size.max(1)) {
-                    for p in self.run_model(&self.models[agent_type], chunk) {
+                    let chunk_predictions =
+                        catch_panic(|| self.run_model(model, chunk)).map_err(|message| {
+                            PredictError::Worker {
+                                stage: "running the model",
+                                scenario: scenario.id.clone(),
+                                message,
+                            }
+                        })?;
+                    for p in chunk_predictions {
+                        check_finite(&p, agent_type.name())?;
                         by_track.insert(p.track_id, p);
                     }
                 }
             }
             let mut predictions = Vec::with_capacity(scenario.tracks_to_predict.len());
-            for (_, track) in scenario.predicted_tracks() {
+            for (required, track) in scenario.predicted_tracks() {
                 if let Some(p) = by_track.remove(&track.id) {
                     predictions.push(p);
                     continue;
                 }
-                match self.fall_back(scenario, track.id) {
+                match self.fall_back(scenario, required.track_index) {
                     Ok(p) => predictions.push(p),
                     Err(PredictError::Unpredictable { .. }) if self.skip_unpredictable => {}
                     Err(e) => return Err(e),
@@ -99,21 +135,23 @@ impl Predictor {
     fn fall_back(
         &self,
         scenario: &Scenario,
-        track_id: i32,
+        index: usize,
     ) -> Result<AgentPrediction, PredictError> {
-        let index = scenario
-            .tracks
-            .iter()
-            .position(|t| t.id == track_id)
-            .expect("a track of the scenario");
         let track = &scenario.tracks[index];
+        let track_id = track.id;
         let has_model = self.models.contains_key(&track.agent_type);
         match self.fallback {
-            Some(baseline) => baseline.predict(scenario, index).ok_or_else(|| PredictError::Unpredictable {
-                scenario: scenario.id.clone(),
-                track: track_id,
-                reason: "its current state is invalid".into(),
-            }),
+            Some(baseline) => {
+                let prediction = baseline.predict(scenario, index).ok_or_else(|| {
+                    PredictError::Unpredictable {
+                        scenario: scenario.id.clone(),
+                        track: track_id,
+                        reason: "its current state is invalid or not finite".into(),
+                    }
+                })?;
+                check_finite(&prediction, baseline.name())?;
+                Ok(prediction)
+            }
             None if has_model => Err(PredictError::Unpredictable {
                 scenario: scenario.id.clone(),
                 track: track_id,
@@ -132,6 +170,19 @@ impl Predictor {
         let images: Vec<&[u8]> = examples.iter().map(|e| &e.image[..]).collect();
         let output = model.forward(make_input(&samples, &images, &self.device));
         to_predictions(&output, examples)
+    }
+}
+
+/// An error naming the first non-finite point or probability of a prediction.
+fn check_finite(prediction: &AgentPrediction, source_name: &str) -> Result<(), PredictError> {
+    match prediction.first_non_finite() {
+        None => Ok(()),
+        Some(value) => Err(PredictError::NonFinite {
+            scenario: prediction.scenario_id.clone(),
+            track: prediction.track_id,
+            source_name: source_name.to_string(),
+            value,
+        }),
     }
 }
 
@@ -178,4 +229,60 @@ fn to_predictions(output: &ModelOutput, examples: &[&Example]) -> Vec<AgentPredi
 /// The ids of the tracks a set of predictions covers.
 pub fn predicted_ids(predictions: &[AgentPrediction]) -> BTreeSet<i32> {
     predictions.iter().map(|p| p.track_id).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::test_scenes::{moving_track, scenario};
+    use crate::model::ReCoAtConfig;
+    use burn::module::{Module, ModuleMapper, Param};
+    use burn::prelude::Tensor;
+
+    /// Every weight times NaN: a model that diverged.
+    struct Poison;
+
+    impl ModuleMapper for Poison {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            param.map(|t| t.mul_scalar(f32::NAN))
+        }
+    }
+
+    fn predictor(model: ReCoAt, device: Device) -> Predictor {
+        Predictor {
+            models: BTreeMap::from([(AgentType::Vehicle, model)]),
+            fallback: None,
+            skip_unpredictable: false,
+            device,
+            batch_size: 4,
+        }
+    }
+
+    #[test]
+    fn a_model_predicting_nan_is_an_error_naming_the_agent() {
+        let device = Device::flex();
+        let model = ReCoAtConfig::tiny().history_only().init(&device);
+        let scene = scenario(
+            vec![moving_track(7, AgentType::Vehicle, [0.0, 0.0], 0.0, 10.0)],
+            vec![],
+        );
+        let sane = predictor(model.clone(), device.clone());
+        let output = sane.predict(std::slice::from_ref(&scene)).unwrap();
+        assert_eq!(output[0].predictions.len(), 1);
+        assert_eq!(output[0].predictions[0].first_non_finite(), None);
+
+        let poisoned = predictor(model.map(&mut Poison), device);
+        let Err(err) = poisoned.predict(&[scene]) else {
+            panic!("NaN predictions were accepted")
+        };
+        assert!(
+            matches!(err, PredictError::NonFinite { track: 7, .. }),
+            "{err}"
+        );
+        assert!(
+            err.to_string()
+                .starts_with("scenario hand-made: track 7: the vehicle predicted a non-finite"),
+            "{err}"
+        );
+    }
 }

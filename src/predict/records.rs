@@ -19,6 +19,31 @@ pub struct AgentPrediction {
     pub probabilities: Vec<f32>,
 }
 
+impl AgentPrediction {
+    /// The first non-finite value, described ("probability 2 (NaN)", "trajectory 0 point 5
+    /// (inf, 3)"); `None` when every point and probability is finite.
+    pub fn first_non_finite(&self) -> Option<String> {
+        if let Some((k, p)) = self
+            .probabilities
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !p.is_finite())
+        {
+            return Some(format!("probability {k} ({p})"));
+        }
+        self.trajectories
+            .iter()
+            .enumerate()
+            .find_map(|(k, points)| {
+                let (t, [x, y]) = points
+                    .iter()
+                    .enumerate()
+                    .find(|(_, p)| !(p[0].is_finite() && p[1].is_finite()))?;
+                Some(format!("trajectory {k} point {t} ({x}, {y})"))
+            })
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum PredictionError {
     #[error("{path}: {source}")]

@@ -221,49 +221,104 @@ pub fn submission_predictions(
     Ok(out)
 }
 
-/// The server's checks of one submission against the scenarios it answers: every scenario and
-/// every object to predict present (and nothing else), at most 6 trajectories of 16 points, finite
-/// values. Returns every problem found, not just the first.
+/// The server's checks of one submission against the scenarios it answers, one scenario at a
+/// time so that `eval` can stream: every object to predict present (and nothing else), at most
+/// 6 trajectories of 16 points with as many x as y values, finite values, no scenario or object
+/// twice. This one set of rules serves `validate-submission` and `eval` (a predictions file is
+/// checked as the submission it would make), and `predict` writes what it accepts: a scenario
+/// with no track to predict needs no entry (an entry, if any, must be empty). Every problem is
+/// listed, not just the first.
+pub struct SubmissionCheck<'a> {
+    /// What the predictions are called in the problems ("submission", "predictions").
+    source: &'static str,
+    submitted: BTreeMap<&'a str, &'a proto::ChallengeScenarioPredictions>,
+    seen: BTreeSet<String>,
+    problems: Vec<String>,
+}
+
+impl<'a> SubmissionCheck<'a> {
+    pub fn new(submission: &'a proto::MotionChallengeSubmission, source: &'static str) -> Self {
+        let mut check = Self {
+            source,
+            submitted: BTreeMap::new(),
+            seen: BTreeSet::new(),
+            problems: Vec::new(),
+        };
+        for s in &submission.scenario_predictions {
+            if check.submitted.insert(s.scenario_id(), s).is_some() {
+                check.problems.push(format!(
+                    "scenario {}: submitted more than once",
+                    s.scenario_id()
+                ));
+            }
+        }
+        check
+    }
+
+    /// Checks the entry of one scenario; `true` when it passed (and may be scored).
+    pub fn scenario(&mut self, scenario: &Scenario) -> bool {
+        let before = self.problems.len();
+        if !self.seen.insert(scenario.id.clone()) {
+            self.problems.push(format!(
+                "scenario {}: more than once in the scenario files",
+                scenario.id
+            ));
+        }
+        match self
+            .submitted
+            .get(scenario.id.as_str())
+            .map(|entry| &entry.prediction_set)
+        {
+            None if scenario.tracks_to_predict.is_empty() => {}
+            None => self.problems.push(format!(
+                "scenario {}: missing from the {}",
+                scenario.id, self.source
+            )),
+            Some(Some(PredictionKind::SinglePredictions(set))) => {
+                check_objects(scenario, set, self.source, &mut self.problems)
+            }
+            Some(None) => check_objects(
+                scenario,
+                &proto::PredictionSet::default(),
+                self.source,
+                &mut self.problems,
+            ),
+            Some(Some(PredictionKind::JointPrediction(_))) => self.problems.push(format!(
+                "scenario {}: no single-object predictions",
+                scenario.id
+            )),
+        }
+        self.problems.len() == before
+    }
+
+    /// Every problem found, entries for scenarios never checked included.
+    pub fn finish(mut self) -> Vec<String> {
+        for id in self.submitted.keys().filter(|id| !self.seen.contains(**id)) {
+            self.problems
+                .push(format!("scenario {id}: not among the given scenarios"));
+        }
+        self.problems
+    }
+}
+
+/// Runs [`SubmissionCheck`] over all the scenarios.
 pub fn validate(
     submission: &proto::MotionChallengeSubmission,
     scenarios: impl IntoIterator<Item = Scenario>,
 ) -> Vec<String> {
-    let mut problems = Vec::new();
-    let mut submitted: BTreeMap<&str, &proto::ChallengeScenarioPredictions> = BTreeMap::new();
-    for s in &submission.scenario_predictions {
-        if submitted.insert(s.scenario_id(), s).is_some() {
-            problems.push(format!(
-                "scenario {}: submitted more than once",
-                s.scenario_id()
-            ));
-        }
-    }
-    let mut seen = BTreeSet::new();
+    let mut check = SubmissionCheck::new(submission, "submission");
     for scenario in scenarios {
-        seen.insert(scenario.id.clone());
-        let Some(entry) = submitted.get(scenario.id.as_str()) else {
-            problems.push(format!(
-                "scenario {}: missing from the submission",
-                scenario.id
-            ));
-            continue;
-        };
-        let Some(PredictionKind::SinglePredictions(set)) = &entry.prediction_set else {
-            problems.push(format!(
-                "scenario {}: no single-object predictions",
-                scenario.id
-            ));
-            continue;
-        };
-        check_objects(&scenario, set, &mut problems);
+        check.scenario(&scenario);
     }
-    for id in submitted.keys().filter(|id| !seen.contains(**id)) {
-        problems.push(format!("scenario {id}: not among the given scenarios"));
-    }
-    problems
+    check.finish()
 }
 
-fn check_objects(scenario: &Scenario, set: &proto::PredictionSet, problems: &mut Vec<String>) {
+fn check_objects(
+    scenario: &Scenario,
+    set: &proto::PredictionSet,
+    source: &str,
+    problems: &mut Vec<String>,
+) {
     let expected: BTreeSet<i32> = scenario.predicted_tracks().map(|(_, t)| t.id).collect();
     let mut found = BTreeSet::new();
     for o in &set.predictions {
@@ -309,7 +364,7 @@ fn check_objects(scenario: &Scenario, set: &proto::PredictionSet, problems: &mut
     }
     for id in expected.difference(&found) {
         problems.push(format!(
-            "scenario {} object {id}: missing from the submission",
+            "scenario {} object {id}: missing from the {source}",
             scenario.id
         ));
     }
@@ -321,11 +376,11 @@ pub fn validate_files(
     submission_path: &Path,
 ) -> Result<usize, SubmissionError> {
     let submission = read_submission(submission_path)?;
-    let mut scenarios = Vec::new();
+    let mut check = SubmissionCheck::new(&submission, "submission");
     for record in read_scenarios(scenario_inputs)? {
-        scenarios.push(record?.scenario);
+        check.scenario(&record?.scenario);
     }
-    let problems = validate(&submission, scenarios);
+    let problems = check.finish();
     if problems.is_empty() {
         Ok(submission.scenario_predictions.len())
     } else {
@@ -455,5 +510,53 @@ mod tests {
             &SubmissionMetadata::default(),
         );
         assert!(validate(&good, [scenario("s1", &[5, 4])]).is_empty());
+    }
+
+    #[test]
+    fn uneven_coordinates_scenarios_twice_and_empty_scenarios() {
+        let mut sub = build_submission(
+            &predictions(&[("s1", &[4])]),
+            &SubmissionMetadata::default(),
+        );
+        let Some(PredictionKind::SinglePredictions(set)) =
+            &mut sub.scenario_predictions[0].prediction_set
+        else {
+            unreachable!()
+        };
+        let trajectory = set.predictions[0].trajectories[1]
+            .trajectory
+            .as_mut()
+            .unwrap();
+        trajectory.center_y.push(0.0);
+        let mut nothing_to_predict = scenario("quiet", &[3]);
+        nothing_to_predict.tracks_to_predict.clear();
+        let problems = validate(
+            &sub,
+            [
+                scenario("s1", &[4]),
+                nothing_to_predict,
+                scenario("s1", &[4]),
+            ],
+        );
+        assert_eq!(
+            problems,
+            [
+                "scenario s1 object 4 trajectory 1: 16 x and 17 y values (16 required)",
+                "scenario s1: more than once in the scenario files",
+                "scenario s1 object 4 trajectory 1: 16 x and 17 y values (16 required)",
+            ]
+        );
+        // An entry with no prediction set is an empty one: fine where nothing is to be predicted.
+        let mut empty = sub.scenario_predictions[0].clone();
+        empty.scenario_id = Some("quiet".into());
+        empty.prediction_set = None;
+        sub.scenario_predictions = vec![empty];
+        let mut quiet = scenario("quiet", &[3]);
+        assert_eq!(
+            validate(&sub, [quiet.clone()]),
+            ["scenario quiet object 3: missing from the submission"]
+        );
+        quiet.tracks_to_predict.clear();
+        assert!(validate(&sub, [quiet]).is_empty());
     }
 }

@@ -8,6 +8,7 @@
 //! - [`render_files`]: the `render` command (PNGs and contact sheets).
 
 mod draw;
+pub mod file_name;
 mod geometry;
 mod image;
 mod render;
@@ -16,6 +17,7 @@ mod tests;
 mod view;
 
 pub use draw::{Rasterizer, agent_color, palette};
+pub use file_name::file_stem;
 pub use geometry::{AgentShape, BIKE_LANE_WIDTH_M, DEFAULT_LANE_WIDTH_M, SceneGeometry, Shape};
 pub use image::{
     GLYPH_PX, copy_rgb, draw_text, encode_png, rgb_to_pixmap, save_pixmap_png, save_png, to_png,

@@ -4,11 +4,12 @@
 use super::draw::{Rasterizer, opaque};
 use super::image::{GLYPH_PX, draw_text, save_pixmap_png};
 use super::view::RASTER_SIZE;
-use super::{RasterError, SceneGeometry};
+use super::{RasterError, SceneGeometry, file_stem};
 use crate::features::{AgentSample, SampleFilter, SceneIndex, SkipCounts};
 use crate::womd::{ScenarioRecord, WomdError, read_scenarios};
 use rayon::prelude::*;
 use std::cell::RefCell;
+use std::collections::HashMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 use tiny_skia::{ColorU8, Pixmap, PixmapPaint, Transform};
@@ -83,6 +84,17 @@ pub enum RenderError {
     },
     #[error("no agent to predict matches {0}")]
     NoMatch(String),
+    #[error(
+        "{}: record {record}: scenario {scenario:?} was already rendered from {}, record {first_record}: its files would overwrite those",
+        file.display(), first_file.display()
+    )]
+    DuplicateScenario {
+        file: PathBuf,
+        record: u64,
+        scenario: String,
+        first_file: PathBuf,
+        first_record: u64,
+    },
 }
 
 /// Contact sheet layout: gap between tiles and label height (pixels).
@@ -98,8 +110,9 @@ thread_local! {
 /// Renders every agent to predict of every scenario in `inputs` (files, directories, globs) that
 /// matches the options into `out_dir`; agents that cannot be rendered (invalid current state,
 /// NaN coordinates) are counted in the summary. Filters that match nothing are an error. The
-/// progress bar, if any, advances by one per scenario read. Scenario ids are made safe for file
-/// names (anything but ASCII letters, digits, `-` and `_` becomes `_`).
+/// progress bar, if any, advances by one per scenario read. Scenario ids become file names
+/// through [`file_stem`] (never a path outside `out_dir`); a scenario id met twice is an error
+/// rather than a silent overwrite.
 pub fn render_files(
     inputs: &[PathBuf],
     out_dir: &Path,
@@ -114,6 +127,7 @@ pub fn render_files(
     let batch_size = 4 * rayon::current_num_threads();
     let mut records = read_scenarios(inputs)?;
     let mut summary = RenderSummary::default();
+    let mut rendered_from: HashMap<String, (PathBuf, u64)> = HashMap::new();
     loop {
         let batch: Vec<ScenarioRecord> = records
             .by_ref()
@@ -122,14 +136,31 @@ pub fn render_files(
         if batch.is_empty() {
             break;
         }
-        let rendered = batch
-            .par_iter()
+        let selected: Vec<&ScenarioRecord> = batch
+            .iter()
             .filter(|record| {
                 options
                     .scenario
                     .as_ref()
                     .is_none_or(|id| *id == record.scenario.id)
             })
+            .collect();
+        for record in &selected {
+            let first = (record.path.clone(), record.index);
+            if let Some((first_file, first_record)) =
+                rendered_from.insert(record.scenario.id.clone(), first)
+            {
+                return Err(RenderError::DuplicateScenario {
+                    file: record.path.clone(),
+                    record: record.index,
+                    scenario: record.scenario.id.clone(),
+                    first_file,
+                    first_record,
+                });
+            }
+        }
+        let rendered = selected
+            .par_iter()
             .map(|record| render_scenario(record, out_dir, options))
             .try_reduce(RenderSummary::default, |a, b| Ok(a.merged(b)))?;
         summary = summary.merged(rendered);
@@ -161,7 +192,7 @@ fn render_scenario(
         track_id: options.agent,
     });
     let scene = SceneGeometry::new(scenario);
-    let name = file_stem(record);
+    let name = file_stem(&scenario.id);
     let agent_error = |sample: &AgentSample, source| RenderError::Agent {
         file: record.path.clone(),
         record: record.index,
@@ -209,23 +240,6 @@ fn render_scenario(
         })?;
     summary.sheets = 1;
     Ok(summary)
-}
-
-/// The scenario id made safe as a file name (ids are hex, but a file could say anything).
-fn file_stem(record: &ScenarioRecord) -> String {
-    let id = &record.scenario.id;
-    if id.is_empty() {
-        return format!("record{}", record.index);
-    }
-    id.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }
 
 /// Tiles in a near-square grid, each labelled underneath.
