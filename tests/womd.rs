@@ -218,3 +218,18 @@ fn inspect_counts_valid_states_with_non_finite_fields() {
     let summary = recoat::womd::ScenarioSummary::of(&scenario);
     assert_eq!(summary.non_finite_valid_states, 3);
 }
+
+#[test]
+fn too_many_tracks_to_predict_are_refused() {
+    let scenario = proto::Scenario {
+        scenario_id: Some("crowd".into()),
+        tracks: (0..100).map(track).collect(),
+        tracks_to_predict: (0..100).map(|i| required(i, 0)).collect(),
+        ..Default::default()
+    };
+    let err = recoat::womd::Scenario::decode(&scenario.encode_to_vec()).unwrap_err();
+    assert_eq!(
+        err,
+        "field tracks_to_predict: 100 distinct tracks (at most 64; WOMD lists up to 8)"
+    );
+}

@@ -43,6 +43,9 @@ const MAX_START_LANES: usize = 6;
 const MAX_ROUTES: usize = 24;
 /// Partial routes expanded per start lane: bounds the walk through junctions full of branches.
 const MAX_EXPANSIONS: usize = 256;
+/// Exit lanes followed from one lane (real junctions have a handful): with [`MAX_EXPANSIONS`],
+/// bounds the routes queued by one walk.
+pub const MAX_EXITS: usize = 16;
 
 /// Length covered by the resampled points.
 const PATH_RANGE_M: f64 = (PATH_POINTS - 1) as f64 * PATH_SPACING_M;
@@ -89,7 +92,8 @@ struct Route {
 
 impl LaneGraph {
     /// Lanes with fewer than two distinct finite points cannot be followed and are left out;
-    /// exits to them or to unknown ids are dropped.
+    /// exits to them or to unknown ids are dropped, repeated exits kept once, and at most
+    /// [`MAX_EXITS`] followed.
     pub fn new(map: &RoadMap) -> Self {
         let mut kept = Vec::with_capacity(map.lanes.len());
         for lane in &map.lanes {
@@ -121,12 +125,14 @@ impl LaneGraph {
         let lanes = kept
             .into_iter()
             .map(|(lane, mut line)| {
-                line.exits = lane
-                    .exit_lanes
-                    .iter()
-                    .filter_map(|id| index.get(id).copied())
-                    .collect();
-                line.exits.dedup();
+                for exit in lane.exit_lanes.iter().filter_map(|id| index.get(id)) {
+                    if line.exits.len() == MAX_EXITS {
+                        break;
+                    }
+                    if !line.exits.contains(exit) {
+                        line.exits.push(*exit);
+                    }
+                }
                 line
             })
             .collect();
@@ -254,9 +260,17 @@ impl LaneGraph {
         }
         let start = &self.lanes[route.lanes[0]];
         let mut points = vec![projection.point];
-        points.extend_from_slice(&start.points[projection.segment + 1..]);
-        for &lane in &route.lanes[1..] {
-            points.extend_from_slice(&self.lanes[lane].points);
+        let mut covered = 0.0;
+        // Only as far as the resampled range: a lane of a million points costs no more.
+        let ahead = std::iter::once(&start.points[projection.segment + 1..])
+            .chain(route.lanes[1..].iter().map(|&l| &self.lanes[l].points[..]))
+            .flatten();
+        for &p in ahead {
+            if covered > PATH_RANGE_M {
+                break;
+            }
+            covered += distance(points[points.len() - 1], p);
+            points.push(p);
         }
         let cumulative = arc_lengths(&points);
         let resampled =

@@ -200,9 +200,91 @@ pub fn signed_area2(points: &[Point]) -> f64 {
         .sum()
 }
 
+/// The parts of a polyline inside `region`, each with the arc length (along the whole polyline)
+/// at which it starts; segments crossing the border are cut there (Liang-Barsky). Parts of a
+/// single point (a polyline touching a corner) are left out.
+pub fn clip_polyline(points: &[Point], region: &Bounds) -> Vec<(f64, Vec<Point>)> {
+    if let [only] = points {
+        let inside = region.intersects(&Bounds::around(*only, 0.0));
+        return if inside {
+            vec![(0.0, vec![*only])]
+        } else {
+            Vec::new()
+        };
+    }
+    let mut parts = Vec::new();
+    let mut current: Option<(f64, Vec<Point>)> = None;
+    let mut along = 0.0;
+    for w in points.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let length = distance(a, b);
+        match clip_segment(a, b, region) {
+            Some((t0, t1)) => {
+                let at = |t: f64| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                if t0 > 0.0 || current.is_none() {
+                    parts.extend(current.take());
+                    current = Some((along + t0 * length, vec![at(t0)]));
+                }
+                if let Some((_, part)) = current.as_mut() {
+                    part.push(at(t1));
+                }
+                if t1 < 1.0 {
+                    parts.extend(current.take());
+                }
+            }
+            None => parts.extend(current.take()),
+        }
+        along += length;
+    }
+    parts.extend(current);
+    parts.retain(|(_, part)| part.len() >= 2);
+    parts
+}
+
+/// The parameter range `[t0, t1]` of segment `a`-`b` inside `region`, if any.
+fn clip_segment(a: Point, b: Point, region: &Bounds) -> Option<(f64, f64)> {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, a[0] - region.min[0]),
+        (dx, region.max[0] - a[0]),
+        (-dy, a[1] - region.min[1]),
+        (dy, region.max[1] - a[1]),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else if p < 0.0 {
+            t0 = t0.max(q / p);
+        } else {
+            t1 = t1.min(q / p);
+        }
+    }
+    (t0 <= t1).then_some((t0, t1))
+}
+
+/// Points simplified in one Douglas-Peucker pass; longer polylines are simplified in windows of
+/// this many points (sharing their ends), so the worst case is O(n * window), not O(n^2).
+const SIMPLIFY_WINDOW: usize = 256;
+
 /// Douglas-Peucker simplification: keeps the ends and every point needed to stay within
-/// `tolerance` of the original line.
+/// `tolerance` of the original line. Bounded work: see [`SIMPLIFY_WINDOW`].
 pub fn simplify(points: &[Point], tolerance: f64) -> Vec<Point> {
+    if points.len() <= SIMPLIFY_WINDOW {
+        return douglas_peucker(points, tolerance);
+    }
+    let mut simplified: Vec<Point> = Vec::new();
+    for start in (0..points.len() - 1).step_by(SIMPLIFY_WINDOW - 1) {
+        let end = (start + SIMPLIFY_WINDOW).min(points.len());
+        let window = douglas_peucker(&points[start..end], tolerance);
+        let shared_first = usize::from(!simplified.is_empty());
+        simplified.extend_from_slice(&window[shared_first..]);
+    }
+    simplified
+}
+
+fn douglas_peucker(points: &[Point], tolerance: f64) -> Vec<Point> {
     if points.len() <= 2 {
         return points.to_vec();
     }
@@ -274,6 +356,42 @@ mod tests {
         assert_eq!(
             simplify(&pts, 0.05),
             vec![[0.0, 0.0], [3.0, 0.0], [3.0, 5.0]]
+        );
+    }
+
+    #[test]
+    fn long_polylines_simplify_in_windows_within_tolerance() {
+        // A straight line of 10,000 points with one bump per window's worth: ends, bumps and
+        // window joints stay; everything else goes.
+        let pts: Vec<Point> = (0..10_000)
+            .map(|i| [i as f64, if i % 1000 == 500 { 1.0 } else { 0.0 }])
+            .collect();
+        let simple = simplify(&pts, 0.05);
+        assert!(simple.len() < 150, "{}", simple.len());
+        assert_eq!((simple[0], *simple.last().unwrap()), (pts[0], pts[9_999]));
+        for bump in (500..10_000).step_by(1000) {
+            assert!(simple.contains(&pts[bump]), "bump {bump} kept");
+        }
+        for p in &pts {
+            assert!(distance_to_polyline(&simple, *p) <= 0.05, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn clipping_keeps_the_parts_inside_with_their_arc_length() {
+        let region = Bounds::around([0.0, 0.0], 10.0);
+        // In from far left, out right, back in from the right and ending inside.
+        let pts = [[-1e7, 0.0], [20.0, 0.0], [20.0, 5.0], [0.0, 5.0]];
+        let parts = clip_polyline(&pts, &region);
+        assert_eq!(parts.len(), 2);
+        assert_eq!(parts[0], (1e7 - 10.0, vec![[-10.0, 0.0], [10.0, 0.0]]));
+        assert_eq!(parts[1].1, vec![[10.0, 5.0], [0.0, 5.0]]);
+        assert!((parts[1].0 - (1e7 + 20.0 + 5.0 + 10.0)).abs() < 1e-6);
+        assert!(clip_polyline(&[[50.0, 50.0], [60.0, 50.0]], &region).is_empty());
+        let inside = [[1.0, 1.0], [2.0, 2.0], [3.0, 1.0]];
+        assert_eq!(
+            clip_polyline(&inside, &region),
+            vec![(0.0, inside.to_vec())]
         );
     }
 

@@ -5,6 +5,8 @@
 //! (`/work/shared/spec/raster_notes.md`): every layer is culled by bounding box, points are
 //! transformed here rather than by tiny-skia (which would clone each path), each layer is one
 //! path and one fill or stroke, and thin lines are 1 px so tiny-skia takes its hairline path.
+//! However crowded the scene, one raster draws at most [`MAX_RASTER_POINTS`] points (the target
+//! is always drawn), so a crafted file cannot make one raster take seconds.
 
 use super::RasterError;
 use super::geometry::{AgentShape, SceneGeometry, Shape};
@@ -51,6 +53,11 @@ const TRAFFIC_LIGHT_RADIUS_PX: f32 = 4.0;
 const STOP_SIGN_RADIUS_PX: f32 = 3.5;
 /// Culling margin around the image (pixels): the widest stroke or circle.
 const CULL_MARGIN_PX: f64 = 5.0;
+/// Points one raster draws at most, all layers (a real WOMD raster draws a few thousand);
+/// shapes past it are left out, bottom layers first served.
+pub const MAX_RASTER_POINTS: usize = 200_000;
+/// Points a circle counts for in that budget.
+const CIRCLE_POINTS: usize = 4;
 
 /// The colour an agent of a type is drawn in (the target is always [`palette::TARGET`]).
 pub fn agent_color(agent_type: AgentType) -> ColorU8 {
@@ -66,6 +73,8 @@ pub fn agent_color(agent_type: AgentType) -> ColorU8 {
 pub struct Rasterizer {
     pixmap: Pixmap,
     builder: PathBuilder,
+    /// Points the raster being drawn may still draw.
+    points_left: usize,
 }
 
 impl Default for Rasterizer {
@@ -80,7 +89,23 @@ impl Rasterizer {
             pixmap: Pixmap::new(RASTER_SIZE, RASTER_SIZE)
                 .expect("a 240x240 pixmap is a valid size"),
             builder: PathBuilder::new(),
+            points_left: MAX_RASTER_POINTS,
         }
+    }
+
+    /// Points the last raster drew (of [`MAX_RASTER_POINTS`]).
+    #[cfg(test)]
+    pub(crate) fn points_drawn(&self) -> usize {
+        MAX_RASTER_POINTS - self.points_left
+    }
+
+    /// Takes `points` from the raster's budget; `false` (and nothing taken) if it cannot.
+    fn spend(&mut self, points: usize) -> bool {
+        let fits = points <= self.points_left;
+        if fits {
+            self.points_left -= points;
+        }
+        fits
     }
 
     /// The last raster drawn, for drawing more on it (predictions, text).
@@ -133,6 +158,7 @@ impl Rasterizer {
 
         // Bottom to top: area fills, markings, the target's centrelines, other agents, signals
         // (small, so they go over agents queued on them), and the target over everything.
+        self.points_left = MAX_RASTER_POINTS;
         self.pixmap.fill(opaque(palette::BACKGROUND));
         self.fill_shapes(&scene.lanes, &view, palette::LANE);
         self.fill_shapes(&scene.crosswalks, &view, palette::CROSSWALK);
@@ -154,7 +180,9 @@ impl Rasterizer {
                     agent_color(a.agent_type) == color && a.track_index != sample.track_index
                 })
                 .filter(|a| view.may_show(&a.bounds, CULL_MARGIN_PX));
-            self.draw_agents(others, &view, color);
+            let others: Vec<&AgentShape> =
+                others.filter(|a| self.spend(a.tail.len() + 4)).collect();
+            self.draw_agents(others.into_iter(), &view, color);
         }
         for (signal, color) in [
             (SignalColor::Red, palette::LIGHT_RED),
@@ -206,6 +234,9 @@ impl Rasterizer {
             .iter()
             .filter(|s| view.may_show(&s.bounds, CULL_MARGIN_PX))
         {
+            if !self.spend(shape.points.len()) {
+                continue;
+            }
             push_polyline(
                 &mut builder,
                 shape.points.iter().map(|p| view.world_to_pixel(p[0], p[1])),
@@ -221,6 +252,9 @@ impl Rasterizer {
             .iter()
             .filter(|s| view.may_show(&s.bounds, CULL_MARGIN_PX))
         {
+            if !self.spend(shape.points.len()) {
+                continue;
+            }
             push_polyline(
                 &mut builder,
                 shape.points.iter().map(|p| view.world_to_pixel(p[0], p[1])),
@@ -281,7 +315,11 @@ impl Rasterizer {
         color: ColorU8,
     ) {
         let mut builder = self.builder();
-        for c in centres.filter(|c| view.may_show(&Bounds::around(**c, 0.0), CULL_MARGIN_PX)) {
+        let visible: Vec<&[f64; 2]> = centres
+            .filter(|c| view.may_show(&Bounds::around(**c, 0.0), CULL_MARGIN_PX))
+            .filter(|_| self.spend(CIRCLE_POINTS))
+            .collect();
+        for c in visible {
             let [x, y] = view.world_to_pixel(c[0], c[1]);
             builder.push_circle(x, y, radius);
         }

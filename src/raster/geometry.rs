@@ -3,11 +3,19 @@
 //! culls cheaply), lane polygons with a uniform winding, broken lines already dashed, signal
 //! states of the current step and the agents' boxes and tails. Everything stays in world
 //! coordinates; non-finite (or absurdly far) points break lines and never reach the drawing.
+//!
+//! The work is bounded whatever the file holds: lines are clipped to the region any raster of
+//! the scenario can show ([`SceneGeometry::region`]) before they are simplified or dashed (a
+//! 20,000 km broken line near one agent is a few dashes, not millions), at most
+//! [`MAX_FEATURE_POINTS`] points of one map feature and [`MAX_SCENE_POINTS`] points in all are
+//! kept, and lane widths look at most [`MAX_WIDTH_NEIGHBORS`] neighbours. What the caps drop is
+//! counted in [`SceneGeometry::dropped_points`] (never the case on real WOMD maps).
 
+use super::view::view_reach_m;
 use crate::features::is_finite_state;
 use crate::features::polyline::{
-    Bounds, Point, distance, distance_to_polyline, finite_runs, signed_area2, simplify,
-    usable_point,
+    Bounds, Point, clip_polyline, distance, distance_to_polyline, finite_runs, signed_area2,
+    simplify, usable_point,
 };
 use crate::womd::{AgentType, Lane, LaneType, MapPoint, Scenario, SignalColor, Track};
 use std::collections::HashMap;
@@ -39,6 +47,15 @@ fn default_box_m(agent_type: AgentType) -> (f64, f64) {
 const MAX_BOX_SIDE_M: f64 = 50.0;
 /// Past steps drawn as an agent's tail, current included (1 s, as the features see).
 const TAIL_STEPS: usize = crate::features::HISTORY_STEPS;
+/// Points of one map feature that are used (a real WOMD feature has at most a few thousand).
+pub const MAX_FEATURE_POINTS: usize = 50_000;
+/// Points kept for the whole scene, all layers (a real WOMD scene keeps ~20,000).
+pub const MAX_SCENE_POINTS: usize = 1_000_000;
+/// Neighbours measured for a lane's width (real lanes have one or two per side).
+pub const MAX_WIDTH_NEIGHBORS: usize = 8;
+/// Margin around the region the rasters show (metres): lane polygons reach half a lane width
+/// beyond their clipped centrelines.
+const REGION_MARGIN_M: f64 = 10.0;
 
 /// A polyline or polygon piece with its bounding box.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,14 +105,66 @@ pub struct SceneGeometry {
     /// Traffic lights at their stop points with the colour they show at the current step.
     pub traffic_lights: Vec<(Point, SignalColor)>,
     pub agents: Vec<AgentShape>,
+    /// What any raster of the scenario can show: around every agent valid at the current step
+    /// (`None` when there is none, and then no map is prepared).
+    pub region: Option<Bounds>,
+    /// Map points (and lines whose dashes were cut short) left out by [`MAX_FEATURE_POINTS`] and
+    /// [`MAX_SCENE_POINTS`].
+    pub dropped_points: usize,
+}
+
+/// The points still to be kept for a scene, and those dropped.
+struct PointBudget {
+    left: usize,
+    dropped: usize,
+}
+
+impl PointBudget {
+    /// Keeps the shape if the budget holds its points; counts them as dropped otherwise.
+    fn keep(&mut self, shape: Shape, into: &mut Vec<Shape>) {
+        if shape.points.len() <= self.left {
+            self.left -= shape.points.len();
+            into.push(shape);
+        } else {
+            self.dropped += shape.points.len();
+        }
+    }
+
+    /// The first [`MAX_FEATURE_POINTS`] points of a feature, counting the rest as dropped.
+    fn feature<'p>(&mut self, points: &'p [MapPoint]) -> &'p [MapPoint] {
+        let used = points.len().min(MAX_FEATURE_POINTS);
+        self.dropped += points.len() - used;
+        &points[..used]
+    }
 }
 
 impl SceneGeometry {
     pub fn new(scenario: &Scenario) -> Self {
         let map = &scenario.map;
+        let current = scenario.current_time_index;
+        let agents: Vec<AgentShape> = scenario
+            .tracks
+            .iter()
+            .enumerate()
+            .filter_map(|(i, t)| agent_shape(i, t, current))
+            .collect();
+        let reach = view_reach_m() + REGION_MARGIN_M;
+        let region = agents
+            .iter()
+            .map(|a| Bounds::around(a.center, reach))
+            .reduce(|a, b| a.union(&b));
         let mut scene = Self {
             scenario_id: scenario.id.clone(),
+            agents,
+            region,
             ..Self::default()
+        };
+        let Some(region) = region else {
+            return scene;
+        };
+        let mut budget = PointBudget {
+            left: MAX_SCENE_POINTS,
+            dropped: 0,
         };
 
         for (lane, half_width) in map
@@ -103,42 +172,52 @@ impl SceneGeometry {
             .iter()
             .zip(lane_widths(&map.lanes).into_iter().map(|w| w / 2.0))
         {
-            for run in finite_runs(&lane.polyline) {
-                scene.lanes.extend(lane_pieces(
-                    &simplify(&run, SIMPLIFY_TOLERANCE_M),
-                    half_width,
-                ));
+            for run in finite_runs(budget.feature(&lane.polyline)) {
+                for (_, part) in clip_polyline(&run, &region) {
+                    for piece in lane_pieces(&simplify(&part, SIMPLIFY_TOLERANCE_M), half_width) {
+                        budget.keep(piece, &mut scene.lanes);
+                    }
+                }
             }
         }
-        scene.crosswalks = map
-            .crosswalks
-            .iter()
-            .filter_map(|c| polygon(&c.polygon))
-            .collect();
-        scene.speed_bumps = map
-            .speed_bumps
-            .iter()
-            .filter_map(|b| polygon(&b.polygon))
-            .collect();
+        for (polygons, into) in [
+            (&map.crosswalks, &mut scene.crosswalks),
+            (&map.speed_bumps, &mut scene.speed_bumps),
+        ] {
+            for p in polygons {
+                if let Some(shape) = polygon(budget.feature(&p.polygon))
+                    .filter(|shape| shape.bounds.intersects(&region))
+                {
+                    budget.keep(shape, into);
+                }
+            }
+        }
         for edge in &map.road_edges {
-            scene.road_edges.extend(line_pieces(&edge.polyline, false));
+            let points = budget.feature(&edge.polyline);
+            line_pieces(points, false, &region, &mut budget, &mut scene.road_edges);
         }
         for line in &map.road_lines {
-            let pieces = line_pieces(&line.polyline, line.line_type.is_broken());
-            if line.line_type.is_yellow() {
+            let into = if line.line_type.is_yellow() {
                 &mut scene.yellow_lines
             } else {
                 &mut scene.white_lines
-            }
-            .extend(pieces);
+            };
+            let points = budget.feature(&line.polyline);
+            line_pieces(
+                points,
+                line.line_type.is_broken(),
+                &region,
+                &mut budget,
+                into,
+            );
         }
+        scene.dropped_points = budget.dropped;
         scene.stop_signs = map
             .stop_signs
             .iter()
             .filter_map(|s| finite_point(&s.position))
             .collect();
 
-        let current = scenario.current_time_index;
         if let Some(signals) = scenario.signals.get(current) {
             scene.traffic_lights = signals
                 .iter()
@@ -146,12 +225,6 @@ impl SceneGeometry {
                 .filter_map(|s| Some((finite_point(&s.stop_point)?, s.state.color())))
                 .collect();
         }
-        scene.agents = scenario
-            .tracks
-            .iter()
-            .enumerate()
-            .filter_map(|(i, t)| agent_shape(i, t, current))
-            .collect();
         scene
     }
 
@@ -177,7 +250,8 @@ fn lane_widths(lanes: &[Lane]) -> Vec<f64> {
                 return BIKE_LANE_WIDTH_M;
             }
             let mut nearest = f64::INFINITY;
-            for neighbor in lane.left_neighbors.iter().chain(&lane.right_neighbors) {
+            let neighbors = lane.left_neighbors.iter().chain(&lane.right_neighbors);
+            for neighbor in neighbors.take(MAX_WIDTH_NEIGHBORS) {
                 let Some(other) = by_id.get(&neighbor.feature_id) else {
                     continue;
                 };
@@ -189,9 +263,10 @@ fn lane_widths(lanes: &[Lane]) -> Vec<f64> {
                 let Some(here) = lane.polyline.get(mid).and_then(finite_point) else {
                     continue;
                 };
-                let centre = centres
-                    .entry(other.id)
-                    .or_insert_with(|| finite_runs(&other.polyline).concat());
+                let centre = centres.entry(other.id).or_insert_with(|| {
+                    let used = other.polyline.len().min(MAX_FEATURE_POINTS);
+                    finite_runs(&other.polyline[..used]).concat()
+                });
                 nearest = nearest.min(distance_to_polyline(centre, here));
             }
             if nearest.is_finite() {
@@ -279,32 +354,49 @@ fn counter_clockwise(mut points: Vec<Point>) -> Option<Shape> {
     Shape::new(points)
 }
 
-/// A map line as simplified pieces, or, when broken, as its dashes.
-fn line_pieces(polyline: &[MapPoint], broken: bool) -> Vec<Shape> {
-    let mut pieces = Vec::new();
+/// Adds the part of a map line inside `region` as simplified pieces, or, when broken, as its
+/// dashes (the pattern still counted from the line's start, so it stays fixed to the road).
+fn line_pieces(
+    polyline: &[MapPoint],
+    broken: bool,
+    region: &Bounds,
+    budget: &mut PointBudget,
+    into: &mut Vec<Shape>,
+) {
     for run in finite_runs(polyline) {
-        let run = simplify(&run, SIMPLIFY_TOLERANCE_M);
-        if broken {
-            pieces.extend(dashes(&run).into_iter().filter_map(Shape::new));
-        } else {
-            pieces.extend(
-                piece_ranges(&run)
-                    .into_iter()
-                    .filter_map(|(a, b)| Shape::new(run[a..=b].to_vec())),
-            );
+        for (start, part) in clip_polyline(&run, region) {
+            let part = simplify(&part, SIMPLIFY_TOLERANCE_M);
+            if broken {
+                // Two points a dash: no more are made than the budget can keep.
+                let (dashes, cut) = dashes(&part, start, budget.left / 2 + 1);
+                budget.dropped += cut;
+                for dash in dashes.into_iter().filter_map(Shape::new) {
+                    budget.keep(dash, into);
+                }
+            } else {
+                for (a, b) in piece_ranges(&part) {
+                    if let Some(piece) = Shape::new(part[a..=b].to_vec()) {
+                        budget.keep(piece, into);
+                    }
+                }
+            }
         }
     }
-    pieces
 }
 
-/// The painted parts of a broken line, [`DASH_M`] from its start.
-fn dashes(points: &[Point]) -> Vec<Vec<Point>> {
+/// The painted parts (at most `max_dashes`) of a broken line that starts `start` metres along
+/// the whole line, the [`DASH_M`] pattern counted from the whole line's start; and 1 if the
+/// line had more dashes than that (0 otherwise).
+fn dashes(points: &[Point], start: f64, max_dashes: usize) -> (Vec<Vec<Point>>, usize) {
     let (on, off) = DASH_M;
     let mut dashes = Vec::new();
     let Some(&first) = points.first() else {
-        return dashes;
+        return (dashes, 0);
     };
-    let (mut painting, mut next_switch, mut start) = (true, on, 0.0);
+    let phase = start.rem_euclid(on + off);
+    let painting = phase < on;
+    let next_switch = start - phase + if painting { on } else { on + off };
+    let (mut painting, mut next_switch, mut start) = (painting, next_switch, start);
     let mut dash = vec![first];
     for w in points.windows(2) {
         let (a, b) = (w[0], w[1]);
@@ -320,6 +412,9 @@ fn dashes(points: &[Point]) -> Vec<Vec<Point>> {
             if painting {
                 dash.push(p);
                 dashes.push(std::mem::take(&mut dash));
+                if dashes.len() >= max_dashes {
+                    return (dashes, 1);
+                }
             } else {
                 dash = vec![p];
             }
@@ -334,7 +429,7 @@ fn dashes(points: &[Point]) -> Vec<Vec<Point>> {
     if painting && dash.len() >= 2 {
         dashes.push(dash);
     }
-    dashes
+    (dashes, 0)
 }
 
 /// The box and tail of a track valid (and finite) at the current step.
@@ -381,11 +476,23 @@ mod tests {
 
     #[test]
     fn dashes_follow_arc_length() {
-        let d = dashes(&[[0.0, 0.0], [4.0, 0.0], [10.0, 0.0]]);
+        let d = dashes(&[[0.0, 0.0], [4.0, 0.0], [10.0, 0.0]], 0.0, 100).0;
         assert_eq!(
             d,
             vec![vec![[0.0, 0.0], [3.0, 0.0]], vec![[6.0, 0.0], [9.0, 0.0]]]
         );
+        // A part starting 7 m along the line (in the second dash) keeps the pattern.
+        let d = dashes(&[[7.0, 0.0], [14.0, 0.0]], 7.0, 100).0;
+        assert_eq!(
+            d,
+            vec![vec![[7.0, 0.0], [9.0, 0.0]], vec![[12.0, 0.0], [14.0, 0.0]]]
+        );
+        // Starting in a gap: nothing until the next dash.
+        let d = dashes(&[[4.0, 0.0], [7.0, 0.0]], 4.0, 100).0;
+        assert_eq!(d, vec![vec![[6.0, 0.0], [7.0, 0.0]]]);
+        // A cap stops the dashing (a line across a continent).
+        let (d, cut) = dashes(&[[0.0, 0.0], [1e7, 0.0]], 0.0, 10);
+        assert_eq!((d.len(), cut), (10, 1));
     }
 
     #[test]

@@ -416,3 +416,83 @@ fn text_and_contact_sheets() {
         (2 * 244 + 4, 2 * (244 + 20) + 4)
     );
 }
+
+#[test]
+fn far_and_huge_geometry_is_clipped_and_capped() {
+    let base = street();
+    let mut sc = base.clone();
+    // A broken line across 20,000 km through the view, and a road edge far out of any view.
+    sc.map.road_lines.push(line(
+        13,
+        RoadLineType::BrokenSingleWhite,
+        &[[-1e7, 2.0], [1e7, 2.0]],
+    ));
+    let far: Vec<[f64; 2]> = (0..1000).map(|i| [5e6 + i as f64, 0.0]).collect();
+    sc.map.road_edges.push(RoadEdge {
+        id: 21,
+        edge_type: RoadEdgeType::Boundary,
+        polyline: points(&far),
+    });
+    // One lane with more points than a feature may use.
+    let crowded: Vec<[f64; 2]> = (0..geometry::MAX_FEATURE_POINTS + 500)
+        .map(|i| [-40.0 + i as f64 * 1e-3, -20.0 + (i % 2) as f64])
+        .collect();
+    sc.map
+        .lanes
+        .push(lane(3, &[[-40.0, -20.0], [-39.0, -20.0]], &[]));
+    sc.map.lanes[2].polyline = points(&crowded);
+
+    let (before, after) = (SceneGeometry::new(&base), SceneGeometry::new(&sc));
+    let region = after.region.unwrap();
+    let width = region.max[0] - region.min[0];
+    assert!(
+        width < 200.0,
+        "the region is around the one agent: {width} m"
+    );
+    let new_dashes = after.white_lines.len() - before.white_lines.len();
+    assert!(
+        new_dashes as f64 <= width / 6.0 + 2.0,
+        "{new_dashes} dashes for a {width} m view"
+    );
+    assert_eq!(after.road_edges.len(), before.road_edges.len());
+    assert_eq!(after.dropped_points, 500);
+    // The dashes keep the pattern of the whole line: painted from -1e7 + 6k to + 3 metres.
+    for dash in &after.white_lines[before.white_lines.len()..] {
+        let phase = (dash.bounds.min[0] + 1e7).rem_euclid(6.0);
+        let off_pattern = phase.min(6.0 - phase);
+        assert!(
+            off_pattern < 1e-6 || dash.bounds.min[0] <= region.min[0] + 1e-6,
+            "{phase}"
+        );
+    }
+    render(&sc);
+}
+
+#[test]
+fn a_raster_draws_a_bounded_number_of_points() {
+    // 300 crosswalks of 1,000 points each over the target: more than one raster may draw.
+    let mut sc = street();
+    let ring: Vec<[f64; 2]> = (0..1000)
+        .map(|i| {
+            let a = i as f64 * std::f64::consts::TAU / 1000.0;
+            [5.0 * a.cos(), 5.0 * a.sin()]
+        })
+        .collect();
+    sc.map.crosswalks = (0..300)
+        .map(|id| MapPolygon {
+            id,
+            polygon: points(&ring),
+        })
+        .collect();
+    let scene = SceneGeometry::new(&sc);
+    let drawn_points: usize = scene.crosswalks.iter().map(|c| c.points.len()).sum();
+    assert!(drawn_points > draw::MAX_RASTER_POINTS);
+    // Still drawn, the target on top.
+    let mut rasterizer = Rasterizer::new();
+    let mut rgb = vec![0; RASTER_BYTES];
+    let sample = build_sample(&sc, 0).unwrap();
+    rasterizer.render(&scene, &sample, &mut rgb).unwrap();
+    assert!(rasterizer.points_drawn() <= draw::MAX_RASTER_POINTS);
+    assert!(rasterizer.points_drawn() > draw::MAX_RASTER_POINTS - 1000);
+    assert_eq!(pixel(&rgb, 48, 120), rgb_of(palette::TARGET));
+}

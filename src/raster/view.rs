@@ -21,6 +21,20 @@ pub fn view_extent_m(agent_type: AgentType) -> f64 {
     }
 }
 
+/// Farthest distance (metres) from an agent at which anything of its raster can show: the image
+/// corner farthest from [`AGENT_PIXEL`] at the coarsest scale.
+pub fn view_reach_m() -> f64 {
+    let corner_px = (RASTER_SIZE as f64 - AGENT_PIXEL[0]).hypot(AGENT_PIXEL[1]);
+    [
+        AgentType::Vehicle,
+        AgentType::Pedestrian,
+        AgentType::Cyclist,
+    ]
+    .map(|t| corner_px * view_extent_m(t) / RASTER_SIZE as f64)
+    .into_iter()
+    .fold(0.0, f64::max)
+}
+
 /// Maps world and agent-frame points to pixels: the agent at [`AGENT_PIXEL`], its heading to
 /// the right (+column), its left (+y of the agent frame) up (-row), so the picture is seen from
 /// above, not mirrored.

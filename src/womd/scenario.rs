@@ -422,6 +422,10 @@ pub struct LaneSignal {
     pub stop_point: MapPoint,
 }
 
+/// Most distinct tracks to predict a scenario may list (WOMD lists at most 8; each costs a sample,
+/// a raster and a prediction, so a crafted file listing every track is refused).
+pub const MAX_TRACKS_TO_PREDICT: usize = 64;
+
 /// One WOMD scenario: 9.1 s of tracks at 10 Hz, the map and the signals per step.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Scenario {
@@ -472,7 +476,7 @@ impl Scenario {
     /// Decodes one serialized `Scenario` proto and checks what later stages rely on: track ids
     /// are unique (an error otherwise) and `tracks_to_predict` indices are in range; an index
     /// listed twice is kept once, at its first place and with its first difficulty, so it is
-    /// predicted and scored once.
+    /// predicted and scored once; more than [`MAX_TRACKS_TO_PREDICT`] distinct ones are an error.
     pub fn decode(bytes: &[u8]) -> Result<Self, String> {
         let proto = proto::Scenario::decode(bytes).map_err(|e| e.to_string())?;
         Self::from_proto(proto)
@@ -525,6 +529,12 @@ impl Scenario {
                     difficulty: r.difficulty.unwrap_or(0),
                 });
             }
+        }
+        if tracks_to_predict.len() > MAX_TRACKS_TO_PREDICT {
+            return Err(format!(
+                "field tracks_to_predict: {} distinct tracks (at most {MAX_TRACKS_TO_PREDICT}; WOMD lists up to 8)",
+                tracks_to_predict.len()
+            ));
         }
         let mut map = RoadMap::default();
         for feature in p.map_features {
