@@ -74,13 +74,24 @@ pub fn write_predictions_jsonl(
 pub fn read_predictions_jsonl(
     path: &Path,
 ) -> Result<BTreeMap<String, ScenarioPrediction>, PredictionError> {
+    let file = std::fs::File::open(path).map_err(|source| PredictionError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    parse_predictions_jsonl(std::io::BufReader::new(file), path)
+}
+
+/// [`read_predictions_jsonl`] over any reader; `path` names it in errors.
+pub fn parse_predictions_jsonl(
+    reader: impl BufRead,
+    path: &Path,
+) -> Result<BTreeMap<String, ScenarioPrediction>, PredictionError> {
     let io = |source| PredictionError::Io {
         path: path.to_owned(),
         source,
     };
-    let file = std::fs::File::open(path).map_err(io)?;
     let mut by_scenario = BTreeMap::new();
-    for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
+    for (i, line) in reader.lines().enumerate() {
         let line = line.map_err(io)?;
         if line.trim().is_empty() {
             continue;

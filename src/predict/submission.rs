@@ -163,7 +163,15 @@ pub fn read_submission(path: &Path) -> Result<proto::MotionChallengeSubmission, 
         path: path.to_owned(),
         source,
     })?;
-    proto::MotionChallengeSubmission::decode(&bytes[..]).map_err(|e| SubmissionError::Decode {
+    decode_submission(&bytes, path)
+}
+
+/// Decodes a serialized submission; `path` names it in errors.
+pub fn decode_submission(
+    bytes: &[u8],
+    path: &Path,
+) -> Result<proto::MotionChallengeSubmission, SubmissionError> {
+    proto::MotionChallengeSubmission::decode(bytes).map_err(|e| SubmissionError::Decode {
         path: path.to_owned(),
         reason: e.to_string(),
     })

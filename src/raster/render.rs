@@ -36,6 +36,8 @@ pub struct RenderSummary {
     pub sheets: usize,
     /// Agents to predict that got no raster, by reason.
     pub skipped: SkipCounts,
+    /// Scenarios whose map had more geometry than the raster keeps (some left out).
+    pub capped_scenarios: usize,
 }
 
 impl RenderSummary {
@@ -44,6 +46,7 @@ impl RenderSummary {
         self.images += other.images;
         self.sheets += other.sheets;
         self.skipped.merge(&other.skipped);
+        self.capped_scenarios += other.capped_scenarios;
         self
     }
 }
@@ -54,7 +57,15 @@ impl fmt::Display for RenderSummary {
         if self.sheets > 0 {
             write!(f, " on {} contact sheets", self.sheets)?;
         }
-        write!(f, "; agents to predict: {}", self.skipped)
+        write!(f, "; agents to predict: {}", self.skipped)?;
+        if self.capped_scenarios > 0 {
+            write!(
+                f,
+                "\nwarning: {} scenarios have more map geometry than a raster keeps: some was left out",
+                self.capped_scenarios
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -205,6 +216,7 @@ fn render_scenario(
         images: set.samples.len(),
         sheets: 0,
         skipped: set.skipped,
+        capped_scenarios: usize::from(scene.dropped_points > 0),
     };
     // Every agent gets its PNG; with `sheet`, its tile also goes on the scenario's sheet.
     let tiles = set
