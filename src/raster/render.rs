@@ -7,6 +7,7 @@ use super::view::RASTER_SIZE;
 use super::{RasterError, SceneGeometry, file_stem};
 use crate::features::{AgentSample, SampleFilter, SceneIndex, SkipCounts};
 use crate::womd::{ScenarioRecord, WomdError, read_scenarios};
+use crate::worker::catch_panic;
 use rayon::prelude::*;
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -95,6 +96,13 @@ pub enum RenderError {
     },
     #[error("no agent to predict matches {0}")]
     NoMatch(String),
+    #[error("{}: record {record}: scenario {scenario}: rendering failed: {message}", file.display())]
+    Worker {
+        file: PathBuf,
+        record: u64,
+        scenario: String,
+        message: String,
+    },
     #[error(
         "{}: record {record}: scenario {scenario:?} was already rendered from {}, record {first_record}: its files would overwrite those",
         file.display(), first_file.display()
@@ -172,7 +180,18 @@ pub fn render_files(
         }
         let rendered = selected
             .par_iter()
-            .map(|record| render_scenario(record, out_dir, options))
+            .map(|record| {
+                catch_panic(|| render_scenario(record, out_dir, options)).unwrap_or_else(
+                    |message| {
+                        Err(RenderError::Worker {
+                            file: record.path.clone(),
+                            record: record.index,
+                            scenario: record.scenario.id.clone(),
+                            message,
+                        })
+                    },
+                )
+            })
             .try_reduce(RenderSummary::default, |a, b| Ok(a.merged(b)))?;
         summary = summary.merged(rendered);
         if let Some(bar) = progress {
