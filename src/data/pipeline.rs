@@ -14,11 +14,11 @@ use super::example::{Example, build_examples};
 use crate::features::{SampleFilter, build_samples};
 use crate::raster::Rasterizer;
 use crate::womd::{AgentType, Scenario, ScenarioReader, WomdError, expand_inputs};
+use crate::worker::catch_panic;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
@@ -134,18 +134,18 @@ pub(super) fn build_chunk(
     let built: Vec<Result<(Vec<Example>, usize), DataError>> = chunk
         .par_iter()
         .map_init(Rasterizer::new, |rasterizer, located| {
-            catch_unwind(AssertUnwindSafe(|| {
+            catch_panic(|| {
                 let rasterizer = config.image_pool.is_some().then_some(rasterizer);
                 let (examples, skipped) =
                     build_examples(&located.scenario, Some(config.agent_type), rasterizer);
                 let pool = config.image_pool.unwrap_or(1);
                 let examples = examples.into_iter().map(|e| e.pooled(pool)).collect();
                 (examples, skipped)
-            }))
-            .map_err(|panic| DataError::Worker {
+            })
+            .map_err(|message| DataError::Worker {
                 stage: "building features and rasters",
                 location: located.describe(),
-                message: panic_message(panic.as_ref()),
+                message,
             })
         })
         .collect();
@@ -158,15 +158,6 @@ pub(super) fn build_chunk(
         examples.extend(built);
     }
     Ok(examples)
-}
-
-/// The text of a caught panic.
-pub(super) fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
-    panic
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| panic.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "a worker panicked".into())
 }
 
 /// Reads the files in order and hands each full chunk of scenarios (and the last partial one)
@@ -234,17 +225,16 @@ impl EpochStream {
         let worker = std::thread::Builder::new()
             .name("recoat-data".into())
             .spawn(move || {
-                let outcome =
-                    catch_unwind(AssertUnwindSafe(|| produce(&files, &config, rng, &sender)));
+                let outcome = catch_panic(|| produce(&files, &config, rng, &sender));
                 let message = match outcome {
                     Ok(Ok(Some(stats))) => Message::Done(stats),
                     // The consumer went away.
                     Ok(Ok(None)) => return,
                     Ok(Err(e)) => Message::Failed(e),
-                    Err(panic) => Message::Failed(DataError::Worker {
+                    Err(message) => Message::Failed(DataError::Worker {
                         stage: "the data pipeline",
                         location: "its reader thread".into(),
-                        message: panic_message(panic.as_ref()),
+                        message,
                     }),
                 };
                 let _ = sender.send(message);

@@ -1,14 +1,19 @@
 //! `recoat eval`: scores a submission or a predictions file against the scenarios' ground truth,
 //! streaming the scenarios through the one metrics code path (shared with training validation);
-//! joint (interaction) predictions per scenario pair.
+//! joint (interaction) predictions per scenario pair. Before anything is scored, every
+//! scenario's marginal predictions pass the validator's checks ([`SubmissionCheck`]): a
+//! predictions file is checked as the submission it would make.
 
 use super::joint::{is_joint_jsonl, read_joint_jsonl};
 use super::joint_submission::joint_submission_predictions;
 use super::records::{PredictionError, read_predictions_jsonl};
-use super::submission::{SubmissionError, is_joint, read_submission, submission_predictions};
+use super::submission::{
+    SubmissionCheck, SubmissionError, SubmissionMetadata, build_submission, is_joint,
+    read_submission, submission_predictions,
+};
 use crate::metrics::{
     Classifier, JointPrediction, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
-    ScenarioPrediction, interacting_pair,
+    interacting_pair,
 };
 use crate::womd::{WomdError, read_scenarios};
 use std::collections::BTreeMap;
@@ -29,10 +34,11 @@ pub enum EvalError {
     Submission(#[from] SubmissionError),
     #[error(transparent)]
     Metrics(#[from] MetricsError),
-    #[error("no prediction for scenario(s) {0}")]
-    MissingScenarios(String),
-    #[error("predictions for scenario(s) not in the scenario files: {0}")]
-    ExtraScenarios(String),
+    #[error("{} does not fit the scenarios (nothing was scored):\n{}", path.display(), problems.join("\n"))]
+    Invalid {
+        path: PathBuf,
+        problems: Vec<String>,
+    },
     #[error("no scenarios in the given files")]
     NoScenarios,
 }
@@ -45,7 +51,49 @@ pub fn evaluate(
     source: &PredictionSource,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
-    score(scenario_inputs, load(source, false)?, classifier)
+    let (path, submission, noun) = match source {
+        PredictionSource::Jsonl(path) if is_joint_jsonl(path)? => {
+            return evaluate_joint(scenario_inputs, source, classifier);
+        }
+        PredictionSource::Jsonl(path) => {
+            let by_scenario = read_predictions_jsonl(path)?;
+            let submission = build_submission(&by_scenario, &SubmissionMetadata::default());
+            (path, submission, "predictions")
+        }
+        PredictionSource::Submission(path) => {
+            let submission = read_submission(path)?;
+            if is_joint(&submission) {
+                let predictions = joint_submission_predictions(path, &submission)?;
+                return score_joint(scenario_inputs, path, predictions, classifier);
+            }
+            (path, submission, "submission")
+        }
+    };
+    let mut predictions = submission_predictions(path, &submission)?;
+    let mut check = SubmissionCheck::new(&submission, noun);
+    let mut metrics = metrics(classifier);
+    let mut scenarios = 0;
+    for record in read_scenarios(scenario_inputs)? {
+        let scenario = record?.scenario;
+        scenarios += 1;
+        if !check.scenario(&scenario) {
+            continue;
+        }
+        if let Some(prediction) = predictions.remove(&scenario.id) {
+            metrics.add(&scenario, &prediction)?;
+        }
+    }
+    if scenarios == 0 {
+        return Err(EvalError::NoScenarios);
+    }
+    let problems = check.finish();
+    if !problems.is_empty() {
+        return Err(EvalError::Invalid {
+            path: path.clone(),
+            problems,
+        });
+    }
+    Ok(metrics.finish())
 }
 
 /// Scores joint predictions of the interaction scenarios (those whose objects of interest are a
@@ -56,72 +104,61 @@ pub fn evaluate_joint(
     source: &PredictionSource,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
-    score(scenario_inputs, load(source, true)?, classifier)
-}
-
-/// Predictions by scenario id, as read.
-enum Predictions {
-    Marginal(BTreeMap<String, ScenarioPrediction>),
-    Joint(BTreeMap<String, JointPrediction>),
-}
-
-/// Reads the source, as joint predictions if `joint` or if the source says so.
-fn load(source: &PredictionSource, joint: bool) -> Result<Predictions, EvalError> {
-    Ok(match source {
-        PredictionSource::Jsonl(path) if joint || is_joint_jsonl(path)? => {
-            Predictions::Joint(read_joint_jsonl(path)?)
-        }
-        PredictionSource::Jsonl(path) => Predictions::Marginal(read_predictions_jsonl(path)?),
+    let (path, predictions) = match source {
+        PredictionSource::Jsonl(path) => (path, read_joint_jsonl(path)?),
         PredictionSource::Submission(path) => {
             let submission = read_submission(path)?;
-            if joint || is_joint(&submission) {
-                Predictions::Joint(joint_submission_predictions(path, &submission)?)
-            } else {
-                Predictions::Marginal(submission_predictions(path, &submission)?)
-            }
+            (path, joint_submission_predictions(path, &submission)?)
         }
+    };
+    score_joint(scenario_inputs, path, predictions, classifier)
+}
+
+fn metrics(classifier: Classifier) -> MetricsAccumulator {
+    MetricsAccumulator::new(MetricsConfig {
+        classifier,
+        ..Default::default()
     })
 }
 
-fn score(
+fn score_joint(
     scenario_inputs: &[PathBuf],
-    mut predictions: Predictions,
+    path: &std::path::Path,
+    mut predictions: BTreeMap<String, JointPrediction>,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
-    let mut metrics = MetricsAccumulator::new(MetricsConfig {
-        classifier,
-        ..Default::default()
-    });
+    let mut metrics = metrics(classifier);
     let mut missing = Vec::new();
     let mut scenarios = 0;
     for record in read_scenarios(scenario_inputs)? {
         let scenario = record?.scenario;
         scenarios += 1;
-        match &mut predictions {
-            Predictions::Marginal(by_id) => match by_id.remove(&scenario.id) {
-                Some(prediction) => metrics.add(&scenario, &prediction)?,
-                None => missing.push(scenario.id),
-            },
-            // A joint prediction for a scenario without a pair is `add_joint`'s error.
-            Predictions::Joint(by_id) => match by_id.remove(&scenario.id) {
-                Some(prediction) => metrics.add_joint(&scenario, &prediction)?,
-                None if interacting_pair(&scenario).is_some() => missing.push(scenario.id),
-                None => {}
-            },
+        // A joint prediction for a scenario without a pair is `add_joint`'s error.
+        match predictions.remove(&scenario.id) {
+            Some(prediction) => metrics.add_joint(&scenario, &prediction)?,
+            None if interacting_pair(&scenario).is_some() => missing.push(scenario.id),
+            None => {}
         }
     }
-    let extra: Vec<String> = match predictions {
-        Predictions::Marginal(by_id) => by_id.into_keys().collect(),
-        Predictions::Joint(by_id) => by_id.into_keys().collect(),
-    };
     if scenarios == 0 {
         return Err(EvalError::NoScenarios);
     }
+    let mut problems = Vec::new();
     if !missing.is_empty() {
-        return Err(EvalError::MissingScenarios(list(missing)));
+        problems.push(format!("no prediction for scenario(s) {}", list(missing)));
     }
-    if !extra.is_empty() {
-        return Err(EvalError::ExtraScenarios(list(extra)));
+    if !predictions.is_empty() {
+        let extra = predictions.into_keys().collect();
+        problems.push(format!(
+            "predictions for scenario(s) not in the scenario files: {}",
+            list(extra)
+        ));
+    }
+    if !problems.is_empty() {
+        return Err(EvalError::Invalid {
+            path: path.to_owned(),
+            problems,
+        });
     }
     Ok(metrics.finish())
 }

@@ -8,7 +8,7 @@ use super::records::AgentPrediction;
 use crate::data::{Example, build_examples};
 use crate::features::{FUTURE_POINTS, FUTURE_STRIDE};
 use crate::raster::{
-    GLYPH_PX, RASTER_BYTES, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text,
+    GLYPH_PX, RASTER_BYTES, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text, file_stem,
     rgb_to_pixmap, save_pixmap_png,
 };
 use crate::womd::{AgentType, Scenario};
@@ -245,7 +245,8 @@ fn example_with_raster<'a>(
     built.iter().find(of_track)
 }
 
-/// Writes `<dir>/<scenario>_<track>.png` for every prediction of the scenario.
+/// Writes `<dir>/<scenario>_<track>.png` for every prediction of the scenario, the scenario id
+/// encoded by [`file_stem`] so that no id writes outside `dir`.
 pub fn draw_scenario(
     dir: &Path,
     scenario: &Scenario,
@@ -264,14 +265,19 @@ pub fn draw_scenario(
         ) else {
             continue;
         };
-        let path = dir.join(format!("{}_{}.png", scenario.id, prediction.track_id));
+        let path = dir.join(format!(
+            "{}_{}.png",
+            file_stem(&scenario.id),
+            prediction.track_id
+        ));
         save_pixmap_png(&draw_prediction(example, prediction)?, &path)?;
         written.push(path);
     }
     Ok(written)
 }
 
-/// Writes `<dir>/<scenario>_joint_<a>_<b>.png` for a joint prediction, over the raster of its
+/// Writes `<dir>/<scenario>_joint_<a>_<b>.png` (the id encoded by [`file_stem`]) for a joint
+/// prediction, over the raster of its
 /// first agent (or the second's, if the first has none); `None` if neither has one.
 pub fn draw_joint_scenario(
     dir: &Path,
@@ -287,7 +293,8 @@ pub fn draw_joint_scenario(
             example_with_raster(scenario, output, &mut built, track_id, agent_type)
         {
             let ids: Vec<String> = prediction.track_ids.iter().map(i32::to_string).collect();
-            let path = dir.join(format!("{}_joint_{}.png", scenario.id, ids.join("_")));
+            let stem = file_stem(&scenario.id);
+            let path = dir.join(format!("{stem}_joint_{}.png", ids.join("_")));
             save_pixmap_png(
                 &draw_joint_prediction(example, scenario, prediction)?,
                 &path,

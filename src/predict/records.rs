@@ -19,6 +19,31 @@ pub struct AgentPrediction {
     pub probabilities: Vec<f32>,
 }
 
+impl AgentPrediction {
+    /// The first non-finite value, described ("probability 2 (NaN)", "trajectory 0 point 5
+    /// (inf, 3)"); `None` when every point and probability is finite.
+    pub fn first_non_finite(&self) -> Option<String> {
+        if let Some((k, p)) = self
+            .probabilities
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !p.is_finite())
+        {
+            return Some(format!("probability {k} ({p})"));
+        }
+        self.trajectories
+            .iter()
+            .enumerate()
+            .find_map(|(k, points)| {
+                let (t, [x, y]) = points
+                    .iter()
+                    .enumerate()
+                    .find(|(_, p)| !(p[0].is_finite() && p[1].is_finite()))?;
+                Some(format!("trajectory {k} point {t} ({x}, {y})"))
+            })
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum PredictionError {
     #[error("{path}: {source}")]
@@ -49,13 +74,24 @@ pub fn write_predictions_jsonl(
 pub fn read_predictions_jsonl(
     path: &Path,
 ) -> Result<BTreeMap<String, ScenarioPrediction>, PredictionError> {
+    let file = std::fs::File::open(path).map_err(|source| PredictionError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    parse_predictions_jsonl(std::io::BufReader::new(file), path)
+}
+
+/// [`read_predictions_jsonl`] over any reader; `path` names it in errors.
+pub fn parse_predictions_jsonl(
+    reader: impl BufRead,
+    path: &Path,
+) -> Result<BTreeMap<String, ScenarioPrediction>, PredictionError> {
     let io = |source| PredictionError::Io {
         path: path.to_owned(),
         source,
     };
-    let file = std::fs::File::open(path).map_err(io)?;
     let mut by_scenario = BTreeMap::new();
-    for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
+    for (i, line) in reader.lines().enumerate() {
         let line = line.map_err(io)?;
         if line.trim().is_empty() {
             continue;
