@@ -1,59 +1,361 @@
-//! The `--device` choice over Burn's backends.
+//! The `--device` choice over Burn's backends: `cpu`, `ndarray`, `wgpu[:N]` (alias `gpu[:N]`) and
+//! `cuda[:N]`, one device or a comma-separated list of them (`cuda:0,cuda:1`), and the listing
+//! `recoat devices` prints.
 //!
 //! `cpu` is burn-flex, Burn's pure-Rust CPU backend with its default SIMD kernels and rayon
 //! threads: the fastest correct CPU backend measured for this model (see `benches/model.rs`).
 //! `ndarray` (deprecated by Burn) needs this crate's `ndarray` feature, `wgpu` its `wgpu`
-//! feature (on by default) and a graphics adapter; Mesa's lavapipe provides one on CPU.
+//! feature (on by default) and a graphics adapter (Mesa's lavapipe provides one on CPU), `cuda`
+//! its `cuda` feature and an NVIDIA driver at run time (the driver library is loaded
+//! dynamically, so the feature builds on a machine without CUDA).
 
 use burn::tensor::Device;
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+use burn::tensor::DeviceType;
 use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
 
 /// A compute backend.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum DeviceKind {
     /// burn-flex on the CPU.
     #[default]
     Cpu,
     /// burn-ndarray on the CPU.
     Ndarray,
-    /// wgpu on the default graphics adapter (`gpu` is accepted too).
-    #[value(alias = "gpu")]
-    #[serde(alias = "gpu")]
+    /// wgpu on a graphics adapter (`gpu` is accepted too).
     Wgpu,
+    /// Burn's CUDA backend on an NVIDIA GPU.
+    Cuda,
 }
 
-/// Why a backend is not available.
+impl DeviceKind {
+    /// The name used on the command line and in configs.
+    pub fn name(self) -> &'static str {
+        match self {
+            DeviceKind::Cpu => "cpu",
+            DeviceKind::Ndarray => "ndarray",
+            DeviceKind::Wgpu => "wgpu",
+            DeviceKind::Cuda => "cuda",
+        }
+    }
+
+    /// Whether the backend has more than one device, so that `:N` means something.
+    fn indexed(self) -> bool {
+        matches!(self, DeviceKind::Wgpu | DeviceKind::Cuda)
+    }
+}
+
+/// One device: a backend and, for wgpu and CUDA, which of its devices (the first if `None`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct DeviceSpec {
+    pub kind: DeviceKind,
+    pub index: Option<usize>,
+}
+
+impl From<DeviceKind> for DeviceSpec {
+    fn from(kind: DeviceKind) -> Self {
+        Self { kind, index: None }
+    }
+}
+
+impl fmt::Display for DeviceSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.index {
+            Some(index) => write!(f, "{}:{index}", self.kind.name()),
+            None => f.write_str(self.kind.name()),
+        }
+    }
+}
+
+impl FromStr for DeviceSpec {
+    type Err = DeviceError;
+
+    fn from_str(text: &str) -> Result<Self, DeviceError> {
+        let bad = |reason: &str| DeviceError::Parse {
+            text: text.to_string(),
+            reason: reason.to_string(),
+        };
+        let (name, index) = match text.trim().split_once(':') {
+            Some((name, index)) => (name, Some(index)),
+            None => (text.trim(), None),
+        };
+        let kind = match name {
+            "cpu" => DeviceKind::Cpu,
+            "ndarray" => DeviceKind::Ndarray,
+            "wgpu" | "gpu" => DeviceKind::Wgpu,
+            "cuda" => DeviceKind::Cuda,
+            _ => return Err(bad("expected cpu, ndarray, wgpu[:N], gpu[:N] or cuda[:N]")),
+        };
+        let index = match index {
+            None => None,
+            Some(_) if !kind.indexed() => {
+                return Err(bad(&format!("{} has a single device: give no index", name)));
+            }
+            Some(index) => Some(
+                index
+                    .parse::<usize>()
+                    .map_err(|_| bad("the index after `:` must be a whole number"))?,
+            ),
+        };
+        Ok(Self { kind, index })
+    }
+}
+
+impl Serialize for DeviceSpec {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for DeviceSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// The devices of a run, one replica per entry (`cpu`, `cuda:0,cuda:1`); never empty.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DeviceList(Vec<DeviceSpec>);
+
+impl DeviceList {
+    pub fn specs(&self) -> &[DeviceSpec] {
+        &self.0
+    }
+
+    /// The device that holds the model, the optimiser and validation: the first one.
+    pub fn main(&self) -> DeviceSpec {
+        self.0[0]
+    }
+
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Never true: a list holds at least one device.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+impl Default for DeviceList {
+    fn default() -> Self {
+        DeviceKind::Cpu.into()
+    }
+}
+
+impl From<DeviceKind> for DeviceList {
+    fn from(kind: DeviceKind) -> Self {
+        Self(vec![kind.into()])
+    }
+}
+
+impl From<DeviceSpec> for DeviceList {
+    fn from(spec: DeviceSpec) -> Self {
+        Self(vec![spec])
+    }
+}
+
+impl fmt::Display for DeviceList {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, spec) in self.0.iter().enumerate() {
+            if i > 0 {
+                f.write_str(",")?;
+            }
+            write!(f, "{spec}")?;
+        }
+        Ok(())
+    }
+}
+
+impl FromStr for DeviceList {
+    type Err = DeviceError;
+
+    fn from_str(text: &str) -> Result<Self, DeviceError> {
+        let specs = text
+            .split(',')
+            .map(str::parse)
+            .collect::<Result<Vec<DeviceSpec>, _>>()?;
+        Ok(Self(specs))
+    }
+}
+
+impl Serialize for DeviceList {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for DeviceList {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// Why a device cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum DeviceError {
+    #[error("device `{text}`: {reason}")]
+    Parse { text: String, reason: String },
     /// The backend was compiled out.
-    #[error("the {kind:?} backend needs recoat built with `--features {feature}`")]
-    NotCompiled {
-        /// The backend asked for.
-        kind: DeviceKind,
-        /// The cargo feature that provides it.
-        feature: &'static str,
-    },
+    #[error("the {kind} backend needs recoat built with `--features {kind}`")]
+    NotCompiled { kind: &'static str },
     /// wgpu found no adapter.
     #[error(
         "wgpu found no graphics adapter (on a machine without GPU, install Mesa's lavapipe: mesa-vulkan-drivers)"
     )]
     NoAdapter,
+    /// No NVIDIA driver, or it sees no GPU.
+    #[error("no CUDA device: {0}")]
+    NoCuda(&'static str),
+    /// An index past the backend's devices.
+    #[error("{spec}: there are only {count} {kind} devices (`recoat devices` lists them)")]
+    NoSuchIndex {
+        spec: DeviceSpec,
+        count: usize,
+        kind: &'static str,
+    },
 }
 
-/// The inference device of `kind`: tensors on it record no gradients, and modules built on it
+/// The inference device of `spec`: tensors on it record no gradients, and modules built on it
 /// run batch norm and dropout in inference mode.
-pub fn device(kind: DeviceKind) -> Result<Device, DeviceError> {
+pub fn device(spec: impl Into<DeviceSpec>) -> Result<Device, DeviceError> {
+    let spec = spec.into();
+    let devices = enumerate(spec.kind)?;
+    devices
+        .get(spec.index.unwrap_or(0))
+        .cloned()
+        .ok_or(DeviceError::NoSuchIndex {
+            spec,
+            count: devices.len(),
+            kind: spec.kind.name(),
+        })
+}
+
+/// The training device of `spec`: `device(spec)` with automatic differentiation.
+pub fn autodiff_device(spec: impl Into<DeviceSpec>) -> Result<Device, DeviceError> {
+    device(spec).map(Device::autodiff)
+}
+
+/// One line of `recoat devices`: what to pass to `--device`, and what it is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeviceListing {
+    /// `cpu`, `wgpu:0`, ... or the bare backend name when it has no device.
+    pub spec: String,
+    pub description: String,
+}
+
+/// Every backend this build knows, with its devices or the reason it has none.
+pub fn list_devices() -> Vec<DeviceListing> {
+    let mut lines = Vec::new();
+    for kind in [
+        DeviceKind::Cpu,
+        DeviceKind::Ndarray,
+        DeviceKind::Wgpu,
+        DeviceKind::Cuda,
+    ] {
+        match enumerate(kind) {
+            Ok(devices) => {
+                for (index, device) in devices.iter().enumerate() {
+                    let spec = DeviceSpec {
+                        kind,
+                        index: kind.indexed().then_some(index),
+                    };
+                    lines.push(DeviceListing {
+                        spec: spec.to_string(),
+                        description: describe(kind, device),
+                    });
+                }
+            }
+            Err(e) => lines.push(DeviceListing {
+                spec: kind.name().into(),
+                description: format!("unavailable: {e}"),
+            }),
+        }
+    }
+    lines
+}
+
+/// The devices of a backend, in the order `:N` counts them; an error where there are none.
+fn enumerate(kind: DeviceKind) -> Result<Vec<Device>, DeviceError> {
     match kind {
-        DeviceKind::Cpu => Ok(Device::flex()),
-        DeviceKind::Ndarray => ndarray_device(),
-        DeviceKind::Wgpu => wgpu_device(),
+        DeviceKind::Cpu => Ok(vec![Device::flex()]),
+        DeviceKind::Ndarray => ndarray_device().map(|d| vec![d]),
+        DeviceKind::Wgpu => wgpu_devices(),
+        DeviceKind::Cuda => cuda_devices(),
     }
 }
 
-/// The training device of `kind`: `device(kind)` with automatic differentiation.
-pub fn autodiff_device(kind: DeviceKind) -> Result<Device, DeviceError> {
-    device(kind).map(Device::autodiff)
+fn describe(kind: DeviceKind, device: &Device) -> String {
+    match kind {
+        DeviceKind::Cpu => {
+            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+            format!("burn-flex on the CPU ({threads} threads)")
+        }
+        DeviceKind::Ndarray => "burn-ndarray on the CPU".into(),
+        DeviceKind::Wgpu | DeviceKind::Cuda => gpu_name(device),
+    }
+}
+
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+fn gpu_name(device: &Device) -> String {
+    device
+        .identity()
+        .map_or_else(|| format!("{device:?}"), |identity| identity.name)
+}
+
+#[cfg(not(any(feature = "wgpu", feature = "cuda")))]
+fn gpu_name(device: &Device) -> String {
+    format!("{device:?}")
+}
+
+#[cfg(feature = "wgpu")]
+fn wgpu_devices() -> Result<Vec<Device>, DeviceError> {
+    // Enumerating asks wgpu for its adapters; a device made without one would panic on first use.
+    let devices: Vec<Device> = Device::enumerate(DeviceType::Wgpu).into_iter().collect();
+    if devices.is_empty() {
+        return Err(DeviceError::NoAdapter);
+    }
+    Ok(devices)
+}
+
+#[cfg(not(feature = "wgpu"))]
+fn wgpu_devices() -> Result<Vec<Device>, DeviceError> {
+    Err(DeviceError::NotCompiled { kind: "wgpu" })
+}
+
+#[cfg(feature = "cuda")]
+fn cuda_devices() -> Result<Vec<Device>, DeviceError> {
+    // Burn's CUDA runtime looks for libcuda before counting devices, so this does not panic on a
+    // machine without the driver: it finds none.
+    let devices: Vec<Device> = Device::enumerate(DeviceType::Cuda).into_iter().collect();
+    if devices.is_empty() {
+        return Err(DeviceError::NoCuda(
+            "the NVIDIA driver (libcuda) is not installed or sees no GPU",
+        ));
+    }
+    Ok(devices)
+}
+
+#[cfg(not(feature = "cuda"))]
+fn cuda_devices() -> Result<Vec<Device>, DeviceError> {
+    Err(DeviceError::NotCompiled { kind: "cuda" })
+}
+
+/// Whether NCCL, which Burn's CUDA collectives (the gradient all-reduce) run on, can be loaded.
+#[cfg(feature = "cuda")]
+pub fn nccl_available() -> bool {
+    // SAFETY: only tries to dlopen the library under its usual names.
+    unsafe { cudarc::nccl::sys::is_culib_present() }
+}
+
+/// Whether NCCL, which Burn's CUDA collectives (the gradient all-reduce) run on, can be loaded.
+#[cfg(not(feature = "cuda"))]
+pub fn nccl_available() -> bool {
+    false
 }
 
 #[cfg(feature = "ndarray")]
@@ -64,26 +366,65 @@ fn ndarray_device() -> Result<Device, DeviceError> {
 
 #[cfg(not(feature = "ndarray"))]
 fn ndarray_device() -> Result<Device, DeviceError> {
-    Err(DeviceError::NotCompiled {
-        kind: DeviceKind::Ndarray,
-        feature: "ndarray",
-    })
+    Err(DeviceError::NotCompiled { kind: "ndarray" })
 }
 
-#[cfg(feature = "wgpu")]
-fn wgpu_device() -> Result<Device, DeviceError> {
-    use burn::tensor::DeviceType;
-    // Enumerating asks wgpu for its adapters; a device made without one would panic on first use.
-    Device::enumerate(DeviceType::Wgpu)
-        .into_iter()
-        .next()
-        .ok_or(DeviceError::NoAdapter)
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-#[cfg(not(feature = "wgpu"))]
-fn wgpu_device() -> Result<Device, DeviceError> {
-    Err(DeviceError::NotCompiled {
-        kind: DeviceKind::Wgpu,
-        feature: "wgpu",
-    })
+    #[test]
+    fn specs_parse_and_print_back() {
+        for (text, kind, index) in [
+            ("cpu", DeviceKind::Cpu, None),
+            ("wgpu", DeviceKind::Wgpu, None),
+            ("wgpu:2", DeviceKind::Wgpu, Some(2)),
+            ("cuda:1", DeviceKind::Cuda, Some(1)),
+        ] {
+            let spec: DeviceSpec = text.parse().unwrap();
+            assert_eq!(spec, DeviceSpec { kind, index });
+            assert_eq!(spec.to_string(), text);
+        }
+        let gpu: DeviceSpec = "gpu:3".parse().unwrap();
+        assert_eq!(gpu.to_string(), "wgpu:3");
+        let list: DeviceList = "cuda:0,cuda:1".parse().unwrap();
+        assert_eq!(list.len(), 2);
+        assert_eq!(list.main().to_string(), "cuda:0");
+        assert_eq!(list.to_string(), "cuda:0,cuda:1");
+    }
+
+    #[test]
+    fn bad_specs_say_why() {
+        let error = |text: &str| text.parse::<DeviceList>().unwrap_err().to_string();
+        assert_eq!(
+            error("tpu"),
+            "device `tpu`: expected cpu, ndarray, wgpu[:N], gpu[:N] or cuda[:N]"
+        );
+        assert_eq!(
+            error("cpu:1"),
+            "device `cpu:1`: cpu has a single device: give no index"
+        );
+        assert_eq!(
+            error("cuda:0,cuda:x"),
+            "device `cuda:x`: the index after `:` must be a whole number"
+        );
+        assert!(error("cuda:0,").contains("expected cpu"));
+    }
+
+    #[test]
+    fn an_index_past_the_devices_is_an_error() {
+        // A machine has far fewer than a thousand adapters; without wgpu compiled in, or without
+        // any adapter, the error says that instead.
+        let error = device("wgpu:999".parse::<DeviceSpec>().unwrap()).unwrap_err();
+        assert!(
+            matches!(
+                error,
+                DeviceError::NoSuchIndex { count, .. } if count < 999
+            ) || matches!(
+                error,
+                DeviceError::NoAdapter | DeviceError::NotCompiled { .. }
+            ),
+            "{error}"
+        );
+    }
 }

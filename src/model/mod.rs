@@ -24,7 +24,10 @@ pub use backbone::{
 };
 pub use decoder::{MultiModalDecoder, MultiModalDecoderConfig, TrajectoryDecoder};
 pub use dense::{Dense, DenseConfig};
-pub use device::{DeviceError, DeviceKind, autodiff_device, device};
+pub use device::{
+    DeviceError, DeviceKind, DeviceList, DeviceListing, DeviceSpec, autodiff_device, device,
+    list_devices, nccl_available,
+};
 pub use encoder::{TrajectoryEncoder, TrajectoryEncoderConfig};
 pub use loss::{LossConfig, LossParts, LossTarget, recoat_loss};
 pub use path::{PathEncoder, PathEncoderConfig};
