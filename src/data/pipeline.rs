@@ -1,18 +1,19 @@
 //! The training data pipeline: scenarios streamed from TFRecords, the agents of one type turned
-//! into examples (features + raster) in parallel, a seeded shuffle buffer, batches handed over a
-//! bounded channel so the model never waits while a batch is being prepared.
+//! into examples (features + raster) by worker threads, a seeded shuffle buffer, batches handed
+//! over a bounded channel so the model never waits while a batch is being prepared.
 //!
-//! Deterministic for a given (seed, epoch): files are shuffled with the epoch's RNG, scenarios
-//! are processed in chunks whose results keep their order, and the shuffle buffer draws from the
-//! same RNG. That is what makes a resumed run end with the same weights as an uninterrupted one.
+//! Deterministic for a given (seed, epoch): files are shuffled with the epoch's RNG, the workers'
+//! scenarios are read back in an order fixed by the files alone (see [`super::feed`]), and the
+//! shuffle buffer draws from the same RNG. That is what makes a resumed run end with the same
+//! weights as an uninterrupted one.
 
+use super::feed::{Fed, ScenarioFeed};
 use crate::features::{AgentSample, SampleFilter, SceneIndex, build_samples};
 use crate::raster::{RASTER_BYTES, Rasterizer, SceneGeometry};
 use crate::womd::{AgentType, Scenario, ScenarioReader, WomdError, expand_inputs};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
@@ -32,8 +33,11 @@ pub struct DataConfig {
     pub batch_size: usize,
     /// Examples held for shuffling; 0 or 1 keeps file order.
     pub shuffle_buffer: usize,
-    /// Scenarios turned into examples in parallel at a time.
+    /// Scenarios each worker prepares ahead of the batches.
     pub chunk_scenarios: usize,
+    /// Worker threads reading, decoding and building examples (0: one per core); see
+    /// [`super::feed`].
+    pub workers: usize,
     /// Batches prepared ahead of the model.
     pub prefetch_batches: usize,
     /// Stop at the first corrupt record instead of counting and skipping it.
@@ -48,6 +52,8 @@ pub struct DataConfig {
 pub enum DataError {
     #[error(transparent)]
     Womd(#[from] WomdError),
+    #[error("data worker failed: {0}")]
+    Worker(String),
     #[error("no {agent_type} agents to predict in {inputs}")]
     Empty {
         agent_type: &'static str,
@@ -206,7 +212,8 @@ impl Drop for EpochStream {
     }
 }
 
-/// Reads, builds, shuffles and batches; returns early once the consumer has gone away.
+/// Builds (on the feed's workers), shuffles and batches; returns early once the consumer has
+/// gone away.
 fn produce(
     files: Vec<PathBuf>,
     config: &DataConfig,
@@ -216,8 +223,6 @@ fn produce(
     let mut stats = DataStats::default();
     let mut buffer: Vec<Example> = Vec::new();
     let mut batch: Vec<Example> = Vec::with_capacity(config.batch_size);
-    let mut chunk: Vec<Scenario> = Vec::with_capacity(config.chunk_scenarios);
-    let agent_type = Some(config.agent_type);
 
     // Moves one example into the current batch, sending the batch when full.
     let emit = |example: Example, batch: &mut Vec<Example>| -> bool {
@@ -228,57 +233,32 @@ fn produce(
         }
         true
     };
-    let flush_chunk =
-        |chunk: &mut Vec<Scenario>, buffer: &mut Vec<Example>, stats: &mut DataStats| {
-            let built: Vec<(Vec<Example>, usize)> = chunk
-                .par_iter()
-                .map_init(Rasterizer::new, |r, s| {
-                    build_examples(s, agent_type, config.rasters.then_some(r))
-                })
-                .collect();
-            stats.scenarios += chunk.len();
-            chunk.clear();
-            for (examples, skipped) in built {
+
+    for fed in ScenarioFeed::start(files, config) {
+        match fed {
+            Fed::Scenario { examples, skipped } => {
+                stats.scenarios += 1;
                 stats.skipped_agents += skipped;
                 stats.examples += examples.len();
                 buffer.extend(examples);
             }
-        };
-
-    for path in &files {
-        let reader = match ScenarioReader::open(path) {
-            Ok(r) => r,
-            Err(e) => {
-                let _ = out.send(Message::Failed(e.into()));
+            Fed::Corrupt(line) => {
+                if out.send(Message::Corrupt(line)).is_err() {
+                    return;
+                }
+            }
+            Fed::Failed(e) => {
+                let _ = out.send(Message::Failed(e));
                 return;
             }
-        };
-        for record in reader {
-            match record {
-                Ok(r) => chunk.push(r.scenario),
-                Err(e) if config.strict => {
-                    let _ = out.send(Message::Failed(e.into()));
-                    return;
-                }
-                Err(e) => {
-                    if out.send(Message::Corrupt(e.to_string())).is_err() {
-                        return;
-                    }
-                }
-            }
-            if chunk.len() < config.chunk_scenarios.max(1) {
-                continue;
-            }
-            flush_chunk(&mut chunk, &mut buffer, &mut stats);
-            while buffer.len() > config.shuffle_buffer {
-                let example = take(&mut buffer, config.shuffle_buffer > 1, &mut rng);
-                if !emit(example, &mut batch) {
-                    return;
-                }
+        }
+        while buffer.len() > config.shuffle_buffer {
+            let example = take(&mut buffer, config.shuffle_buffer > 1, &mut rng);
+            if !emit(example, &mut batch) {
+                return;
             }
         }
     }
-    flush_chunk(&mut chunk, &mut buffer, &mut stats);
     while !buffer.is_empty() {
         let example = take(&mut buffer, config.shuffle_buffer > 1, &mut rng);
         if !emit(example, &mut batch) {
