@@ -1,7 +1,8 @@
 //! The training config (TOML): validated before any work starts. Unknown or misspelt keys are
 //! errors that name the key, including inside the model section.
 
-use crate::model::{DeviceKind, LossConfig, ReCoAtConfig};
+use super::parallel::GradientSync;
+use crate::model::{DeviceList, LossConfig, ReCoAtConfig};
 use crate::womd::AgentType;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -29,10 +30,10 @@ pub struct DataSection {
     pub agent_type: AgentType,
     #[serde(default = "default_shuffle_buffer")]
     pub shuffle_buffer: usize,
-    /// Scenarios turned into examples in parallel at a time.
+    /// Scenarios each data worker prepares ahead of the batches.
     #[serde(default = "default_chunk")]
     pub chunk_scenarios: usize,
-    /// Threads building features and rasters (0 = one per core).
+    /// Threads reading, decoding and building examples (0 = one per core).
     #[serde(default)]
     pub workers: usize,
     /// Stop at the first corrupt record instead of counting and skipping it.
@@ -60,8 +61,13 @@ pub struct TrainingSection {
     pub epochs: usize,
     pub batch_size: usize,
     pub seed: u64,
+    /// One device or a comma-separated list (`cuda:0,cuda:1`): one replica per device, each on
+    /// its own slice of every batch; the first holds the model and the optimiser.
     #[serde(default)]
-    pub device: DeviceKind,
+    pub device: DeviceList,
+    /// How the replicas' gradients are combined.
+    #[serde(default)]
+    pub gradient_sync: GradientSync,
     /// Output directory: checkpoints, logs and this config.
     pub out: PathBuf,
     /// Stop each epoch after this many steps (None: a full pass over the data).
@@ -114,7 +120,8 @@ pub enum ConfigError {
 #[derive(Debug, Clone, Default)]
 pub struct Overrides {
     pub epochs: Option<usize>,
-    pub device: Option<DeviceKind>,
+    pub device: Option<DeviceList>,
+    pub gradient_sync: Option<GradientSync>,
     pub out: Option<PathBuf>,
     pub batch_size: Option<usize>,
     pub seed: Option<u64>,
@@ -161,7 +168,8 @@ impl TrainConfig {
     pub fn with_overrides(mut self, o: &Overrides) -> Self {
         let t = &mut self.training;
         t.epochs = o.epochs.unwrap_or(t.epochs);
-        t.device = o.device.unwrap_or(t.device);
+        t.device = o.device.clone().unwrap_or(t.device.clone());
+        t.gradient_sync = o.gradient_sync.unwrap_or(t.gradient_sync);
         t.out = o.out.clone().unwrap_or(t.out.clone());
         t.batch_size = o.batch_size.unwrap_or(t.batch_size);
         t.seed = o.seed.unwrap_or(t.seed);
@@ -191,6 +199,12 @@ impl TrainConfig {
         }
         if self.training.batch_size == 0 {
             return invalid("training.batch_size", "must be at least 1");
+        }
+        if self.training.batch_size < self.training.device.len() {
+            return invalid(
+                "training.batch_size",
+                "must be at least the number of devices (each takes a slice of every batch)",
+            );
         }
         if !(self.optimizer.learning_rate > 0.0 && self.optimizer.learning_rate.is_finite()) {
             return invalid("optimizer.learning_rate", "must be positive");

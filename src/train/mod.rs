@@ -3,10 +3,12 @@
 pub mod checkpoint;
 mod config;
 pub mod nadam;
+pub mod parallel;
 mod run;
 pub mod schedule;
 
 pub use config::{
     ConfigError, DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection,
 };
+pub use parallel::{GradientSync, Replicas};
 pub use run::{EpochLog, TrainError, TrainSummary, resume, train, type_average, validate};

@@ -4,18 +4,19 @@
 
 use super::checkpoint::{self, CheckpointError, Progress};
 use super::nadam::NadamConfig;
+use super::parallel::{ParallelError, Replicas};
 use super::schedule::ExponentialLrSchedule;
 use super::{Overrides, TrainConfig};
-use crate::data::{DataConfig, DataError, DataStats, EpochStream, make_batch, scan_counts};
+use crate::data::{DataConfig, DataError, DataStats, EpochStream, scan_counts};
 use crate::metrics::{
     MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
 };
-use crate::model::{ReCoAt, autodiff_device, device, recoat_loss};
+use crate::model::{ReCoAt, device};
 use crate::predict::predictor::{PredictError, Predictor, predicted_ids};
 use crate::predict::records::group_by_scenario;
 use crate::womd::{AgentType, Scenario, ScenarioReader, WomdError, expand_inputs};
 use burn::module::Module;
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::tensor::Device;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -41,6 +42,8 @@ pub enum TrainError {
     Metrics(#[from] MetricsError),
     #[error("device: {0}")]
     Device(String),
+    #[error(transparent)]
+    Parallel(#[from] ParallelError),
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -154,18 +157,13 @@ pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainEr
 
 fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummary, TrainError> {
     let t = &config.training;
-    let device = device(t.device).map_err(|e| TrainError::Device(e.to_string()))?;
-    let train_device = autodiff_device(t.device).map_err(|e| TrainError::Device(e.to_string()))?;
+    let replicas = Replicas::open(&t.device, t.gradient_sync)?;
+    let device = device(t.device.main()).map_err(|e| TrainError::Device(e.to_string()))?;
+    let train_device = replicas.main_device().clone();
     let (scenarios, agents) = scan_counts(&config.data.train, config.data.agent_type)?;
     let steps_per_epoch = (agents / t.batch_size)
         .max(1)
         .min(t.max_steps_per_epoch.unwrap_or(usize::MAX));
-    if config.data.workers > 0 {
-        // Only the first configuration of the global pool takes effect; later ones are ignored.
-        let _ = rayon::ThreadPoolBuilder::new()
-            .num_threads(config.data.workers)
-            .build_global();
-    }
 
     let nadam = NadamConfig::new()
         .with_beta_1(config.optimizer.beta_1 as _)
@@ -194,6 +192,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         batch_size: t.batch_size,
         shuffle_buffer: config.data.shuffle_buffer,
         chunk_scenarios: config.data.chunk_scenarios,
+        workers: config.data.workers,
         prefetch_batches: 4,
         strict: config.data.strict,
         // With fewer agents than a batch, the one incomplete batch is the epoch.
@@ -204,8 +203,9 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     let started = Instant::now();
     let mut logs = Vec::new();
     eprintln!(
-        "training {} model on {agents} agents from {scenarios} scenarios, {steps_per_epoch} steps per epoch",
-        config.data.agent_type.name()
+        "training {} model on {agents} agents from {scenarios} scenarios, {steps_per_epoch} steps per epoch, {}",
+        config.data.agent_type.name(),
+        replicas.describe()
     );
 
     let save_last = |model: &ReCoAt, optimizer: &ModuleOptimizer, progress: &Progress| {
@@ -235,15 +235,13 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             }
             waited += wait_start.elapsed().as_secs_f64();
             // Dropout draws from the device RNG: seed it per step so a resumed run matches.
-            train_device.seed(
-                t.seed
-                    .wrapping_mul(1_000_003)
-                    .wrapping_add(progress.global_step as u64),
-            );
-            let batch = make_batch(&examples, &train_device);
-            let output = model.forward(batch.input);
-            let loss = recoat_loss(&output, &batch.target, &config.loss);
-            let total: f32 = loss.total.clone().into_scalar();
+            let step_seed = t
+                .seed
+                .wrapping_mul(1_000_003)
+                .wrapping_add(progress.global_step as u64);
+            let step = replicas.step(model, &examples, &config.loss, step_seed)?;
+            let (total, trajectory, score) =
+                (step.loss.total, step.loss.trajectory, step.loss.score);
             if !total.is_finite() {
                 bar.abandon();
                 return Err(TrainError::NonFiniteLoss {
@@ -253,8 +251,6 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                     out: t.out.clone(),
                 });
             }
-            let (trajectory, score): (f32, f32) =
-                (loss.trajectory.into_scalar(), loss.score.into_scalar());
             sums.add(total, trajectory, score, examples.len());
             writeln!(
                 step_log.1,
@@ -265,8 +261,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 path: step_log.0.clone(),
                 source,
             })?;
-            let grads = GradientsParams::from_grads(loss.total.backward(), &model);
-            model = optimizer.step(lr, model, grads);
+            model = optimizer.step(lr, step.model, step.grads);
             batch_index += 1;
             progress.step_in_epoch = batch_index;
             progress.global_step += 1;
