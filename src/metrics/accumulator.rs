@@ -1,14 +1,17 @@
 //! The streaming accumulator: per (object type, measurement step) bundle, running sums for the
-//! mean metrics and counted samples per trajectory-type bucket for mAP (spec §4).
+//! mean metrics and counted samples per trajectory-type bucket for mAP (spec §4). It serialises
+//! (serde) to its exact state, so that the accumulators of evaluation shards, saved and merged,
+//! give the numbers of one run.
 
 use super::MetricsError;
 use super::classify::TrajectoryType;
-use super::config::MetricsConfig;
+use super::config::{Classifier, MetricsConfig, StepConfig};
 use super::object::{GroupContribution, evaluate};
 use super::precision::PrecisionSamples;
 use super::prediction::{ScenarioPrediction, validate};
 use super::report::{MetricValues, MetricsReport};
 use crate::womd::{AgentType, Scenario};
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// A running mean: total / count, or 0 when nothing was added (`Accumulator::Mean`).
@@ -100,7 +103,8 @@ impl Bundle {
 ///
 /// Memory does not grow with the number of scenarios except for the mAP samples, which are kept
 /// as counts per distinct confidence (see the `precision` module for the honest bound).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(into = "AccumulatorState", try_from = "AccumulatorState")]
 pub struct MetricsAccumulator {
     config: MetricsConfig,
     /// Per object type, one bundle per configured step. A type appears as soon as one object of
@@ -191,5 +195,192 @@ impl MetricsAccumulator {
             }
         }
         MetricsReport::new(breakdown)
+    }
+}
+
+/// A float as Rust prints it (shortest form that reads back to the same bits): serde_json's
+/// default float parser can be an ulp off, and a merged evaluation must equal one run exactly.
+#[derive(Debug, Clone, Copy)]
+struct Exact<T>(T);
+
+impl<T: std::fmt::Debug> Serialize for Exact<T> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(&format_args!("{:?}", self.0))
+    }
+}
+
+impl<'de, T: std::str::FromStr> Deserialize<'de> for Exact<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse()
+            .map(Exact)
+            .map_err(|_| serde::de::Error::custom(format!("`{text}` is not a number")))
+    }
+}
+
+/// The saved form of [`MetricsAccumulator`].
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AccumulatorState {
+    config: ConfigState,
+    bundles: BTreeMap<AgentType, Vec<BundleState>>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigState {
+    speed_lower_bound: Exact<f32>,
+    speed_upper_bound: Exact<f32>,
+    speed_scale_lower: Exact<f32>,
+    speed_scale_upper: Exact<f32>,
+    /// (measurement step, lateral and longitudinal miss thresholds).
+    steps: Vec<(usize, Exact<f32>, Exact<f32>)>,
+    max_predictions: usize,
+    /// `current` or `2021`.
+    classifier: String,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BundleState {
+    /// (total, count) of min ADE, min FDE, miss rate and overlap rate.
+    means: [(Exact<f64>, u64); 4],
+    /// Per trajectory-type bucket, the hard then the soft mAP samples.
+    buckets: Vec<[SamplesState; 2]>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SamplesState {
+    num_trajectories: u64,
+    /// (confidence, true positives, false positives), ascending confidence.
+    counts: Vec<(Exact<f32>, u64, u64)>,
+}
+
+impl From<MetricsAccumulator> for AccumulatorState {
+    fn from(accumulator: MetricsAccumulator) -> Self {
+        let c = &accumulator.config;
+        let mean = |m: &Mean| (Exact(m.total), m.count);
+        let samples = |s: &PrecisionSamples| {
+            let (counts, num_trajectories) = s.counts();
+            SamplesState {
+                num_trajectories,
+                counts: counts
+                    .into_iter()
+                    .map(|(c, tp, fp)| (Exact(c), tp, fp))
+                    .collect(),
+            }
+        };
+        let bundle = |b: &Bundle| BundleState {
+            means: [b.min_ade, b.min_fde, b.miss_rate, b.overlap_rate].map(|m| mean(&m)),
+            buckets: b
+                .buckets
+                .iter()
+                .map(|k| [samples(&k.samples), samples(&k.soft_samples)])
+                .collect(),
+        };
+        Self {
+            config: ConfigState {
+                speed_lower_bound: Exact(c.speed_lower_bound),
+                speed_upper_bound: Exact(c.speed_upper_bound),
+                speed_scale_lower: Exact(c.speed_scale_lower),
+                speed_scale_upper: Exact(c.speed_scale_upper),
+                steps: c
+                    .steps
+                    .iter()
+                    .map(|s| {
+                        (
+                            s.measurement_step,
+                            Exact(s.lateral_miss_threshold),
+                            Exact(s.longitudinal_miss_threshold),
+                        )
+                    })
+                    .collect(),
+                max_predictions: c.max_predictions,
+                classifier: match c.classifier {
+                    Classifier::Current => "current",
+                    Classifier::V2021 => "2021",
+                }
+                .into(),
+            },
+            bundles: accumulator
+                .bundles
+                .iter()
+                .map(|(t, bundles)| (*t, bundles.iter().map(bundle).collect()))
+                .collect(),
+        }
+    }
+}
+
+impl TryFrom<AccumulatorState> for MetricsAccumulator {
+    type Error = String;
+
+    fn try_from(state: AccumulatorState) -> Result<Self, String> {
+        let c = state.config;
+        let config = MetricsConfig {
+            speed_lower_bound: c.speed_lower_bound.0,
+            speed_upper_bound: c.speed_upper_bound.0,
+            speed_scale_lower: c.speed_scale_lower.0,
+            speed_scale_upper: c.speed_scale_upper.0,
+            steps: c
+                .steps
+                .iter()
+                .map(|&(measurement_step, lateral, longitudinal)| StepConfig {
+                    measurement_step,
+                    lateral_miss_threshold: lateral.0,
+                    longitudinal_miss_threshold: longitudinal.0,
+                })
+                .collect(),
+            max_predictions: c.max_predictions,
+            classifier: match c.classifier.as_str() {
+                "current" => Classifier::Current,
+                "2021" => Classifier::V2021,
+                other => return Err(format!("unknown classifier `{other}`")),
+            },
+        };
+        let samples = |s: &SamplesState| {
+            let counts: Vec<(f32, u64, u64)> =
+                s.counts.iter().map(|&(c, tp, fp)| (c.0, tp, fp)).collect();
+            PrecisionSamples::from_counts(&counts, s.num_trajectories)
+        };
+        let mut bundles = BTreeMap::new();
+        for (agent_type, saved) in state.bundles {
+            if saved.len() != config.steps.len() {
+                return Err(format!(
+                    "{} bundles for {} steps",
+                    saved.len(),
+                    config.steps.len()
+                ));
+            }
+            let mut restored = Vec::with_capacity(saved.len());
+            for b in saved {
+                if b.buckets.len() != TrajectoryType::ALL.len() {
+                    return Err(format!(
+                        "{} trajectory-type buckets, expected {}",
+                        b.buckets.len(),
+                        TrajectoryType::ALL.len()
+                    ));
+                }
+                let [min_ade, min_fde, miss_rate, overlap_rate] =
+                    b.means.map(|(total, count)| Mean {
+                        total: total.0,
+                        count,
+                    });
+                let mut bundle = Bundle {
+                    min_ade,
+                    min_fde,
+                    miss_rate,
+                    overlap_rate,
+                    ..Default::default()
+                };
+                for (bucket, [hard, soft]) in bundle.buckets.iter_mut().zip(&b.buckets) {
+                    bucket.samples = samples(hard);
+                    bucket.soft_samples = samples(soft);
+                }
+                restored.push(bundle);
+            }
+            bundles.insert(agent_type, restored);
+        }
+        Ok(Self { config, bundles })
     }
 }

@@ -87,6 +87,34 @@ impl PrecisionSamples {
         self.by_confidence.is_empty()
     }
 
+    /// The samples as (confidence, true positives, false positives) in ascending confidence, and
+    /// the ground-truth count: what a saved partial evaluation holds.
+    pub fn counts(&self) -> (Vec<(f32, u64, u64)>, u64) {
+        let counts = self
+            .by_confidence
+            .iter()
+            .map(|(c, n)| (c.0, n.true_positives, n.false_positives))
+            .collect();
+        (counts, self.num_trajectories)
+    }
+
+    /// The inverse of [`counts`](Self::counts).
+    pub fn from_counts(counts: &[(f32, u64, u64)], num_trajectories: u64) -> Self {
+        let mut samples = Self {
+            by_confidence: BTreeMap::new(),
+            num_trajectories,
+        };
+        for &(confidence, true_positives, false_positives) in counts {
+            let entry = samples
+                .by_confidence
+                .entry(Confidence::new(confidence))
+                .or_default();
+            entry.true_positives += true_positives;
+            entry.false_positives += false_positives;
+        }
+        samples
+    }
+
     /// All-point interpolated VOC AP with the official arithmetic: precision and recall in f32,
     /// walked from the lowest confidence up, adding `precision × Δrecall` (an f32 product) to a
     /// double whenever the precision rises. 0 without samples.

@@ -1,10 +1,12 @@
 //! `recoat eval`: scores a submission or a predictions file against the scenarios' ground truth,
-//! streaming the scenarios through the one metrics code path (shared with training validation).
+//! streaming the scenarios through the one metrics code path (shared with training validation);
+//! one shard of them at a time for [`super::partial`].
 
 use super::records::{PredictionError, read_predictions_jsonl};
+use super::shard::{Shard, read_shard};
 use super::submission::{SubmissionError, read_submission, submission_predictions};
 use crate::metrics::{Classifier, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport};
-use crate::womd::{WomdError, read_scenarios};
+use crate::womd::WomdError;
 use std::path::PathBuf;
 
 pub enum PredictionSource {
@@ -30,6 +32,16 @@ pub enum EvalError {
     NoScenarios,
 }
 
+/// What scoring the scenarios of a shard (or all of them) found.
+pub struct Evaluation {
+    pub metrics: MetricsAccumulator,
+    /// The scenarios scored, in file order.
+    pub scenarios: Vec<String>,
+    /// Predictions for scenarios not among them: an error for a whole data set, the other
+    /// shards' scenarios for a shard.
+    pub unmatched: Vec<String>,
+}
+
 /// Scores every scenario; any missing, extra or malformed prediction is an error, never a partial
 /// score.
 pub fn evaluate(
@@ -37,6 +49,21 @@ pub fn evaluate(
     source: &PredictionSource,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
+    let evaluation = accumulate(scenario_inputs, source, classifier, None)?;
+    if !evaluation.unmatched.is_empty() {
+        return Err(EvalError::ExtraScenarios(list(evaluation.unmatched)));
+    }
+    Ok(evaluation.metrics.finish())
+}
+
+/// Scores the scenarios of `shard` (all without one); a scenario without a prediction or with a
+/// malformed one is an error. A shard may be empty.
+pub fn accumulate(
+    scenario_inputs: &[PathBuf],
+    source: &PredictionSource,
+    classifier: Classifier,
+    shard: Option<Shard>,
+) -> Result<Evaluation, EvalError> {
     let mut predictions = match source {
         PredictionSource::Jsonl(path) => read_predictions_jsonl(path)?,
         PredictionSource::Submission(path) => {
@@ -48,31 +75,30 @@ pub fn evaluate(
         ..Default::default()
     });
     let mut missing = Vec::new();
-    let mut scenarios = 0;
-    for record in read_scenarios(scenario_inputs)? {
+    let mut scenarios = Vec::new();
+    for record in read_shard(scenario_inputs, shard)? {
         let scenario = record?.scenario;
-        scenarios += 1;
         match predictions.remove(&scenario.id) {
             Some(prediction) => metrics.add(&scenario, &prediction)?,
-            None => missing.push(scenario.id),
+            None => missing.push(scenario.id.clone()),
         }
+        scenarios.push(scenario.id);
     }
-    if scenarios == 0 {
+    if scenarios.is_empty() && shard.is_none() {
         return Err(EvalError::NoScenarios);
     }
     if !missing.is_empty() {
         return Err(EvalError::MissingScenarios(list(missing)));
     }
-    if !predictions.is_empty() {
-        return Err(EvalError::ExtraScenarios(list(
-            predictions.into_keys().collect(),
-        )));
-    }
-    Ok(metrics.finish())
+    Ok(Evaluation {
+        metrics,
+        scenarios,
+        unmatched: predictions.into_keys().collect(),
+    })
 }
 
 /// Up to ten ids and a count of the rest.
-fn list(ids: Vec<String>) -> String {
+pub(super) fn list(ids: Vec<String>) -> String {
     let shown = ids.iter().take(10).cloned().collect::<Vec<_>>().join(", ");
     match ids.len() {
         n if n > 10 => format!("{shown} and {} more", n - 10),

@@ -1,12 +1,16 @@
 //! Prediction: models and baselines to per-agent predictions in global coordinates, the JSONL and
-//! Waymo submission formats, submission validation, evaluation and prediction pictures.
+//! Waymo submission formats, submission validation, evaluation and prediction pictures; shards of
+//! the scenarios for job arrays, with the merge of their submissions and evaluations.
 
 pub mod baseline;
 pub mod eval;
+pub mod merge;
+pub mod partial;
 pub mod pictures;
 pub mod predictor;
 pub mod records;
 mod run;
+pub mod shard;
 pub mod submission;
 
 pub use records::{

@@ -4,13 +4,14 @@
 use super::baseline::Baseline;
 use super::predictor::{PredictError, Predictor};
 use super::records::{AgentPrediction, group_by_scenario, write_predictions_jsonl};
+use super::shard::{Shard, read_shard};
 use super::submission::{
     SubmissionError, SubmissionMetadata, build_submission, format_parameter_count,
     write_atomically, write_submission, write_submission_tar,
 };
-use crate::model::{DeviceKind, device};
+use crate::model::{DeviceSpec, device};
 use crate::train::checkpoint::{self, CheckpointError};
-use crate::womd::{AgentType, Scenario, WomdError, read_scenarios};
+use crate::womd::{AgentType, Scenario, WomdError};
 use burn::module::Module;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -21,8 +22,10 @@ pub struct PredictOptions {
     pub models: Vec<PathBuf>,
     pub baseline: Option<Baseline>,
     pub fallback: Option<Baseline>,
-    pub device: DeviceKind,
+    pub device: DeviceSpec,
     pub batch_size: usize,
+    /// Only this slice of the input scenarios (a job array's task).
+    pub shard: Option<Shard>,
     pub jsonl: PathBuf,
     pub submission: Option<PathBuf>,
     pub submission_tar: Option<PathBuf>,
@@ -125,7 +128,7 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
         chunk.clear();
         Ok(())
     };
-    for record in read_scenarios(&options.inputs)? {
+    for record in read_shard(&options.inputs, options.shard)? {
         chunk.push(record?.scenario);
         scenarios += 1;
         if chunk.len() == CHUNK_SCENARIOS {
@@ -134,7 +137,8 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
     }
     flush(&mut chunk, &mut predictions)?;
     bar.finish_and_clear();
-    if scenarios == 0 {
+    // A shard may be empty (more tasks than scenarios); the whole input may not.
+    if scenarios == 0 && options.shard.is_none() {
         return Err(RunError::NoScenarios);
     }
 

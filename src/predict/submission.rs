@@ -158,11 +158,18 @@ pub fn write_submission_tar(
     write_atomically(path, &archived)
 }
 
+/// Reads a submission proto, or the `.tar.gz` archive [`write_submission_tar`] writes.
 pub fn read_submission(path: &Path) -> Result<proto::MotionChallengeSubmission, SubmissionError> {
     let bytes = std::fs::read(path).map_err(|source| SubmissionError::Io {
         path: path.to_owned(),
         source,
     })?;
+    // gzip's magic number: an archive, which holds the proto as its one entry.
+    let bytes = if bytes.starts_with(&[0x1f, 0x8b]) {
+        archived_proto(path, &bytes)?
+    } else {
+        bytes
+    };
     proto::MotionChallengeSubmission::decode(&bytes[..]).map_err(|e| SubmissionError::Decode {
         path: path.to_owned(),
         reason: e.to_string(),
@@ -219,6 +226,27 @@ pub fn submission_predictions(
         );
     }
     Ok(out)
+}
+
+fn archived_proto(path: &Path, archive: &[u8]) -> Result<Vec<u8>, SubmissionError> {
+    let io = |source| SubmissionError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let mut archive = tar::Archive::new(flate2::read::GzDecoder::new(archive));
+    let mut entries = archive.entries().map_err(io)?;
+    let mut entry =
+        entries
+            .next()
+            .transpose()
+            .map_err(io)?
+            .ok_or_else(|| SubmissionError::Decode {
+                path: path.to_owned(),
+                reason: "the archive is empty".into(),
+            })?;
+    let mut proto = Vec::new();
+    std::io::Read::read_to_end(&mut entry, &mut proto).map_err(io)?;
+    Ok(proto)
 }
 
 /// The server's checks of one submission against the scenarios it answers: every scenario and

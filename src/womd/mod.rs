@@ -59,6 +59,8 @@ pub struct ScenarioReader {
     path: PathBuf,
     records: TfRecordReader<std::io::BufReader<std::fs::File>>,
     yielded: bool,
+    /// Which records (by index) to decode; the others are read past (see [`Self::only`]).
+    keep: Option<Box<dyn Fn(u64) -> bool + Send>>,
 }
 
 impl ScenarioReader {
@@ -71,7 +73,15 @@ impl ScenarioReader {
             path: path.to_owned(),
             records: TfRecordReader::new(std::io::BufReader::new(file)),
             yielded: false,
+            keep: None,
         })
+    }
+
+    /// Decodes and yields only the records whose index `keep` accepts. Framing and CRC errors
+    /// are still reported for every record, since they stop or corrupt the reading of all.
+    pub fn only(mut self, keep: impl Fn(u64) -> bool + Send + 'static) -> Self {
+        self.keep = Some(Box::new(keep));
+        self
     }
 }
 
@@ -79,17 +89,20 @@ impl Iterator for ScenarioReader {
     type Item = Result<ScenarioRecord, WomdError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        let (index, offset) = (self.records.index(), self.records.offset());
-        let first = !std::mem::replace(&mut self.yielded, true);
-        let payload = match self.records.next() {
-            None if first => return Some(Err(WomdError::Empty(self.path.clone()))),
-            None => return None,
-            Some(Ok(payload)) => payload,
-            Some(Err(source)) => {
-                return Some(Err(WomdError::Record {
-                    path: self.path.clone(),
-                    source,
-                }));
+        let (index, offset, payload) = loop {
+            let (index, offset) = (self.records.index(), self.records.offset());
+            let first = !std::mem::replace(&mut self.yielded, true);
+            match self.records.next() {
+                None if first => return Some(Err(WomdError::Empty(self.path.clone()))),
+                None => return None,
+                Some(Ok(_)) if self.keep.as_ref().is_some_and(|keep| !keep(index)) => {}
+                Some(Ok(payload)) => break (index, offset, payload),
+                Some(Err(source)) => {
+                    return Some(Err(WomdError::Record {
+                        path: self.path.clone(),
+                        source,
+                    }));
+                }
             }
         };
         Some(
@@ -114,11 +127,25 @@ impl Iterator for ScenarioReader {
 pub fn read_scenarios(
     inputs: &[PathBuf],
 ) -> Result<impl Iterator<Item = Result<ScenarioRecord, WomdError>>, WomdError> {
+    read_selected_scenarios(inputs, |_, _| true)
+}
+
+/// [`read_scenarios`], decoding only the records `keep(file, record index)` accepts (see
+/// [`ScenarioReader::only`]).
+pub fn read_selected_scenarios(
+    inputs: &[PathBuf],
+    keep: impl Fn(&Path, u64) -> bool + Send + Sync + 'static,
+) -> Result<impl Iterator<Item = Result<ScenarioRecord, WomdError>>, WomdError> {
     let files = expand_inputs(inputs)?;
+    let keep = std::sync::Arc::new(keep);
     Ok(files
         .into_iter()
-        .flat_map(|path| match ScenarioReader::open(&path) {
-            Ok(reader) => Box::new(reader) as Box<dyn Iterator<Item = _>>,
+        .flat_map(move |path| match ScenarioReader::open(&path) {
+            Ok(reader) => {
+                let keep = keep.clone();
+                Box::new(reader.only(move |index| keep(&path, index)))
+                    as Box<dyn Iterator<Item = _>>
+            }
             Err(e) => Box::new(std::iter::once(Err(e))),
         }))
 }
