@@ -3,9 +3,11 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use recoat::metrics::Classifier;
-use recoat::model::DeviceKind;
+use recoat::model::{DeviceList, DeviceSpec};
 use recoat::predict::baseline::Baseline;
+use recoat::predict::shard::Shard;
 use recoat::predict::submission::SubmissionMetadata;
+use recoat::train::GradientSync;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -75,6 +77,20 @@ enum Command {
     },
     /// The whole pipeline on synthetic data: synth, train, predict, eval, report.
     Demo(DemoArgs),
+    /// List the devices this build can use: the values `--device` takes.
+    Devices,
+    /// Merge the submissions of `predict --shard` tasks into one.
+    MergeSubmissions {
+        /// The parts: submission protos or `.tar.gz` archives, one per shard.
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        /// The merged MotionChallengeSubmission proto.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the .tar.gz archive the Waymo server takes.
+        #[arg(long)]
+        out_tar: Option<PathBuf>,
+    },
 }
 
 #[derive(Args)]
@@ -87,8 +103,14 @@ struct TrainArgs {
     resume: Option<PathBuf>,
     #[arg(long)]
     epochs: Option<usize>,
+    /// Device, or comma-separated devices for data-parallel training (cpu, ndarray, wgpu[:N],
+    /// cuda[:N]; e.g. `--devices cuda:0,cuda:1`); default: the config's (cpu).
+    #[arg(long, visible_alias = "devices")]
+    device: Option<DeviceList>,
+    /// How several devices combine their gradients; default: the config's (auto: Burn's
+    /// all-reduce on CUDA with NCCL, gather otherwise).
     #[arg(long, value_enum)]
-    device: Option<DeviceKind>,
+    gradient_sync: Option<GradientSync>,
     #[arg(long)]
     out: Option<PathBuf>,
     #[arg(long)]
@@ -122,10 +144,15 @@ struct PredictArgs {
     /// Agents whose type has no model get this baseline instead of an error.
     #[arg(long, value_enum)]
     fallback: Option<Baseline>,
-    #[arg(long, value_enum, default_value_t = DeviceKind::Cpu)]
-    device: DeviceKind,
+    /// cpu, ndarray, wgpu[:N] or cuda[:N] (`recoat devices` lists them).
+    #[arg(long, default_value = "cpu")]
+    device: DeviceSpec,
     #[arg(long, default_value_t = 64)]
     batch_size: usize,
+    /// Only the I-th of N slices of the scenarios (0-based, e.g. 3/8), for job arrays; merge the
+    /// parts' submissions with `recoat merge-submissions`.
+    #[arg(long)]
+    shard: Option<Shard>,
     /// Predictions as JSON lines.
     #[arg(long, default_value = "predictions.jsonl")]
     out: PathBuf,
@@ -171,9 +198,9 @@ struct MetadataArgs {
 }
 
 #[derive(Args)]
-#[command(group(clap::ArgGroup::new("predictions_source").required(true).args(["submission", "predictions"])))]
+#[command(group(clap::ArgGroup::new("predictions_source").args(["submission", "predictions"])))]
 struct EvalArgs {
-    #[arg(long, required = true, num_args = 1..)]
+    #[arg(long, num_args = 1.., required_unless_present = "merge")]
     scenarios: Vec<PathBuf>,
     #[arg(long)]
     submission: Option<PathBuf>,
@@ -181,6 +208,15 @@ struct EvalArgs {
     predictions: Option<PathBuf>,
     #[arg(long)]
     json: bool,
+    /// Only the I-th of N slices of the scenarios (0-based, e.g. 3/8); needs --partial.
+    #[arg(long, requires = "partial")]
+    shard: Option<Shard>,
+    /// Write the shard's metric accumulators to this JSON file instead of a report.
+    #[arg(long, requires = "shard")]
+    partial: Option<PathBuf>,
+    /// Report on the union of these partial evaluations (one per shard), as one run would.
+    #[arg(long, num_args = 1.., conflicts_with_all = ["scenarios", "submission", "predictions", "shard"])]
+    merge: Vec<PathBuf>,
     /// Trajectory-type classifier for the mAP buckets.
     #[arg(long, value_enum, default_value = "current")]
     classifier: ClassifierArg,
@@ -283,12 +319,31 @@ fn run(cli: Cli) -> Result<()> {
                 ClassifierArg::Current => Classifier::Current,
                 ClassifierArg::V2021 => Classifier::V2021,
             };
-            let source = match (args.submission, args.predictions) {
-                (Some(s), _) => recoat::predict::eval::PredictionSource::Submission(s),
-                (None, Some(p)) => recoat::predict::eval::PredictionSource::Jsonl(p),
-                (None, None) => bail!("give --submission or --predictions"),
+            let report = if args.merge.is_empty() {
+                let source = match (args.submission, args.predictions) {
+                    (Some(s), _) => recoat::predict::eval::PredictionSource::Submission(s),
+                    (None, Some(p)) => recoat::predict::eval::PredictionSource::Jsonl(p),
+                    (None, None) => bail!("give --submission or --predictions"),
+                };
+                if let (Some(shard), Some(out)) = (args.shard, &args.partial) {
+                    let partial = recoat::predict::partial::write_partial(
+                        &args.scenarios,
+                        &source,
+                        classifier,
+                        shard,
+                        out,
+                    )?;
+                    println!(
+                        "{}: shard {shard}, {} scenarios",
+                        out.display(),
+                        partial.scenarios.len()
+                    );
+                    return Ok(());
+                }
+                recoat::predict::eval::evaluate(&args.scenarios, &source, classifier)?
+            } else {
+                recoat::predict::partial::merge_partial_files(&args.merge)?
             };
-            let report = recoat::predict::eval::evaluate(&args.scenarios, &source, classifier)?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -319,6 +374,28 @@ fn run(cli: Cli) -> Result<()> {
             let report = recoat::demo::run(&options)?;
             println!("report: {}", report.display());
         }
+        Command::Devices => {
+            for line in recoat::model::list_devices() {
+                println!("{:<10} {}", line.spec, line.description);
+            }
+        }
+        Command::MergeSubmissions {
+            parts,
+            out,
+            out_tar,
+        } => {
+            let merged = recoat::predict::merge::merge_submission_files(&parts)?;
+            recoat::predict::submission::write_submission(&out, &merged)?;
+            if let Some(tar) = &out_tar {
+                recoat::predict::submission::write_submission_tar(tar, &merged)?;
+            }
+            println!(
+                "{}: {} scenarios from {} parts",
+                out.display(),
+                merged.scenario_predictions.len(),
+                parts.len()
+            );
+        }
     }
     Ok(())
 }
@@ -327,6 +404,7 @@ fn train(args: TrainArgs) -> Result<()> {
     let overrides = recoat::train::Overrides {
         epochs: args.epochs,
         device: args.device,
+        gradient_sync: args.gradient_sync,
         out: args.out,
         batch_size: args.batch_size,
         seed: args.seed,
@@ -357,6 +435,7 @@ fn predict(args: PredictArgs) -> Result<()> {
         fallback: args.fallback,
         device: args.device,
         batch_size: args.batch_size,
+        shard: args.shard,
         jsonl: args.out,
         submission: args.submission,
         submission_tar: args.submission_tar,

@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# GPU check, for a machine with one or more GPUs (on a CPU-only machine it runs what it can:
+# wgpu through Mesa's lavapipe, and the throughput of the tiny model on the CPU).
+#
+#   1. builds recoat, with Burn's CUDA backend (`--features cuda`) where an NVIDIA driver is
+#      present, and lists the devices;
+#   2. forward/backward parity of wgpu and CUDA against the CPU on a small batch, and one
+#      data-parallel step on two CUDA devices (Burn's all-reduce, then the gather) against one
+#      device over the whole batch;
+#   3. the training throughput of the paper's config at batch 32 on one GPU and, with two or
+#      more, on all of them (the batch split across them), with the scaling efficiency.
+#
+# Usage: scripts/gpu-check.sh
+#   RECOAT_GPU_CHECK_CONFIG  model to time: paper (default on GPUs), tiny (default on a CPU) or
+#                            a training config file
+#   RECOAT_GPU_CHECK_BATCH   examples per training step over all devices (default 32)
+# The `scale:` lines at the end are the figures to report; the log is in gpu-check.log.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+exec > >(tee gpu-check.log) 2>&1
+
+# Burn's default device (where a loaded optimiser state lands) is the CPU, as in the binary.
+export BURN_DEVICE=flex
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+  XDG_RUNTIME_DIR="$(mktemp -d)"
+  chmod 700 "$XDG_RUNTIME_DIR"
+  export XDG_RUNTIME_DIR
+fi
+
+features=()
+if command -v nvidia-smi >/dev/null 2>&1 && nvidia-smi -L >/dev/null 2>&1; then
+  nvidia-smi -L
+  features=(--features cuda)
+fi
+
+echo "== build ${features[*]:-(default features)}"
+cargo build --release "${features[@]}"
+echo "== devices"
+./target/release/recoat devices | tee /tmp/recoat-devices.$$
+
+echo "== parity with the CPU, and data-parallel steps on CUDA"
+cargo test --release "${features[@]}" --test scale -- --ignored --nocapture --test-threads 1
+
+# The devices to time: CUDA GPUs, else wgpu adapters that are not a CPU rasteriser, else the CPU.
+mapfile -t gpus < <(awk '$1 ~ /^cuda:[0-9]+$/ {print $1}' /tmp/recoat-devices.$$)
+if [ "${#gpus[@]}" -eq 0 ]; then
+  mapfile -t gpus < <(awk '$1 ~ /^wgpu:[0-9]+$/ && !/llvmpipe|lavapipe|SwiftShader/ {print $1}' /tmp/recoat-devices.$$)
+fi
+rm -f /tmp/recoat-devices.$$
+if [ "${#gpus[@]}" -eq 0 ]; then
+  echo "no GPU found: timing the CPU"
+  lists="cpu"
+  config="${RECOAT_GPU_CHECK_CONFIG:-tiny}"
+else
+  lists="${gpus[0]}"
+  if [ "${#gpus[@]}" -ge 2 ]; then
+    lists="$lists;$(IFS=,; echo "${gpus[*]}")"
+  fi
+  config="${RECOAT_GPU_CHECK_CONFIG:-paper}"
+fi
+
+echo "== training throughput: config $config, devices $lists"
+RECOAT_BENCH_DEVICES="$lists" RECOAT_BENCH_CONFIG="$config" \
+  RECOAT_BENCH_BATCH="${RECOAT_GPU_CHECK_BATCH:-32}" \
+  cargo bench "${features[@]}" --bench scale -- train
+
+echo "== figures"
+grep -E '^(scale:|parity|loss .* gradients|(AllReduce|Gather): weights)' gpu-check.log || true
