@@ -33,13 +33,21 @@ if command -v nvidia-smi >/dev/null 2>&1 && nvidia-smi -L >/dev/null 2>&1; then
   features=(--features cuda)
 fi
 
+# `cargo SUBCOMMAND` with the features ("${features[@]}" of an empty array is an error under
+# `set -u` in bash before 4.4).
+cargo_with_features() {
+  local subcommand=$1
+  shift
+  cargo "$subcommand" ${features[@]+"${features[@]}"} "$@"
+}
+
 echo "== build ${features[*]:-(default features)}"
-cargo build --release "${features[@]}"
+cargo_with_features build --release
 echo "== devices"
 ./target/release/recoat devices | tee /tmp/recoat-devices.$$
 
 echo "== parity with the CPU, and data-parallel steps on CUDA"
-cargo test --release "${features[@]}" --test scale -- --ignored --nocapture --test-threads 1
+cargo_with_features test --release --test scale -- --ignored --nocapture --test-threads 1
 
 # The devices to time: CUDA GPUs, else wgpu adapters that are not a CPU rasteriser, else the CPU.
 mapfile -t gpus < <(awk '$1 ~ /^cuda:[0-9]+$/ {print $1}' /tmp/recoat-devices.$$)
@@ -62,7 +70,7 @@ fi
 echo "== training throughput: config $config, devices $lists"
 RECOAT_BENCH_DEVICES="$lists" RECOAT_BENCH_CONFIG="$config" \
   RECOAT_BENCH_BATCH="${RECOAT_GPU_CHECK_BATCH:-32}" \
-  cargo bench "${features[@]}" --bench scale -- train
+  cargo_with_features bench --bench scale -- train
 
 echo "== figures"
 grep -E '^(scale:|parity|loss .* gradients|(AllReduce|Gather): weights)' gpu-check.log || true

@@ -36,7 +36,7 @@ pub fn split_batch(examples: &[Example], devices: usize) -> Vec<&[Example]> {
 }
 
 /// The worker threads a config asks for (0: one per core).
-pub fn worker_count(config: &DataConfig) -> usize {
+fn worker_count(config: &DataConfig) -> usize {
     match config.workers {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         n => n,
