@@ -14,10 +14,12 @@
 #   RECOAT_GPU_CHECK_CONFIG  model to time: paper (default on GPUs), tiny (default on a CPU) or
 #                            a training config file
 #   RECOAT_GPU_CHECK_BATCH   examples per training step over all devices (default 32)
-# The `scale:` lines at the end are the figures to report; the log is in gpu-check.log.
+# The lines under "figures" at the end are what to report; the log is in target/gpu-check.log.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-exec > >(tee gpu-check.log) 2>&1
+mkdir -p target
+log=target/gpu-check.log
+exec > >(tee "$log") 2>&1
 
 # Burn's default device (where a loaded optimiser state lands) is the CPU, as in the binary.
 export BURN_DEVICE=flex
@@ -73,4 +75,7 @@ RECOAT_BENCH_DEVICES="$lists" RECOAT_BENCH_CONFIG="$config" \
   cargo_with_features bench --bench scale -- train
 
 echo "== figures"
-grep -E '^(scale:|parity|loss .* gradients|(AllReduce|Gather): weights)' gpu-check.log || true
+# Read in full before printing: the output goes to the log being read. The test harness may
+# print its own words first on the same line.
+figures=$(grep -oE '(scale: .*|parity [a-z]+ vs .*|loss .* gradients .*|(AllReduce|Gather): weights .*|skipped.*)' "$log" || true)
+echo "$figures"

@@ -216,8 +216,8 @@ impl Replicas {
             model: model.clone(),
             batch: make_batch(slices[rank], &self.devices[rank]),
             device: self.devices[rank].clone(),
-            // The main replica of a gathering step is the model itself, so that its batch-norm
-            // statistics are the model's; the others are forked from it.
+            // The main replica of a gathering step is the model itself (its gradients are already
+            // where the optimiser is); the others are forked from it onto their devices.
             fork: all_reduce || rank > 0,
             mark_distributed: all_reduce,
             gather_to: (!all_reduce && rank > 0).then(|| main_device.clone()),
