@@ -3,11 +3,12 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use recoat::metrics::Classifier;
-use recoat::model::DeviceKind;
+use recoat::model::{DeviceList, DeviceSpec};
 use recoat::predict::baseline::Baseline;
 use recoat::predict::manifest::{DefaultRuns, PredictManifest};
+use recoat::predict::shard::Shard;
 use recoat::predict::submission::SubmissionMetadata;
-use recoat::train::{BUILT_IN_CONFIGS, ConfigSource, Overrides, TrainConfig};
+use recoat::train::{BUILT_IN_CONFIGS, ConfigSource, GradientSync, Overrides, TrainConfig};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -91,6 +92,20 @@ enum Command {
     },
     /// The whole pipeline on synthetic data: synth, train, predict, eval, report.
     Demo(DemoArgs),
+    /// List the devices this build can use: the values `--device` takes.
+    Devices,
+    /// Merge the submissions of `predict --shard` tasks into one.
+    MergeSubmissions {
+        /// The parts: submission protos or `.tar.gz` archives, one per shard.
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        /// The merged MotionChallengeSubmission proto.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the .tar.gz archive the Waymo server takes (default: none).
+        #[arg(long)]
+        out_tar: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -117,9 +132,14 @@ struct TrainArgs {
     /// Epochs to train (default: the config's `training.epochs`).
     #[arg(long)]
     epochs: Option<usize>,
-    /// Device to train on (default: the config's `training.device`).
+    /// Device, or comma-separated devices for data-parallel training (cpu, ndarray, wgpu[:N],
+    /// cuda[:N]; e.g. `--devices cuda:0,cuda:1`; default: the config's `training.device`).
+    #[arg(long, visible_alias = "devices")]
+    device: Option<DeviceList>,
+    /// How several devices combine their gradients (default: the config's, auto: Burn's
+    /// all-reduce on CUDA with NCCL, gather otherwise).
     #[arg(long, value_enum)]
-    device: Option<DeviceKind>,
+    gradient_sync: Option<GradientSync>,
     /// Output directory for checkpoints and logs (default: the config's `training.out`, such as
     /// runs/vehicle).
     #[arg(long)]
@@ -161,12 +181,16 @@ struct PredictArgs {
     /// Agents whose type has no model get this baseline instead of an error (default: none).
     #[arg(long, value_enum)]
     fallback: Option<Baseline>,
-    /// Device to predict on.
-    #[arg(long, value_enum, default_value_t = DeviceKind::Cpu)]
-    device: DeviceKind,
+    /// Device to predict on: cpu, ndarray, wgpu[:N] or cuda[:N] (`recoat devices` lists them).
+    #[arg(long, default_value = "cpu")]
+    device: DeviceSpec,
     /// Agents per forward pass.
     #[arg(long, default_value_t = 64, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
     batch_size: usize,
+    /// Only the I-th of N slices of the scenarios (0-based, e.g. 3/8), for job arrays; merge the
+    /// parts' submissions with `recoat merge-submissions` (default: all scenarios).
+    #[arg(long)]
+    shard: Option<Shard>,
     /// Predictions as JSON lines; the scenario files and models used are recorded beside it in
     /// NAME.manifest.json, where `recoat eval` finds them.
     #[arg(long, default_value = "predictions.jsonl")]
@@ -249,6 +273,18 @@ struct EvalArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
+    /// Only the I-th of N slices of the scenarios (0-based, e.g. 3/8); needs --partial (default:
+    /// all scenarios).
+    #[arg(long, requires = "partial")]
+    shard: Option<Shard>,
+    /// Write the shard's metric accumulators to this JSON file instead of a report (default:
+    /// none).
+    #[arg(long, requires = "shard")]
+    partial: Option<PathBuf>,
+    /// Report on the union of these partial evaluations (one per shard), as one run would
+    /// (default: none).
+    #[arg(long, num_args = 1.., conflicts_with_all = ["scenarios", "submission", "predictions", "shard"])]
+    merge: Vec<PathBuf>,
     /// Trajectory-type classifier for the mAP buckets.
     #[arg(long, value_enum, default_value = "current")]
     classifier: ClassifierArg,
@@ -396,6 +432,28 @@ fn run(cli: Cli) -> Result<()> {
             let report = recoat::demo::run(&options)?;
             println!("report: {}", report.display());
         }
+        Command::Devices => {
+            for line in recoat::model::list_devices() {
+                println!("{:<10} {}", line.spec, line.description);
+            }
+        }
+        Command::MergeSubmissions {
+            parts,
+            out,
+            out_tar,
+        } => {
+            let merged = recoat::predict::merge::merge_submission_files(&parts)?;
+            recoat::predict::submission::write_submission(&out, &merged)?;
+            if let Some(tar) = &out_tar {
+                recoat::predict::submission::write_submission_tar(tar, &merged)?;
+            }
+            println!(
+                "{}: {} scenarios from {} parts",
+                out.display(),
+                merged.scenario_predictions.len(),
+                parts.len()
+            );
+        }
     }
     Ok(())
 }
@@ -404,6 +462,7 @@ fn train(args: TrainArgs) -> Result<()> {
     let overrides = Overrides {
         epochs: args.epochs,
         device: args.device,
+        gradient_sync: args.gradient_sync,
         out: args.out,
         batch_size: args.batch_size,
         seed: args.seed,
@@ -474,6 +533,7 @@ fn predict(args: PredictArgs) -> Result<()> {
         fallback: args.fallback,
         device: args.device,
         batch_size: args.batch_size,
+        shard: args.shard,
         jsonl: args.out,
         submission: args.submission,
         submission_tar: args.submission_tar,
@@ -513,6 +573,10 @@ fn eval(args: EvalArgs) -> Result<()> {
         ClassifierArg::Current => Classifier::Current,
         ClassifierArg::V2021 => Classifier::V2021,
     };
+    if !args.merge.is_empty() {
+        let report = recoat::predict::partial::merge_partial_files(&args.merge)?;
+        return print_report(&report, args.json);
+    }
     let (source, scored) = match args.submission {
         Some(s) => (PredictionSource::Submission(s.clone()), s),
         None => (
@@ -534,14 +598,27 @@ fn eval(args: EvalArgs) -> Result<()> {
         shown(&scored),
         shown_list(&scenarios)
     );
+    if let (Some(shard), Some(out)) = (args.shard, &args.partial) {
+        let partial =
+            recoat::predict::partial::write_partial(&scenarios, &source, classifier, shard, out)?;
+        println!(
+            "{}: shard {shard}, {} scenarios",
+            out.display(),
+            partial.scenarios.len()
+        );
+        return Ok(());
+    }
     let evaluate = if args.joint {
         recoat::predict::eval::evaluate_joint
     } else {
         recoat::predict::eval::evaluate
     };
-    let report = evaluate(&scenarios, &source, classifier)?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+    print_report(&evaluate(&scenarios, &source, classifier)?, args.json)
+}
+
+fn print_report(report: &recoat::metrics::MetricsReport, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(report)?);
     } else {
         print!("{}", report.to_table());
     }

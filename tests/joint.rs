@@ -4,7 +4,6 @@
 //! on synthetic scenarios and with the baseline on the real ones.
 
 use recoat::metrics::{JointPrediction, JointTrajectory, interacting_pair};
-use recoat::model::{DeviceKind, LossConfig, ReCoAtConfig};
 use recoat::predict::AgentPrediction;
 use recoat::predict::joint::{
     InteractionPrediction, JointOptions, joint_modes, read_joint_jsonl, write_joint_jsonl,

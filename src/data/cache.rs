@@ -8,8 +8,7 @@
 
 use super::example::Example;
 use super::pipeline::{
-    DataConfig, DataError, DataStats, EpochStream, build_chunk, epoch_rng, for_each_chunk,
-    scan_counts,
+    DataConfig, DataError, DataStats, EpochStream, epoch_rng, for_each_scenario, scan_counts,
 };
 use crate::raster::RASTER_SIZE;
 use crate::womd::expand_inputs;
@@ -36,24 +35,27 @@ impl ExampleCache {
             stats: DataStats::default(),
         };
         let mut corrupt = Vec::new();
-        let read_all = for_each_chunk(
-            &files,
+        let mut stats = DataStats::default();
+        let read_all = for_each_scenario(
+            files,
             config,
+            &mut stats,
             |line| {
                 corrupt.push(line);
                 true
             },
-            |chunk| {
-                for example in build_chunk(chunk, config, &mut cache.stats)? {
+            |examples| {
+                for example in examples {
                     cache.bytes += example.bytes();
                     cache.examples.push(example);
                 }
                 if let Some(bar) = progress {
                     bar.set_position(cache.examples.len() as u64);
                 }
-                Ok(cache.bytes <= config.cache_budget_bytes)
+                cache.bytes <= config.cache_budget_bytes
             },
         )?;
+        cache.stats = stats;
         cache.stats.corrupt_records = corrupt;
         cache.examples.shrink_to_fit();
         Ok(read_all.then_some(cache))
@@ -265,6 +267,7 @@ mod tests {
             batch_size: 4,
             shuffle_buffer: 0,
             chunk_scenarios: 4,
+            workers: 2,
             prefetch_batches: 2,
             strict: false,
             drop_last: false,

@@ -1,13 +1,16 @@
-//! Data for the network: examples (sample + raster) built from scenarios, held in an in-memory
-//! cache when they fit a byte budget or streamed on worker threads otherwise, shuffled per
-//! epoch, and the batcher into Burn tensors. Knows nothing of the network's layers.
+//! Data for the network: examples (sample + raster) built from scenarios by worker threads, held
+//! in an in-memory cache when they fit a byte budget or streamed otherwise, shuffled per epoch,
+//! the batcher into Burn tensors, and the split of batches across devices. Knows nothing of the
+//! network's layers.
 
 mod batch;
 mod cache;
 mod example;
+pub mod feed;
 mod pipeline;
 
 pub use batch::{Batch, make_batch, make_input};
 pub use cache::{EpochBatches, ExampleCache, Examples, TrainingData, example_bytes};
 pub use example::{Example, build_examples};
+pub use feed::split_batch;
 pub use pipeline::{DataConfig, DataError, DataStats, EpochStream, scan_counts};

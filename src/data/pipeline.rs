@@ -1,24 +1,25 @@
 //! The streaming training pipeline: scenarios read from TFRecords, the agents of one type turned
-//! into examples (features + raster) in parallel, a seeded shuffle buffer, batches handed over a
-//! bounded channel so that the next batches are prepared while the model trains on this one.
-//! Used when the examples do not fit the in-memory cache's budget ([`super::cache`]).
+//! into examples (features + raster) by worker threads ([`super::feed`]), a seeded shuffle
+//! buffer, batches handed over a bounded channel so that the next batches are prepared while the
+//! model trains on this one. Used when the examples do not fit the in-memory cache's budget
+//! ([`super::cache`]).
 //!
-//! Deterministic for a given (seed, epoch): files are shuffled with the epoch's RNG, scenarios
-//! are processed in chunks whose results keep their order, and the shuffle buffer draws from the
-//! same RNG. That is what makes a resumed run end with the same weights as an uninterrupted one.
+//! Deterministic for a given (seed, epoch): files are shuffled with the epoch's RNG, the
+//! workers' scenarios are read back in an order fixed by the files alone, and the shuffle buffer
+//! draws from the same RNG. That is what makes a resumed run end with the same weights as an
+//! uninterrupted one, whatever the number of workers.
 //!
 //! A worker that fails or panics ends the epoch with an error naming the stage, the file and the
 //! record, never with a silently short epoch.
 
-use super::example::{Example, build_examples};
+use super::example::Example;
+use super::feed::{Fed, ScenarioFeed};
 use crate::features::{SampleFilter, build_samples};
-use crate::raster::Rasterizer;
-use crate::womd::{AgentType, Scenario, ScenarioReader, WomdError, expand_inputs};
+use crate::womd::{AgentType, ScenarioReader, WomdError, expand_inputs};
 use crate::worker::catch_panic;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
@@ -30,8 +31,11 @@ pub struct DataConfig {
     pub batch_size: usize,
     /// Examples held for shuffling when streaming; 0 or 1 keeps file order.
     pub shuffle_buffer: usize,
-    /// Scenarios turned into examples in parallel at a time.
+    /// Scenarios each worker prepares ahead of the batches.
     pub chunk_scenarios: usize,
+    /// Worker threads reading, decoding and building examples (0: one per core); see
+    /// [`super::feed`].
+    pub workers: usize,
     /// Batches prepared ahead of the model when streaming.
     pub prefetch_batches: usize,
     /// Stop at the first corrupt record instead of counting and skipping it.
@@ -106,95 +110,38 @@ pub fn scan_counts(inputs: &[PathBuf], agent_type: AgentType) -> Result<(usize, 
     Ok((scenarios, agents))
 }
 
-/// A scenario with where it was read from, for error messages.
-pub(super) struct Located {
-    pub file: PathBuf,
-    pub record: u64,
-    pub scenario: Scenario,
-}
-
-impl Located {
-    fn describe(&self) -> String {
-        format!(
-            "{} record {} (scenario {})",
-            self.file.display(),
-            self.record,
-            self.scenario.id
-        )
-    }
-}
-
-/// The examples of a chunk of scenarios, built in parallel, in the chunk's order; adds what it
-/// met to `stats`. A panic while building one scenario's examples is an error naming it.
-pub(super) fn build_chunk(
-    chunk: &[Located],
+/// Every scenario's examples of `files`, in the feed's order; corrupt records go to `corrupt`
+/// unless strict. Either callback returns `false` to stop; the result says whether every file
+/// was read. A failing worker is an error naming the stage, the file and the record.
+pub(super) fn for_each_scenario(
+    files: Vec<PathBuf>,
     config: &DataConfig,
     stats: &mut DataStats,
-) -> Result<Vec<Example>, DataError> {
-    let built: Vec<Result<(Vec<Example>, usize), DataError>> = chunk
-        .par_iter()
-        .map_init(Rasterizer::new, |rasterizer, located| {
-            catch_panic(|| {
-                let rasterizer = config.image_pool.is_some().then_some(rasterizer);
-                let (examples, skipped) =
-                    build_examples(&located.scenario, Some(config.agent_type), rasterizer);
-                let pool = config.image_pool.unwrap_or(1);
-                let examples = examples.into_iter().map(|e| e.pooled(pool)).collect();
-                (examples, skipped)
-            })
-            .map_err(|message| DataError::Worker {
-                stage: "building features and rasters",
-                location: located.describe(),
-                message,
-            })
-        })
-        .collect();
-    stats.scenarios += chunk.len();
-    let mut examples = Vec::new();
-    for result in built {
-        let (built, skipped) = result?;
-        stats.skipped_agents += skipped;
-        stats.examples += built.len();
-        examples.extend(built);
-    }
-    Ok(examples)
-}
-
-/// Reads the files in order and hands each full chunk of scenarios (and the last partial one)
-/// to `chunk`; corrupt records go to `corrupt` unless strict. Either callback returns `false` to
-/// stop; the result says whether every file was read.
-pub(super) fn for_each_chunk(
-    files: &[PathBuf],
-    config: &DataConfig,
     mut corrupt: impl FnMut(String) -> bool,
-    mut chunk: impl FnMut(&[Located]) -> Result<bool, DataError>,
+    mut examples: impl FnMut(Vec<Example>) -> bool,
 ) -> Result<bool, DataError> {
-    let size = config.chunk_scenarios.max(1);
-    let mut pending: Vec<Located> = Vec::with_capacity(size);
-    for path in files {
-        for record in ScenarioReader::open(path)? {
-            match record {
-                Ok(r) => pending.push(Located {
-                    file: r.path,
-                    record: r.index,
-                    scenario: r.scenario,
-                }),
-                Err(e) if config.strict => return Err(e.into()),
-                Err(e) => {
-                    if !corrupt(e.to_string()) {
-                        return Ok(false);
-                    }
-                }
-            }
-            if pending.len() == size {
-                if !chunk(&pending)? {
+    for fed in ScenarioFeed::start(files, config) {
+        match fed {
+            Fed::Scenario {
+                examples: built,
+                skipped,
+            } => {
+                stats.scenarios += 1;
+                stats.skipped_agents += skipped;
+                stats.examples += built.len();
+                if !examples(built) {
                     return Ok(false);
                 }
-                pending.clear();
             }
+            Fed::Corrupt(line) => {
+                if !corrupt(line) {
+                    return Ok(false);
+                }
+            }
+            Fed::Failed(e) => return Err(e),
         }
     }
-    Ok(pending.is_empty() || chunk(&pending)?)
+    Ok(true)
 }
 
 enum Message {
@@ -225,7 +172,7 @@ impl EpochStream {
         let worker = std::thread::Builder::new()
             .name("recoat-data".into())
             .spawn(move || {
-                let outcome = catch_panic(|| produce(&files, &config, rng, &sender));
+                let outcome = catch_panic(|| produce(files, &config, rng, &sender));
                 let message = match outcome {
                     Ok(Ok(Some(stats))) => Message::Done(stats),
                     // The consumer went away.
@@ -314,9 +261,10 @@ impl Drop for EpochStream {
     }
 }
 
-/// Reads, builds, shuffles and batches; `Ok(None)` once the consumer has gone away.
+/// Builds (on the feed's workers), shuffles and batches; `Ok(None)` once the consumer has gone
+/// away.
 fn produce(
-    files: &[PathBuf],
+    files: Vec<PathBuf>,
     config: &DataConfig,
     mut rng: ChaCha8Rng,
     out: &SyncSender<Message>,
@@ -336,18 +284,19 @@ fn produce(
         }
         true
     };
-    let read_all = for_each_chunk(
+    let read_all = for_each_scenario(
         files,
         config,
+        &mut stats,
         |line| out.send(Message::Corrupt(line)).is_ok(),
-        |chunk| {
-            buffer.extend(build_chunk(chunk, config, &mut stats)?);
+        |examples| {
+            buffer.extend(examples);
             while buffer.len() > config.shuffle_buffer {
                 if !emit(take(&mut buffer, shuffle, &mut rng), &mut batch) {
-                    return Ok(false);
+                    return false;
                 }
             }
-            Ok(true)
+            true
         },
     )?;
     if !read_all {

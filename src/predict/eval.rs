@@ -1,12 +1,14 @@
 //! `recoat eval`: scores a submission or a predictions file against the scenarios' ground truth,
 //! streaming the scenarios through the one metrics code path (shared with training validation);
-//! joint (interaction) predictions per scenario pair. Before anything is scored, every
-//! scenario's marginal predictions pass the validator's checks ([`SubmissionCheck`]): a
-//! predictions file is checked as the submission it would make.
+//! one shard of them at a time for [`super::partial`]; joint (interaction) predictions per
+//! scenario pair. Before anything is scored, every scenario's marginal predictions pass the
+//! validator's checks ([`SubmissionCheck`]): a predictions file is checked as the submission it
+//! would make.
 
 use super::joint::{is_joint_jsonl, read_joint_jsonl};
 use super::joint_submission::joint_submission_predictions;
 use super::records::{PredictionError, read_predictions_jsonl};
+use super::shard::{Shard, read_shard};
 use super::submission::{
     SubmissionCheck, SubmissionError, SubmissionMetadata, build_submission, is_joint,
     read_submission, submission_predictions,
@@ -15,13 +17,22 @@ use crate::metrics::{
     Classifier, JointPrediction, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
     interacting_pair,
 };
+use crate::womd::proto::MotionChallengeSubmission;
 use crate::womd::{WomdError, read_scenarios};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 pub enum PredictionSource {
     Submission(PathBuf),
     Jsonl(PathBuf),
+}
+
+impl PredictionSource {
+    pub fn path(&self) -> &Path {
+        match self {
+            Self::Submission(path) | Self::Jsonl(path) => path,
+        }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -39,8 +50,20 @@ pub enum EvalError {
         path: PathBuf,
         problems: Vec<String>,
     },
+    #[error("{0} holds joint (interaction) predictions: sharded evaluation takes marginal ones")]
+    JointShard(PathBuf),
     #[error("no scenarios in the given files")]
     NoScenarios,
+}
+
+/// What scoring the scenarios of a shard (or all of them) found.
+pub struct Evaluation {
+    pub metrics: MetricsAccumulator,
+    /// The scenarios scored, in file order.
+    pub scenarios: Vec<String>,
+    /// Predictions for scenarios not among them: an error for a whole data set, the other
+    /// shards' scenarios for a shard.
+    pub unmatched: Vec<String>,
 }
 
 /// Scores every scenario; any missing, extra or malformed prediction is an error, never a partial
@@ -51,49 +74,102 @@ pub fn evaluate(
     source: &PredictionSource,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
-    let (path, submission, noun) = match source {
-        PredictionSource::Jsonl(path) if is_joint_jsonl(path)? => {
-            return evaluate_joint(scenario_inputs, source, classifier);
-        }
+    let Some(loaded) = load_marginal(source)? else {
+        return evaluate_joint(scenario_inputs, source, classifier);
+    };
+    let evaluation = accumulate_loaded(scenario_inputs, loaded, classifier, None)?;
+    if !evaluation.unmatched.is_empty() {
+        return Err(EvalError::Invalid {
+            path: source.path().to_owned(),
+            problems: evaluation
+                .unmatched
+                .iter()
+                .map(|id| format!("scenario {id}: not among the given scenarios"))
+                .collect(),
+        });
+    }
+    Ok(evaluation.metrics.finish())
+}
+
+/// Scores the scenarios of `shard` (all without one) after the validator's checks; a scenario
+/// without a prediction or with a malformed one is an error. A shard may be empty.
+pub fn accumulate(
+    scenario_inputs: &[PathBuf],
+    source: &PredictionSource,
+    classifier: Classifier,
+    shard: Option<Shard>,
+) -> Result<Evaluation, EvalError> {
+    let loaded =
+        load_marginal(source)?.ok_or_else(|| EvalError::JointShard(source.path().into()))?;
+    accumulate_loaded(scenario_inputs, loaded, classifier, shard)
+}
+
+/// Marginal predictions as the submission they are (or would make), and what they are called
+/// in problems.
+struct Loaded<'a> {
+    path: &'a Path,
+    submission: MotionChallengeSubmission,
+    noun: &'static str,
+}
+
+/// The marginal predictions of `source`, `None` if it holds joint ones.
+fn load_marginal(source: &PredictionSource) -> Result<Option<Loaded<'_>>, EvalError> {
+    Ok(match source {
+        PredictionSource::Jsonl(path) if is_joint_jsonl(path)? => None,
         PredictionSource::Jsonl(path) => {
             let by_scenario = read_predictions_jsonl(path)?;
-            let submission = build_submission(&by_scenario, &SubmissionMetadata::default());
-            (path, submission, "predictions")
+            Some(Loaded {
+                path,
+                submission: build_submission(&by_scenario, &SubmissionMetadata::default()),
+                noun: "predictions",
+            })
         }
         PredictionSource::Submission(path) => {
             let submission = read_submission(path)?;
-            if is_joint(&submission) {
-                let predictions = joint_submission_predictions(path, &submission)?;
-                return score_joint(scenario_inputs, path, predictions, classifier);
-            }
-            (path, submission, "submission")
+            (!is_joint(&submission)).then_some(Loaded {
+                path,
+                submission,
+                noun: "submission",
+            })
         }
-    };
-    let mut predictions = submission_predictions(path, &submission)?;
-    let mut check = SubmissionCheck::new(&submission, noun);
+    })
+}
+
+fn accumulate_loaded(
+    scenario_inputs: &[PathBuf],
+    loaded: Loaded<'_>,
+    classifier: Classifier,
+    shard: Option<Shard>,
+) -> Result<Evaluation, EvalError> {
+    let mut predictions = submission_predictions(loaded.path, &loaded.submission)?;
+    let mut check = SubmissionCheck::new(&loaded.submission, loaded.noun);
     let mut metrics = metrics(classifier);
-    let mut scenarios = 0;
-    for record in read_scenarios(scenario_inputs)? {
+    let mut scenarios = Vec::new();
+    for record in read_shard(scenario_inputs, shard)? {
         let scenario = record?.scenario;
-        scenarios += 1;
-        if !check.scenario(&scenario) {
-            continue;
-        }
-        if let Some(prediction) = predictions.remove(&scenario.id) {
+        if check.scenario(&scenario)
+            && let Some(prediction) = predictions.remove(&scenario.id)
+        {
             metrics.add(&scenario, &prediction)?;
         }
+        scenarios.push(scenario.id);
     }
-    if scenarios == 0 {
+    if scenarios.is_empty() && shard.is_none() {
         return Err(EvalError::NoScenarios);
     }
-    let problems = check.finish();
+    // Entries for scenarios outside the shard are the other shards' business.
+    let (problems, unchecked) = check.into_parts();
     if !problems.is_empty() {
         return Err(EvalError::Invalid {
-            path: path.clone(),
+            path: loaded.path.to_owned(),
             problems,
         });
     }
-    Ok(metrics.finish())
+    Ok(Evaluation {
+        metrics,
+        scenarios,
+        unmatched: unchecked,
+    })
 }
 
 /// Scores joint predictions of the interaction scenarios (those whose objects of interest are a
@@ -123,7 +199,7 @@ fn metrics(classifier: Classifier) -> MetricsAccumulator {
 
 fn score_joint(
     scenario_inputs: &[PathBuf],
-    path: &std::path::Path,
+    path: &Path,
     mut predictions: BTreeMap<String, JointPrediction>,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
@@ -164,7 +240,7 @@ fn score_joint(
 }
 
 /// Up to ten ids and a count of the rest.
-fn list(ids: Vec<String>) -> String {
+pub(super) fn list(ids: Vec<String>) -> String {
     let shown = ids.iter().take(10).cloned().collect::<Vec<_>>().join(", ");
     match ids.len() {
         n if n > 10 => format!("{shown} and {} more", n - 10),

@@ -14,7 +14,7 @@ use super::submission::MAX_TRAJECTORIES;
 use crate::metrics::{
     JointPrediction, JointTrajectory, PREDICTION_POINTS, interacting_pair, predicted_box,
 };
-use crate::womd::{AgentType, RequiredPrediction, Scenario, read_scenarios};
+use crate::womd::{AgentType, RequiredPrediction, Scenario};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::io::{BufRead, Write};
@@ -275,7 +275,7 @@ pub fn run(options: &PredictOptions, joint: &JointOptions) -> Result<JointSummar
         chunk.clear();
         Ok(())
     };
-    for record in read_scenarios(&options.inputs)? {
+    for record in super::shard::read_shard(&options.inputs, options.shard)? {
         let scenario = record?.scenario;
         read += 1;
         let Some(pair) = interacting_pair(&scenario) else {

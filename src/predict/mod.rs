@@ -1,16 +1,20 @@
 //! Prediction: models and baselines to per-agent predictions in global coordinates, the JSONL and
 //! Waymo submission formats, submission validation, evaluation and prediction pictures; joint
-//! predictions of interacting pairs and their interaction-challenge submission.
+//! predictions of interacting pairs and their interaction-challenge submission; shards of the
+//! scenarios for job arrays, with the merge of their submissions and evaluations.
 
 pub mod baseline;
 pub mod eval;
 pub mod joint;
 pub mod joint_submission;
 pub mod manifest;
+pub mod merge;
+pub mod partial;
 pub mod pictures;
 pub mod predictor;
 pub mod records;
 mod run;
+pub mod shard;
 pub mod submission;
 
 pub use records::{

@@ -185,6 +185,7 @@ pub fn write_submission_tar(
     write_atomically(path, &archived)
 }
 
+/// Reads a submission proto, or the `.tar.gz` archive [`write_submission_tar`] writes.
 pub fn read_submission(path: &Path) -> Result<proto::MotionChallengeSubmission, SubmissionError> {
     let bytes = std::fs::read(path).map_err(|source| SubmissionError::Io {
         path: path.to_owned(),
@@ -193,11 +194,20 @@ pub fn read_submission(path: &Path) -> Result<proto::MotionChallengeSubmission, 
     decode_submission(&bytes, path)
 }
 
-/// Decodes a serialized submission; `path` names it in errors.
+/// Decodes a serialized submission, or the `.tar.gz` archive that holds one; `path` names it in
+/// errors.
 pub fn decode_submission(
     bytes: &[u8],
     path: &Path,
 ) -> Result<proto::MotionChallengeSubmission, SubmissionError> {
+    // gzip's magic number: an archive, which holds the proto as its one entry.
+    let unpacked;
+    let bytes = if bytes.starts_with(&[0x1f, 0x8b]) {
+        unpacked = archived_proto(path, bytes)?;
+        &unpacked[..]
+    } else {
+        bytes
+    };
     proto::MotionChallengeSubmission::decode(bytes).map_err(|e| SubmissionError::Decode {
         path: path.to_owned(),
         reason: e.to_string(),
@@ -346,13 +356,48 @@ impl<'a> SubmissionCheck<'a> {
     }
 
     /// Every problem found, entries for scenarios never checked included.
-    pub fn finish(mut self) -> Vec<String> {
-        for id in self.submitted.keys().filter(|id| !self.seen.contains(**id)) {
-            self.problems
-                .push(format!("scenario {id}: not among the given scenarios"));
-        }
-        self.problems
+    pub fn finish(self) -> Vec<String> {
+        let (mut problems, unchecked) = self.into_parts();
+        problems.extend(
+            unchecked
+                .iter()
+                .map(|id| format!("scenario {id}: not among the given scenarios")),
+        );
+        problems
     }
+
+    /// The problems found in the scenarios checked, and the ids of the entries never checked
+    /// (for a shard, the other shards' scenarios).
+    pub fn into_parts(self) -> (Vec<String>, Vec<String>) {
+        let unchecked = self
+            .submitted
+            .keys()
+            .filter(|id| !self.seen.contains(**id))
+            .map(|id| id.to_string())
+            .collect();
+        (self.problems, unchecked)
+    }
+}
+
+fn archived_proto(path: &Path, archive: &[u8]) -> Result<Vec<u8>, SubmissionError> {
+    let io = |source| SubmissionError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let mut archive = tar::Archive::new(flate2::read::GzDecoder::new(archive));
+    let mut entries = archive.entries().map_err(io)?;
+    let mut entry =
+        entries
+            .next()
+            .transpose()
+            .map_err(io)?
+            .ok_or_else(|| SubmissionError::Decode {
+                path: path.to_owned(),
+                reason: "the archive is empty".into(),
+            })?;
+    let mut proto = Vec::new();
+    std::io::Read::read_to_end(&mut entry, &mut proto).map_err(io)?;
+    Ok(proto)
 }
 
 /// Runs [`SubmissionCheck`] over all the scenarios.

@@ -2,9 +2,10 @@
 //! validated once, before any work starts. Unknown or misspelt keys are errors that name the key,
 //! including inside the model section.
 
+use super::parallel::GradientSync;
 use crate::features::{FUTURE_POINTS, STATE_DIM};
 use crate::metrics::Classifier;
-use crate::model::{DeviceKind, LossConfig, ReCoAtConfig};
+use crate::model::{DeviceList, LossConfig, ReCoAtConfig};
 use crate::predict::submission::MAX_TRAJECTORIES;
 use crate::raster::{RASTER_BYTES, RASTER_SIZE};
 use crate::womd::{AgentType, WomdError, expand_inputs};
@@ -35,10 +36,10 @@ pub struct DataSection {
     pub agent_type: AgentType,
     #[serde(default = "default_shuffle_buffer")]
     pub shuffle_buffer: usize,
-    /// Scenarios turned into examples in parallel at a time.
+    /// Scenarios each data worker prepares ahead of the batches.
     #[serde(default = "default_chunk")]
     pub chunk_scenarios: usize,
-    /// Threads building features and rasters (0 = one per core).
+    /// Threads reading, decoding and building examples (0 = one per core).
     #[serde(default)]
     pub workers: usize,
     /// The training examples are built once and kept in memory when they take at most this
@@ -74,8 +75,13 @@ pub struct TrainingSection {
     pub epochs: usize,
     pub batch_size: usize,
     pub seed: u64,
+    /// One device or a comma-separated list (`cuda:0,cuda:1`): one replica per device, each on
+    /// its own slice of every batch; the first holds the model and the optimiser.
     #[serde(default)]
-    pub device: DeviceKind,
+    pub device: DeviceList,
+    /// How the replicas' gradients are combined.
+    #[serde(default)]
+    pub gradient_sync: GradientSync,
     /// Output directory: checkpoints, logs and this config.
     pub out: PathBuf,
     /// Stop each epoch after this many steps (None: a full pass over the data).
@@ -190,7 +196,8 @@ pub enum ConfigError {
 #[derive(Debug, Clone, Default)]
 pub struct Overrides {
     pub epochs: Option<usize>,
-    pub device: Option<DeviceKind>,
+    pub device: Option<DeviceList>,
+    pub gradient_sync: Option<GradientSync>,
     pub out: Option<PathBuf>,
     pub batch_size: Option<usize>,
     pub seed: Option<u64>,
@@ -352,7 +359,8 @@ impl TrainConfig {
     fn merged(mut self, o: &Overrides) -> Self {
         let t = &mut self.training;
         t.epochs = o.epochs.unwrap_or(t.epochs);
-        t.device = o.device.unwrap_or(t.device);
+        t.device = o.device.clone().unwrap_or(t.device.clone());
+        t.gradient_sync = o.gradient_sync.unwrap_or(t.gradient_sync);
         t.out = o.out.clone().unwrap_or(t.out.clone());
         t.batch_size = o.batch_size.unwrap_or(t.batch_size);
         t.seed = o.seed.unwrap_or(t.seed);
@@ -530,6 +538,15 @@ impl TrainConfig {
         if let Some(steps) = t.max_steps {
             count("training.max_steps", steps, 1, usize::MAX)?;
         }
+        check(
+            t.batch_size >= t.device.len(),
+            "training.batch_size",
+            format!(
+                "is {}, must be at least the number of devices ({}: each takes a slice of every batch)",
+                t.batch_size,
+                t.device.len()
+            ),
+        )?;
         if let Some(seconds) = t.time_limit_s {
             non_negative("training.time_limit_s", seconds)?;
         }
