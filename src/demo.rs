@@ -127,6 +127,8 @@ struct DataSets {
 }
 
 pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
+    // Ctrl-C stops the demo (the run in progress saves its checkpoint first), not just one run.
+    let _listening = crate::interrupt::Listening::start();
     let started = Instant::now();
     let budget = options.minutes * 60.0;
     let out = &options.out;
@@ -307,6 +309,12 @@ fn train_run(
     }
     let started = Instant::now();
     let summary = train(&config).map_err(|e| fail("training")(e.to_string()))?;
+    if crate::interrupt::requested() {
+        return Err(DemoError(format!(
+            "interrupted by Ctrl-C while training {name}; its checkpoint is in {}",
+            dir.display()
+        )));
+    }
     Ok(Run {
         agent_type,
         variant,

@@ -5,6 +5,8 @@
 pub mod data;
 pub mod demo;
 pub mod features;
+pub mod files;
+pub mod interrupt;
 pub mod metrics;
 pub mod model;
 pub mod plot;

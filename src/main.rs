@@ -129,6 +129,10 @@ struct TrainArgs {
     /// --config).
     #[arg(long, conflicts_with = "config")]
     resume: Option<PathBuf>,
+    /// Start afresh in an output directory that holds a run, removing its checkpoints and logs
+    /// (default: refuse, naming `--resume`).
+    #[arg(long, conflicts_with = "resume")]
+    overwrite: bool,
     /// Epochs to train (default: the config's `training.epochs`).
     #[arg(long)]
     epochs: Option<usize>,
@@ -322,6 +326,7 @@ struct DemoArgs {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    recoat::interrupt::install();
     if std::env::var_os("BURN_DEVICE").is_none() {
         // Burn puts some state (a loaded optimiser's) on its default device, which is the GPU
         // whenever wgpu is compiled in: pin it to the CPU unless asked otherwise.
@@ -332,7 +337,11 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {}", one_line(&e));
-            ExitCode::FAILURE
+            if e.is::<Interrupted>() {
+                ExitCode::from(recoat::interrupt::EXIT_INTERRUPTED)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
@@ -429,7 +438,10 @@ fn run(cli: Cli) -> Result<()> {
                 train_scenarios: args.scenarios,
                 seed: args.seed,
             };
-            let report = recoat::demo::run(&options)?;
+            let report = match recoat::demo::run(&options) {
+                Err(e) if recoat::interrupt::requested() => bail!(Interrupted(e.to_string())),
+                report => report?,
+            };
             println!("report: {}", report.display());
         }
         Command::Devices => {
@@ -477,14 +489,28 @@ fn train(args: TrainArgs) -> Result<()> {
             let (config, source) = TrainConfig::find(&config, &overrides)?;
             config.check_inputs()?;
             eprintln!("config: {source}");
+            if args.overwrite {
+                recoat::train::checkpoint::clear_run(&config.training.out)?;
+            }
             recoat::train::train(&config)
         }
         (None, None) => bail!("give --config or --resume"),
     }
     .context("training failed")?;
     println!("{summary}");
+    if recoat::interrupt::requested() {
+        let out = summary.out.display();
+        bail!(Interrupted(format!(
+            "interrupted by Ctrl-C; the checkpoint is in {out}/last: continue with `recoat train --resume {out}`"
+        )));
+    }
     Ok(())
 }
+
+/// Work stopped by Ctrl-C: exits with the shell's 130, not 1.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct Interrupted(String);
 
 fn config(command: ConfigCommand) -> Result<()> {
     match command {

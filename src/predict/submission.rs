@@ -136,20 +136,12 @@ pub(crate) fn trajectory_points(trajectory: Option<&proto::Trajectory>) -> Vec<[
     })
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename, so no partial file is left.
+/// [`crate::files::write_atomically`], its error naming the file.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), SubmissionError> {
-    let io = |source| SubmissionError::Io {
+    crate::files::write_atomically(path, bytes).map_err(|source| SubmissionError::Io {
         path: path.to_owned(),
         source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
-    std::io::Write::write_all(&mut tmp, bytes).map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    })
 }
 
 pub fn write_submission(

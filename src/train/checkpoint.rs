@@ -1,13 +1,16 @@
 //! Checkpoints: `OUT/last/` (model, optimiser, progress) after every epoch and on interruption,
 //! `OUT/best/` by validation mAP, and `OUT/config.toml` beside them. A checkpoint directory is
-//! written under a temporary name and renamed into place, so a crash leaves the previous one
-//! whole.
+//! written and flushed to disk under a temporary name, then swapped into place
+//! ([`crate::files::publish_dir`]): a crash at any instant leaves the previous checkpoint or the
+//! new one whole, and the next run finishes an interrupted swap. Non-finite weights are never
+//! saved, so the last good checkpoint survives a diverging run.
 
 use super::TrainConfig;
+use crate::files::{DirSlot, publish_dir, readable_dir, recover_dir, write_atomically};
 use crate::model::ReCoAt;
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
-use burn::tensor::Device;
+use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -36,6 +39,10 @@ pub struct Progress {
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
+    #[error(
+        "{path}: not saved: the weights are not finite ({reason}); the previous checkpoint is kept"
+    )]
+    NonFiniteWeights { path: PathBuf, reason: String },
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -43,6 +50,8 @@ pub enum CheckpointError {
     },
     #[error("{path}: {reason}")]
     Format { path: PathBuf, reason: String },
+    #[error(transparent)]
+    Files(#[from] std::io::Error),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
@@ -63,13 +72,80 @@ fn format(path: &Path, reason: impl ToString) -> CheckpointError {
 pub fn write_config(out: &Path, config: &TrainConfig) -> Result<(), CheckpointError> {
     std::fs::create_dir_all(out).map_err(io(out))?;
     let path = out.join(CONFIG_FILE);
-    let tmp = out.join(".config.toml.tmp");
-    std::fs::write(&tmp, config.to_toml()).map_err(io(&tmp))?;
-    std::fs::rename(&tmp, &path).map_err(io(&path))
+    write_atomically(&path, config.to_toml().as_bytes()).map_err(io(&path))
 }
 
-/// Saves `name` (last or best) atomically: everything goes into a temporary directory that then
-/// replaces the old one.
+/// The files and directories a run leaves in its output directory.
+const RUN_ENTRIES: [&str; 9] = [
+    LAST,
+    BEST,
+    ".last.tmp",
+    ".last.old",
+    ".best.tmp",
+    ".best.old",
+    CONFIG_FILE,
+    "log.jsonl",
+    "steps.csv",
+];
+
+/// Whether `out` holds (part of) a run.
+pub fn holds_run(out: &Path) -> bool {
+    RUN_ENTRIES.iter().any(|name| out.join(name).exists()) || out.join("log.csv").exists()
+}
+
+/// Removes a run from `out` (its checkpoints, config and logs; nothing else in the directory):
+/// what `train --overwrite` does before a fresh run.
+pub fn clear_run(out: &Path) -> Result<(), CheckpointError> {
+    for name in RUN_ENTRIES.iter().chain(&["log.csv"]) {
+        let path = out.join(name);
+        let removed = if path.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
+        match removed {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&path)(e)),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Finishes or undoes checkpoint swaps a crash interrupted (see [`crate::files::recover_dir`]),
+/// before a run writes again.
+pub fn recover(out: &Path) -> Result<(), CheckpointError> {
+    for name in [LAST, BEST] {
+        recover_dir(&DirSlot::new(out, name)).map_err(io(out))?;
+    }
+    Ok(())
+}
+
+/// Why weights cannot be saved: the first parameter tensor with a non-finite value.
+fn non_finite_weights(model: &ReCoAt) -> Option<String> {
+    struct Finder(Option<String>);
+    impl burn::module::ModuleVisitor for Finder {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            if self.0.is_some() {
+                return;
+            }
+            let value = param.val();
+            let finite = value.clone().is_finite().all().into_scalar::<bool>();
+            if !finite {
+                self.0 = Some(format!(
+                    "parameter {} of shape {:?}",
+                    param.id,
+                    value.dims()
+                ));
+            }
+        }
+    }
+    let mut finder = Finder(None);
+    model.visit(&mut finder);
+    finder.0
+}
+
+/// Saves `name` (last or best) atomically (see the module documentation); refuses weights with
+/// a non-finite value, so that the previous checkpoint stays the last good one.
 pub fn save(
     out: &Path,
     name: &str,
@@ -77,46 +153,43 @@ pub fn save(
     optimizer: Option<&ModuleOptimizer>,
     progress: &Progress,
 ) -> Result<(), CheckpointError> {
-    let tmp = out.join(format!(".{name}.tmp"));
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
-    let model_path = tmp.join(MODEL_FILE);
     // `valid()` first folds pending BatchNorm running-statistics updates into the saved values
     // (a plain save would store them one update behind, and a resumed run would drift).
-    model
-        .valid()
-        .save_file(&model_path)
-        .map_err(|e| format(&model_path, e))?;
-    if let Some(optimizer) = optimizer {
-        let path = tmp.join(OPTIMIZER_FILE);
-        optimizer.save(&path).map_err(|e| format(&path, e))?;
+    let model = model.valid();
+    if let Some(reason) = non_finite_weights(&model) {
+        return Err(CheckpointError::NonFiniteWeights {
+            path: out.join(name),
+            reason,
+        });
     }
-    let path = tmp.join(PROGRESS_FILE);
-    let json = serde_json::to_string_pretty(progress).expect("progress serialises");
-    std::fs::write(&path, json).map_err(io(&path))?;
-    let target = out.join(name);
-    let old = out.join(format!(".{name}.old"));
-    let _ = std::fs::remove_dir_all(&old);
-    if target.exists() {
-        std::fs::rename(&target, &old).map_err(io(&target))?;
-    }
-    std::fs::rename(&tmp, &target).map_err(io(&target))?;
-    let _ = std::fs::remove_dir_all(&old);
-    Ok(())
+    publish_dir(&DirSlot::new(out, name), |tmp| {
+        let model_path = tmp.join(MODEL_FILE);
+        model
+            .save_file(&model_path)
+            .map_err(|e| format(&model_path, e))?;
+        if let Some(optimizer) = optimizer {
+            let path = tmp.join(OPTIMIZER_FILE);
+            optimizer.save(&path).map_err(|e| format(&path, e))?;
+        }
+        let path = tmp.join(PROGRESS_FILE);
+        let json = serde_json::to_string_pretty(progress).expect("progress serialises");
+        std::fs::write(&path, json).map_err(io(&path))
+    })
 }
 
 /// The checkpoint directory to load from `path`: a run directory (its `best`, else `last`), or
 /// a checkpoint directory itself.
 pub fn resolve(path: &Path) -> Result<PathBuf, CheckpointError> {
-    for candidate in [path.join(BEST), path.join(LAST), path.to_owned()] {
-        if candidate.join(MODEL_FILE).is_file() {
-            return Ok(candidate);
+    let complete = |dir: &Path| dir.join(MODEL_FILE).is_file() && dir.join(PROGRESS_FILE).is_file();
+    // A checkpoint caught between the renames of its swap (by a crash, or by a run saving right
+    // now) is read from where its complete version is.
+    for name in [BEST, LAST] {
+        if let Some(dir) = readable_dir(&DirSlot::new(path, name), complete) {
+            return Ok(dir);
         }
     }
-    // An interrupted rename leaves the previous checkpoint under its old name.
-    let old = path.join(format!(".{LAST}.old"));
-    if old.join(MODEL_FILE).is_file() {
-        return Ok(old);
+    if path.join(MODEL_FILE).is_file() {
+        return Ok(path.to_owned());
     }
     Err(format(
         path,
@@ -167,4 +240,48 @@ pub fn load_optimizer(
 ) -> Result<ModuleOptimizer, CheckpointError> {
     let path = checkpoint.join(OPTIMIZER_FILE);
     optimizer.load(&path).map_err(|e| format(&path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::ReCoAtConfig;
+    use burn::module::{ModuleMapper, Param};
+
+    /// Turns every weight into NaN, as a diverged run would.
+    struct Poison;
+
+    impl ModuleMapper for Poison {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            param.map(|t| t.mul_scalar(f32::NAN))
+        }
+    }
+
+    #[test]
+    fn non_finite_weights_are_refused_and_the_last_good_checkpoint_stays() {
+        let dir = tempfile::tempdir().unwrap();
+        let device = Device::flex();
+        let model = ReCoAtConfig::tiny().history_only().init(&device);
+        let good = Progress {
+            global_step: 7,
+            ..Progress::default()
+        };
+        save(dir.path(), LAST, &model, None, &good).unwrap();
+        let poisoned = model.map(&mut Poison);
+        let later = Progress {
+            global_step: 8,
+            ..Progress::default()
+        };
+        let error = save(dir.path(), LAST, &poisoned, None, &later).unwrap_err();
+        assert!(
+            matches!(error, CheckpointError::NonFiniteWeights { .. }),
+            "{error}"
+        );
+        assert!(
+            error.to_string().contains("previous checkpoint is kept"),
+            "{error}"
+        );
+        assert_eq!(load_progress(&dir.path().join(LAST)).unwrap(), good);
+        assert!(!dir.path().join(".last.tmp").exists());
+    }
 }

@@ -22,8 +22,6 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 #[derive(Debug, thiserror::Error)]
@@ -48,6 +46,20 @@ pub enum TrainError {
     Io {
         path: PathBuf,
         source: std::io::Error,
+    },
+    #[error(
+        "{0} holds a run already: continue it with `recoat train --resume {0}`, or start afresh with --overwrite or another --out"
+    )]
+    RunExists(PathBuf),
+    #[error(
+        "{out}: stopped at epoch {epoch}, step {step} with batch size {saved}; resuming with --batch-size {asked} would skip other examples (resume with {saved}, or from an epoch's start)"
+    )]
+    ResumeBatchSize {
+        out: PathBuf,
+        saved: usize,
+        asked: usize,
+        epoch: usize,
+        step: usize,
     },
     #[error(
         "the loss became {value} at epoch {epoch}, step {step}; training stopped and the last good checkpoint in {out} is kept"
@@ -127,40 +139,38 @@ impl std::fmt::Display for EpochLog {
     }
 }
 
-/// Set by Ctrl-C: the loop checkpoints and stops after the current step.
-fn interrupt_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let flag = Arc::new(AtomicBool::new(false));
-        let handler_flag = flag.clone();
-        // A second handler cannot be installed (tests run several trainings); then Ctrl-C just
-        // ends the process as usual.
-        let _ = ctrlc::set_handler(move || handler_flag.store(true, Ordering::SeqCst));
-        flag
-    })
-    .clone()
-}
-
-/// Starts a fresh run.
+/// Starts a fresh run; an output directory that holds a run already is refused (the CLI's
+/// `--overwrite` clears it first, [`checkpoint::clear_run`]).
 pub fn train(config: &TrainConfig) -> Result<TrainSummary, TrainError> {
     config.validate()?;
     let out = config.training.out.clone();
-    if out.join(checkpoint::LAST).exists() {
-        return Err(TrainError::Io {
-            path: out.clone(),
-            source: std::io::Error::new(
-                std::io::ErrorKind::AlreadyExists,
-                "holds a run already: use --resume to continue it or --out for a new one",
-            ),
-        });
+    if checkpoint::holds_run(&out) {
+        return Err(TrainError::RunExists(out));
     }
     checkpoint::write_config(&out, config)?;
     run(config, None)
 }
 
-/// Continues the run in `dir` where its last checkpoint stopped.
+/// Continues the run in `dir` where its last checkpoint stopped; steps logged after that
+/// checkpoint (by a run that was killed) are dropped from the logs, since they are run again.
 pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainError> {
+    checkpoint::recover(dir)?;
     let mut config = checkpoint::load_config(dir)?;
+    let last = dir.join(checkpoint::LAST);
+    let progress = checkpoint::load_progress(&last)?;
+    // A batch index means a different place in the epoch with another batch size.
+    if let Some(batch_size) = overrides.batch_size
+        && batch_size != config.training.batch_size
+        && progress.step_in_epoch > 0
+    {
+        return Err(TrainError::ResumeBatchSize {
+            out: dir.to_owned(),
+            saved: config.training.batch_size,
+            asked: batch_size,
+            epoch: progress.epoch,
+            step: progress.step_in_epoch,
+        });
+    }
     // The step budget that stopped the run does not carry over to its continuation.
     config.training.max_steps = None;
     let config = config.with_overrides(&Overrides {
@@ -168,8 +178,44 @@ pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainEr
         ..overrides.clone()
     })?;
     checkpoint::write_config(dir, &config)?;
-    let last = dir.join(checkpoint::LAST);
+    trim_logs(dir, &progress)?;
     run(&config, Some(last))
+}
+
+/// Keeps the step and epoch logs up to the checkpoint `progress` describes.
+fn trim_logs(out: &Path, progress: &Progress) -> Result<(), TrainError> {
+    let keep = |name: &str, header: bool, keep_line: &dyn Fn(&str) -> bool| {
+        let path = out.join(name);
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            return Ok(());
+        };
+        let mut lines = text.lines();
+        let mut kept: Vec<&str> = header.then(|| lines.next()).flatten().into_iter().collect();
+        kept.extend(lines.filter(|l| keep_line(l)));
+        let mut trimmed = kept.join("\n");
+        trimmed.push('\n');
+        crate::files::write_atomically(&path, trimmed.as_bytes())
+            .map_err(|source| TrainError::Io { path, source })
+    };
+    // A line cut short by a kill has fewer fields than the header and is dropped too.
+    let first_number = |line: &str, fields: usize| {
+        let values: Vec<&str> = line.split(',').collect();
+        (values.len() == fields)
+            .then(|| values[0].parse::<usize>().ok())
+            .flatten()
+    };
+    keep("steps.csv", true, &|l| {
+        first_number(l, 5).is_some_and(|step| step < progress.global_step)
+    })?;
+    keep("log.csv", true, &|l| {
+        first_number(l, 12).is_some_and(|epoch| epoch < progress.epoch)
+    })?;
+    keep("log.jsonl", false, &|l| {
+        serde_json::from_str::<serde_json::Value>(l)
+            .ok()
+            .and_then(|v| v["epoch"].as_u64())
+            .is_some_and(|epoch| (epoch as usize) < progress.epoch)
+    })
 }
 
 fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummary, TrainError> {
@@ -220,7 +266,10 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     let steps_per_epoch = (agents / t.batch_size)
         .max(1)
         .min(t.max_steps_per_epoch.unwrap_or(usize::MAX));
-    let interrupted = interrupt_flag();
+    let _listening = crate::interrupt::Listening::start();
+    if resume_from.is_none() {
+        checkpoint::recover(&t.out)?;
+    }
     let started = Instant::now();
     let clock = RunClock {
         session: started,
@@ -287,15 +336,18 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 });
             }
             sums.add(total, trajectory, score, examples.len());
-            writeln!(
-                step_log.1,
-                "{},{epoch},{total},{trajectory},{score}",
+            // One write per line, so that a killed run leaves whole lines.
+            let line = format!(
+                "{},{epoch},{total},{trajectory},{score}\n",
                 progress.global_step
-            )
-            .map_err(|source| TrainError::Io {
-                path: step_log.0.clone(),
-                source,
-            })?;
+            );
+            step_log
+                .1
+                .write_all(line.as_bytes())
+                .map_err(|source| TrainError::Io {
+                    path: step_log.0.clone(),
+                    source,
+                })?;
             lr = schedule.lr(epoch, progress.global_step);
             model = optimizer.step(lr, step.model, step.grads);
             batch_index += 1;
@@ -312,7 +364,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 .time_limit_s
                 .is_some_and(|limit| started.elapsed().as_secs_f64() >= limit);
             let out_of_steps = t.max_steps.is_some_and(|max| progress.global_step >= max);
-            if interrupted.load(Ordering::SeqCst) || out_of_steps || out_of_time {
+            if crate::interrupt::requested() || out_of_steps || out_of_time {
                 stopped_early = true;
                 break;
             }
@@ -324,7 +376,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         drop(stream);
         bar.finish_and_clear();
         let out_of_time = stopped_early
-            && !interrupted.load(Ordering::SeqCst)
+            && !crate::interrupt::requested()
             && t.time_limit_s
                 .is_some_and(|limit| started.elapsed().as_secs_f64() >= limit);
         if stopped_early && !out_of_time {
@@ -563,12 +615,9 @@ fn append_log(out: &Path, log: &EpochLog) -> Result<(), TrainError> {
         .append(true)
         .open(&jsonl)
         .map_err(io(&jsonl))?;
-    writeln!(
-        file,
-        "{}",
-        serde_json::to_string(log).expect("log serialises")
-    )
-    .map_err(io(&jsonl))?;
+    // One write per line, so that a killed run leaves whole lines.
+    let line = serde_json::to_string(log).expect("log serialises") + "\n";
+    file.write_all(line.as_bytes()).map_err(io(&jsonl))?;
     let csv = out.join("log.csv");
     let new = !csv.exists();
     let mut file = std::fs::OpenOptions::new()
@@ -581,9 +630,8 @@ fn append_log(out: &Path, log: &EpochLog) -> Result<(), TrainError> {
     }
     let v = log.validation.as_ref();
     let val = |f: fn(&MetricValues) -> f64| v.map(|v| format!("{:.6}", f(v))).unwrap_or_default();
-    writeln!(
-        file,
-        "{},{},{:.6e},{:.6},{:.6},{:.6},{:.2},{:.4},{},{},{},{}",
+    let line = format!(
+        "{},{},{:.6e},{:.6},{:.6},{:.6},{:.2},{:.4},{},{},{},{}\n",
         log.epoch,
         log.steps,
         log.learning_rate,
@@ -596,6 +644,6 @@ fn append_log(out: &Path, log: &EpochLog) -> Result<(), TrainError> {
         val(|v| v.min_fde),
         val(|v| v.miss_rate),
         val(|v| v.map)
-    )
-    .map_err(io(&csv))
+    );
+    file.write_all(line.as_bytes()).map_err(io(&csv))
 }

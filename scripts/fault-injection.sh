@@ -1,0 +1,134 @@
+#!/usr/bin/env bash
+# Fault injection: kills `recoat train` with SIGKILL at random moments and resumes it, then fills
+# the disk under a checkpoint and a submission write. Checks that every resume succeeds, that no
+# checkpoint is ever corrupt (each one loads and predicts), that at most the steps since the last
+# checkpoint are lost (the step log stays one unbroken sequence), and that a full disk gives an
+# error and leaves the previous files intact.
+#
+#   scripts/fault-injection.sh [--trials N] [--recoat PATH] [--work DIR] [--seed S]
+#
+# Defaults: 20 trials, target/release/recoat, a temporary directory, seed 1. The disk-full part
+# mounts small tmpfs file systems, which needs root (or an unprivileged user namespace); without
+# either it is skipped with a message. Exit status 0 when every check held.
+set -euo pipefail
+
+trials=20
+recoat="$(cd "$(dirname "$0")/.." && pwd)/target/release/recoat"
+work=""
+seed=1
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --trials) trials=$2; shift 2 ;;
+    --recoat) recoat=$2; shift 2 ;;
+    --work) work=$2; shift 2 ;;
+    --seed) seed=$2; shift 2 ;;
+    *) echo "unknown argument $1" >&2; exit 2 ;;
+  esac
+done
+[ -x "$recoat" ] || { echo "no recoat binary at $recoat (cargo build --release)" >&2; exit 2; }
+if [ -z "$work" ]; then
+  work=$(mktemp -d)
+  trap 'rm -rf "$work"' EXIT
+fi
+RANDOM=$seed
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+cd "$work"
+"$recoat" synth --out data/training --scenarios 24 --seed 3 >/dev/null
+"$recoat" synth --out data/check --scenarios 2 --seed 4 >/dev/null
+"$recoat" config show tiny \
+  | sed -e 's|^train = .*|train = ["data/training"]|' -e 's|^validation = .*|validation = []|' \
+        -e 's|^epochs = .*|epochs = 1000000|' -e 's|^batch_size = .*|batch_size = 8|' \
+        -e 's|^out = .*|out = "run"|' > tiny.toml
+
+# The step log must be 0, 1, 2, ... with nothing lost or repeated beyond the last checkpoint.
+check_steps() {
+  awk -F, 'NR > 1 { if ($1 != NR - 2) { print "step " $1 " at line " NR; bad = 1; exit } }
+           END { exit bad }' run/steps.csv || fail "the step log is broken after trial $1"
+}
+
+# A checkpoint is whole when recoat can load it and predict with it.
+check_checkpoint() {
+  [ -d run/last ] || return 0
+  "$recoat" predict data/check --models run --fallback constant-velocity \
+    --out check.jsonl >/dev/null 2>check.err || { cat check.err >&2; fail "checkpoint unreadable after trial $1"; }
+}
+
+saved_step() {
+  [ -f run/last/progress.json ] || { echo 0; return; }
+  sed -n 's/.*"global_step": *\([0-9]*\).*/\1/p' run/last/progress.json
+}
+
+previous=0
+for trial in $(seq 1 "$trials"); do
+  if [ -d run/last ] || [ -d run/.last.old ]; then
+    command=(train --resume run)
+  else
+    rm -rf run
+    command=(train --config tiny.toml)
+  fi
+  "$recoat" "${command[@]}" >train.log 2>&1 &
+  pid=$!
+  # Between 0.5 and 6 s: before the first checkpoint, mid-epoch, or during a save.
+  sleep "$(awk -v r=$RANDOM 'BEGIN { printf "%.2f", 0.5 + 5.5 * r / 32768 }')"
+  if ! kill -0 "$pid" 2>/dev/null; then
+    wait "$pid" || { cat train.log >&2; fail "trial $trial: recoat ${command[*]} failed by itself"; }
+  fi
+  kill -KILL "$pid" 2>/dev/null || true
+  wait "$pid" 2>/dev/null || true
+  step=$(saved_step)
+  [ "$step" -ge "$previous" ] || fail "trial $trial: the checkpoint went back from step $previous to $step"
+  previous=$step
+  check_checkpoint "$trial"
+  echo "trial $trial: killed ${command[*]}; checkpoint at step $step"
+done
+
+# One last resume runs to a step limit: it must end cleanly, its log one unbroken sequence (the
+# steps a kill cut off were dropped from it and run again).
+"$recoat" train --resume run --max-steps $((previous + 5)) >train.log 2>&1 \
+  || { cat train.log >&2; fail "the final resume failed"; }
+check_steps final
+check_checkpoint final
+echo "kill/resume: $trials trials, every resume succeeded, every checkpoint loaded, no step lost beyond the last checkpoint"
+
+# Disk full: a small file system that holds the run but not one more checkpoint.
+full=$work/full
+mkdir -p "$full"
+mount_small() { # size in KiB
+  mount -t tmpfs -o "size=$1k" tmpfs "$full" 2>/dev/null
+}
+if ! mount_small 64; then
+  echo "disk full: skipped (mounting a tmpfs needs root)"
+  exit 0
+fi
+umount "$full"
+used=$(du -sk run | cut -f1)
+mount_small $((used + 200))
+trap 'umount "$full" 2>/dev/null || true; rm -rf "$work"' EXIT
+cp -a run "$full/run"
+before=$(cat "$full/run/last/progress.json")
+if "$recoat" train --resume "$full/run" --max-steps $((previous + 50)) >train.log 2>&1; then
+  fail "training into a full disk reported success"
+fi
+grep -qi "no space left" train.log || { cat train.log >&2; fail "the full-disk error does not say so"; }
+[ "$(cat "$full/run/last/progress.json")" = "$before" ] || fail "the previous checkpoint changed on a full disk"
+ls -a "$full/run" | grep -q '\.last\.tmp' && fail "a temporary checkpoint was left on the full disk"
+"$recoat" predict data/check --models "$full/run" --fallback constant-velocity --out check.jsonl \
+  >/dev/null 2>&1 || fail "the previous checkpoint does not load after the full disk"
+echo "disk full, checkpoint: error '$(grep -oi 'no space left[^;]*' train.log | head -1)', previous checkpoint intact"
+umount "$full"
+
+# A submission over an earlier one on a disk with room for the first only.
+mount_small 48
+"$recoat" predict data/check --baseline constant-velocity --out "$full/p.jsonl" \
+  --submission "$full/s.binproto" >/dev/null 2>&1 || fail "the first submission did not fit"
+rm "$full/p.jsonl" "$full/p.manifest.json"
+head -c $(( $(df -k --output=avail "$full" | tail -1) * 1024 - 4096 )) /dev/zero > "$full/filler" 2>/dev/null || true
+first=$(md5sum < "$full/s.binproto")
+if "$recoat" predict data/training --baseline constant-velocity --out check.jsonl \
+  --submission "$full/s.binproto" >predict.log 2>&1; then
+  fail "a submission onto a full disk reported success"
+fi
+[ "$(md5sum < "$full/s.binproto")" = "$first" ] || fail "the previous submission changed on a full disk"
+ls -a "$full" | grep -q '\.recoat-.*\.tmp' && fail "a temporary submission was left on the full disk"
+echo "disk full, submission: error '$(grep -oi 'no space left[^;]*' predict.log | head -1)', previous submission intact"
