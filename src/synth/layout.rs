@@ -5,7 +5,7 @@
 //! offsets are measured to the left of that outward direction: the approach lanes (towards the
 //! junction) lie on the left (+), the departure lanes on the right (-), so traffic keeps right.
 
-use super::geometry::{Vec2, sample_cubic, sample_segment, wrap_angle};
+use super::geometry::{Vec2, connect, sample_cubic, wrap_angle};
 use super::signals::SignalPlan;
 use rand::Rng;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -165,8 +165,10 @@ impl Layout {
 
     /// The curve round the corner between arm `arm` and the next arm counter-clockwise, from
     /// `extra` beyond the left kerb of `arm` to `extra` beyond the right kerb of the next arm,
-    /// starting and ending at arc length `s` on each: rounded where the arms meet at an angle,
-    /// straight across the flat side of a T.
+    /// starting and ending at arc length `s` on each: rounded where the arms meet at an angle;
+    /// across the flat side of a T, a curve tangent to both kerbs that bends as the lanes
+    /// through the junction do (a straight chord would cut into the road where the block's
+    /// angle is reflex).
     pub fn corner(&self, arm: usize, extra: f64, s: f64) -> Vec<Vec2> {
         let next = (arm + 1) % self.arms.len();
         let from = self.arms[arm].point(s, self.half_width(arm) + extra);
@@ -174,7 +176,7 @@ impl Layout {
         let (inward, outward) = (-self.arms[arm].direction(s), self.arms[next].direction(s));
         let turn = inward.cross(outward);
         if self.gap_after(arm) >= ROUNDED_CORNER_MAX_GAP || turn.abs() < 1e-3 {
-            return sample_segment(from, to, SAMPLE_SPACING);
+            return connect(from, inward, to, outward, SAMPLE_SPACING);
         }
         // The quadratic Bézier whose control point is where the two kerb lines would meet,
         // written as the equivalent cubic.
