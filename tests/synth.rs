@@ -6,8 +6,8 @@ use recoat::synth::{
     SynthConfig, SynthError, boxes_overlap, generate_scenario, shard_path, write_dataset,
 };
 use recoat::womd::{
-    AgentType, Lane, MapPoint, ObjectState, RoadEdgeType, RoadLineType, Scenario, ScenarioReader,
-    SignalState, Track,
+    AgentType, BoundarySegment, Lane, MapPoint, ObjectState, RoadEdgeType, RoadLineType, Scenario,
+    ScenarioReader, SignalState, Track,
 };
 use std::collections::{HashMap, HashSet};
 use std::f64::consts::PI;
@@ -455,11 +455,42 @@ fn lane_topology_is_consistent() {
                     }
                 }
             }
-            if !is_connector(lane) {
-                assert_eq!(
-                    (lane.left_boundaries.len(), lane.right_boundaries.len()),
-                    (1, 1)
-                );
+            for side in [&lane.left_boundaries, &lane.right_boundaries] {
+                // Pieces in order along the lane, meeting at most at a shared point.
+                for pair in side.windows(2) {
+                    assert!(
+                        pair[0].lane_end_index <= pair[1].lane_start_index,
+                        "{}: lane {} boundaries overlap",
+                        s.id,
+                        lane.id
+                    );
+                }
+                assert!(is_connector(lane) || !side.is_empty(), "{}", s.id);
+            }
+            // Neighbours are listed only where the line between them is broken.
+            for (neighbors, boundaries) in [
+                (&lane.left_neighbors, &lane.left_boundaries),
+                (&lane.right_neighbors, &lane.right_boundaries),
+            ] {
+                for n in neighbors {
+                    let between: Vec<&BoundarySegment> = boundaries
+                        .iter()
+                        .filter(|b| {
+                            b.lane_start_index < n.self_end_index
+                                && b.lane_end_index > n.self_start_index
+                        })
+                        .collect();
+                    assert!(
+                        !between.is_empty()
+                            && between
+                                .iter()
+                                .all(|b| b.boundary_type == RoadLineType::BrokenSingleWhite),
+                        "{}: lane {} neighbour {} across {between:?}",
+                        s.id,
+                        lane.id,
+                        n.feature_id
+                    );
+                }
             }
         }
         for sign in &s.map.stop_signs {
@@ -821,4 +852,111 @@ fn some_states_are_invalid_as_in_real_data() {
     let fraction = invalid as f64 / total as f64;
     assert!((0.03..0.4).contains(&fraction), "{fraction}");
     assert!(partial_tracks > SAMPLE * 3, "{partial_tracks}");
+}
+
+// Road edges as WOMD draws them. The real scenarios in ../shared/data/womd (`recoat inspect
+// --json`; motion_data_one_example is another format) have 17, 18, 18, 28, 28, 41 and 75 road
+// edges: median 28, range 17-75.
+const REAL_EDGES_MEDIAN: usize = 28;
+const REAL_EDGES_MAX: usize = 75;
+
+#[test]
+fn road_edges_are_split_as_in_real_maps() {
+    let mut counts: Vec<usize> = sample().iter().map(|s| s.map.road_edges.len()).collect();
+    counts.sort_unstable();
+    let median = counts[counts.len() / 2];
+    assert!(
+        (20..=40).contains(&median) && median.abs_diff(REAL_EDGES_MEDIAN) <= 8,
+        "median {median} edges per scenario: {counts:?}"
+    );
+    assert!(
+        counts[0] >= 10 && counts[counts.len() - 1] <= REAL_EDGES_MAX,
+        "{counts:?}"
+    );
+    let (mut medians, mut driveways) = (0, 0);
+    for s in sample() {
+        driveways += s.map.driveways.len();
+        for edge in &s.map.road_edges {
+            let (first, last) = (&edge.polyline[0], &edge.polyline[edge.polyline.len() - 1]);
+            if edge.edge_type == RoadEdgeType::Median {
+                // An island: one closed edge round both of its kerbs.
+                assert!(distance(first, last) < 1e-6, "{}: open median", s.id);
+                medians += 1;
+            } else {
+                assert_eq!(edge.edge_type, RoadEdgeType::Boundary);
+            }
+            for pair in edge.polyline.windows(2) {
+                assert!(distance(&pair[0], &pair[1]) <= 0.6, "{}", s.id);
+            }
+        }
+    }
+    // Divided roads have islands, kerbs have driveway openings.
+    assert!(
+        medians >= 5 && driveways > 10 * SAMPLE,
+        "{medians} {driveways}"
+    );
+}
+
+/// Whether segments `ab` and `cd` cross or touch.
+fn segments_meet(a: &MapPoint, b: &MapPoint, c: &MapPoint, d: &MapPoint) -> bool {
+    let side = |p: &MapPoint, q: &MapPoint, r: &MapPoint| {
+        ((q.x - p.x) * (r.y - p.y) - (q.y - p.y) * (r.x - p.x)).signum()
+    };
+    side(a, b, c) * side(a, b, d) <= 0.0 && side(c, d, a) * side(c, d, b) <= 0.0
+}
+
+fn point_segment_distance(p: &MapPoint, a: &MapPoint, b: &MapPoint) -> f64 {
+    let (dx, dy) = (b.x - a.x, b.y - a.y);
+    let length2 = dx * dx + dy * dy;
+    let t = if length2 > 0.0 {
+        (((p.x - a.x) * dx + (p.y - a.y) * dy) / length2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p.x - a.x - t * dx).hypot(p.y - a.y - t * dy)
+}
+
+#[test]
+fn road_edges_keep_clear_of_lanes_and_connectors() {
+    const CELL: f64 = 4.0;
+    const CLEARANCE: f64 = 0.5;
+    let cell = |p: &MapPoint| ((p.x / CELL).floor() as i64, (p.y / CELL).floor() as i64);
+    let mut checked = 0;
+    for s in sample() {
+        // Lane segments by the grid cells of their ends (segments are shorter than a cell).
+        let mut grid: HashMap<(i64, i64), Vec<(usize, usize)>> = HashMap::new();
+        for (l, lane) in s.map.lanes.iter().enumerate() {
+            for k in 0..lane.polyline.len() - 1 {
+                let (a, b) = (cell(&lane.polyline[k]), cell(&lane.polyline[k + 1]));
+                grid.entry(a).or_default().push((l, k));
+                if b != a {
+                    grid.entry(b).or_default().push((l, k));
+                }
+            }
+        }
+        for edge in &s.map.road_edges {
+            for pair in edge.polyline.windows(2) {
+                let (cx, cy) = cell(&pair[0]);
+                let nearby = (-1..=1)
+                    .flat_map(|dx| (-1..=1).map(move |dy| (cx + dx, cy + dy)))
+                    .flat_map(|c| grid.get(&c).into_iter().flatten());
+                for &(l, k) in nearby {
+                    let lane = &s.map.lanes[l];
+                    let (a, b) = (&lane.polyline[k], &lane.polyline[k + 1]);
+                    let gap = point_segment_distance(&pair[0], a, b)
+                        .min(point_segment_distance(a, &pair[0], &pair[1]));
+                    assert!(
+                        !segments_meet(&pair[0], &pair[1], a, b) && gap >= CLEARANCE,
+                        "{}: edge {} within {gap:.2} m of lane {} (connector: {})",
+                        s.id,
+                        edge.id,
+                        lane.id,
+                        is_connector(lane)
+                    );
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(checked > 100_000, "{checked}");
 }

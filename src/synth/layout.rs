@@ -54,6 +54,8 @@ pub(crate) struct Road {
     /// Width of the bike lane outside the car lanes in each direction, if any.
     pub bike_lane: Option<f64>,
     pub speed_limit_mph: f64,
+    /// Mean distance between driveways along a kerb, m.
+    pub driveway_spacing: f64,
 }
 
 impl Road {
@@ -102,6 +104,16 @@ pub(crate) struct Arm {
     /// Arc length of a speed bump on this arm, if any.
     pub speed_bump: Option<f64>,
     pub crosswalk: bool,
+    /// Driveway openings in the kerb on the left (index 0, beside the approach lanes) and the
+    /// right (1) of the reference line: arc-length intervals on the sample grid, nearest the
+    /// junction first.
+    pub driveways: [Vec<(f64, f64)>; 2],
+    /// Gaps between the median islands (arc-length intervals between their tips), where the
+    /// road has a median.
+    pub median_breaks: Vec<(f64, f64)>,
+    /// Arc length from which the lines between approach lanes turn solid up to the stop line:
+    /// lane changes are over before it.
+    pub solid_from: f64,
 }
 
 impl Arm {
@@ -129,9 +141,9 @@ impl Arm {
         self.frame(s).1
     }
 
-    /// `from`, `from + SAMPLE_SPACING`, ..., `self.length`.
-    pub fn stations(&self, from: f64) -> impl Iterator<Item = f64> + use<> {
-        let count = ((self.length - from) / SAMPLE_SPACING).round() as usize + 1;
+    /// `from`, `from + SAMPLE_SPACING`, ..., `to`.
+    pub fn stations(&self, from: f64, to: f64) -> impl Iterator<Item = f64> + use<> {
+        let count = ((to - from) / SAMPLE_SPACING).round() as usize + 1;
         (0..count).map(move |i| from + i as f64 * SAMPLE_SPACING)
     }
 }
@@ -212,8 +224,9 @@ impl Layout {
         let major_lanes = pick_weighted(rng, &[(1, 0.35), (2, 0.45), (3, 0.2)]);
         let minor_lanes = pick_weighted(rng, &[(1, 0.6), (2, 0.4)]);
         let roads = vec![
-            random_road(rng, major_lanes, 0.4, 30.0..=45.0),
-            random_road(rng, minor_lanes, 0.25, 25.0..=35.0),
+            // Arterials have fewer driveways than side streets.
+            random_road(rng, major_lanes, 0.4, 30.0..=45.0, 22.0..55.0),
+            random_road(rng, minor_lanes, 0.25, 25.0..=35.0, 12.0..30.0),
         ];
         let base = rng.random_range(0.0..TAU);
         let mut jitter = || rng.random_range(-0.2..0.2);
@@ -253,6 +266,30 @@ impl Layout {
                 };
                 let speed_bump = (curvature == 0.0 && rng.random_bool(0.25))
                     .then(|| rng.random_range(40.0..length - 30.0));
+                let spacing = roads[road].driveway_spacing;
+                let driveways = [0, 1].map(|_| {
+                    gaps(
+                        rng,
+                        CORNER_START + 12.0,
+                        length - 6.0,
+                        spacing,
+                        4.0..9.0,
+                        5.0,
+                    )
+                });
+                let median_breaks = if roads[road].median > 0.0 {
+                    let spacing = rng.random_range(40.0..120.0);
+                    gaps(
+                        rng,
+                        STOP_LINE + 30.0,
+                        length - 20.0,
+                        spacing,
+                        10.0..18.0,
+                        20.0,
+                    )
+                } else {
+                    Vec::new()
+                };
                 Arm {
                     road,
                     start: Vec2::from_angle(angle) * radius,
@@ -262,6 +299,9 @@ impl Layout {
                     length,
                     speed_bump,
                     crosswalk: rng.random_bool(0.85),
+                    driveways,
+                    median_breaks,
+                    solid_from: on_grid(STOP_LINE + rng.random_range(12.0..30.0)),
                 }
             })
             .collect();
@@ -297,12 +337,13 @@ fn random_road(
     lanes: usize,
     bike_lane_chance: f64,
     limits_mph: std::ops::RangeInclusive<f64>,
+    driveway_spacing: std::ops::Range<f64>,
 ) -> Road {
     let steps = ((limits_mph.end() - limits_mph.start()) / 5.0).round() as u32;
     Road {
         lanes_per_direction: lanes,
         lane_width: rng.random_range(3.3..3.8),
-        median: if lanes >= 2 && rng.random_bool(0.3) {
+        median: if lanes >= 2 && rng.random_bool(0.4) {
             rng.random_range(2.0..4.0)
         } else {
             0.0
@@ -311,6 +352,35 @@ fn random_road(
             .random_bool(bike_lane_chance)
             .then(|| rng.random_range(1.5..1.8)),
         speed_limit_mph: limits_mph.start() + 5.0 * rng.random_range(0..=steps) as f64,
+        driveway_spacing: rng.random_range(driveway_spacing),
+    }
+}
+
+/// The arc length on the sample grid (`STOP_LINE` plus whole samples) nearest `s`.
+pub(crate) fn on_grid(s: f64) -> f64 {
+    STOP_LINE + ((s - STOP_LINE) / SAMPLE_SPACING).round() * SAMPLE_SPACING
+}
+
+/// Random gaps (arc-length intervals on the sample grid) between `from` and `to`, about
+/// `spacing` apart, of widths in `widths`, with at least `min_piece` between them and before
+/// `to`.
+fn gaps(
+    rng: &mut impl Rng,
+    from: f64,
+    to: f64,
+    spacing: f64,
+    widths: std::ops::Range<f64>,
+    min_piece: f64,
+) -> Vec<(f64, f64)> {
+    let mut gaps = Vec::new();
+    let mut s = from + rng.random_range(0.0..spacing);
+    loop {
+        let (start, end) = (on_grid(s), on_grid(s + rng.random_range(widths.clone())));
+        if end > to - min_piece {
+            return gaps;
+        }
+        gaps.push((start, end));
+        s = end + (spacing * rng.random_range(0.4..1.6)).max(min_piece);
     }
 }
 
@@ -351,6 +421,7 @@ pub(crate) fn four_way(control: Control) -> Layout {
         median: 0.0,
         bike_lane: None,
         speed_limit_mph: 30.0,
+        driveway_spacing: 40.0,
     };
     let arms = (0..4)
         .map(|k| {
@@ -364,6 +435,9 @@ pub(crate) fn four_way(control: Control) -> Layout {
                 length: STOP_LINE + 200.0 * SAMPLE_SPACING,
                 speed_bump: None,
                 crosswalk: true,
+                driveways: [Vec::new(), Vec::new()],
+                median_breaks: Vec::new(),
+                solid_from: STOP_LINE + 20.0,
             }
         })
         .collect();
@@ -393,6 +467,9 @@ mod tests {
             length: 100.0,
             speed_bump: None,
             crosswalk: true,
+            driveways: [Vec::new(), Vec::new()],
+            median_breaks: Vec::new(),
+            solid_from: STOP_LINE + 20.0,
         };
         for i in 0..200 {
             let s = i as f64 * 0.5;

@@ -7,12 +7,17 @@
 //! Each scenario is one junction, 4-way or T, in a global frame far from the origin. Its arms
 //! are roads of one to three lanes per direction (3.3-3.8 m wide, 25-45 mph), straight near the
 //! junction and then straight or gently curved, some with a median, bike lanes or a speed
-//! bump, 100-140 m long. The map follows WOMD conventions: centre lines sampled every 0.5 m with
-//! entry/exit lanes and left/right neighbours, boundaries referencing broken white lines between
-//! same-direction lanes, a solid double yellow (or median edges) between directions and a road
-//! edge per block that rounds the corner; stop lines, crosswalks across the arms, and connector
-//! lanes that curve through the junction (straight from every lane, left from the inner, right
-//! from the outer, U-turns where wide enough; straight and right for bike lanes). The junction
+//! bump, 100-140 m long, with driveways along the kerbs (more on the minor road). The map
+//! follows WOMD conventions: centre lines sampled every 0.5 m with entry/exit lanes, left/right
+//! neighbours where the line between them is broken, and boundaries referencing the lines and
+//! edges beside each stretch: broken white lines between same-direction lanes, solid for the
+//! last 12-30 m before the stop line, a solid double yellow or median islands between
+//! directions. Road edges are split as WOMD splits them: per block one kerb from the first
+//! driveway on one arm round the corner to the first on the next, one per stretch between
+//! driveways, and one closed edge round each median island (20-40 edges a scenario, as in the
+//! real data). Then stop lines, driveways, crosswalks across the arms, and connector lanes that
+//! curve through the junction (straight from every lane, left from the inner, right from the
+//! outer, U-turns where wide enough; straight and right for bike lanes). The junction
 //! has traffic lights (two phase groups, opposing arms together, Go -> Caution -> Stop over
 //! 18-26 s cycles with a random offset, published on the connector lanes) or stop signs
 //! (all-way, or the minor road of a T only), listed like WOMD on the lanes leaving the line.

@@ -1,21 +1,24 @@
 //! Turns a [`Layout`] into the WOMD map features and the lane graph the simulation drives on.
 //!
 //! Each arm gets approach and departure lanes (and bike lanes where the road has them) from the
-//! stop line outward, the road lines between them, a stop line, a crosswalk and maybe a speed
-//! bump; each block between two arms gets one road edge that follows both kerbs and rounds the
-//! corner. Connector lanes curve through the junction from every approach lane to the exits it
-//! may take: straight on from each lane, left from the inner lane, right from the outer one, and
-//! a U-turn from the inner lane where the road is wide enough; bike lanes get straight and
-//! right-turn connectors. Junction conflicts are
-//! precomputed: two connectors conflict when their centre lines come closer than two vehicles
+//! stop line outward, the road lines between them (solid near the stop line, where lane
+//! changes are over), a stop line, a crosswalk and maybe a speed bump; the kerbs are split at
+//! the driveways, with one piece per block that rounds the corner, and divided roads get
+//! closed median islands. Lanes record the stretches of line and edge beside them as
+//! boundaries, and their neighbours where the line between is broken. Connector lanes curve
+//! through the junction from every approach lane to the exits it may take: straight on from
+//! each lane, left from the inner lane, right from the outer one, and a U-turn from the inner
+//! lane where the road is wide enough; bike lanes get straight and right-turn connectors.
+//! Junction conflicts are precomputed: two connectors conflict when their centre lines come
+//! closer than two vehicles
 //! side by side need (connectors sharing an entry lane are "siblings" instead: their vehicles
 //! follow each other until the paths part), and each half of a crosswalk (either side of the
 //! centre line) conflicts with the connectors that pass over it.
 
 use super::geometry::{Path, Vec2, connect, sample_segment, wrap_angle};
 use super::layout::{
-    CORNER_START, CROSSWALK_FAR, CROSSWALK_NEAR, CROSSWALK_OVERHANG, Layout, MPH, SAMPLE_SPACING,
-    STOP_LINE,
+    Arm, CORNER_START, CROSSWALK_FAR, CROSSWALK_NEAR, CROSSWALK_OVERHANG, Layout, MPH,
+    SAMPLE_SPACING, STOP_LINE, on_grid,
 };
 use super::sim::Conflict;
 use crate::womd::{
@@ -31,6 +34,8 @@ const SIBLING_PARTING: f64 = 2.0;
 /// A U-turn needs at least this much between the inner approach lane and the outer departure
 /// lane (a turning radius of about 3.3 m).
 const MIN_U_TURN_CHORD: f64 = 6.5;
+/// How far driveways reach beyond the kerb, across the sidewalk, m.
+const DRIVEWAY_DEPTH: f64 = 5.0;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub(crate) enum Maneuver {
@@ -120,16 +125,27 @@ impl Network {
     }
 }
 
-/// Feature ids of the lines bounding the lanes on one side of an arm.
+/// A road line or road edge running beside one side of an arm's lanes, over arc lengths
+/// `from..to` of the arm's reference line.
+#[derive(Debug, Clone, Copy)]
+struct Beside {
+    id: i64,
+    /// The boundary type the lanes record (`Unknown` for road edges, as in WOMD).
+    line_type: RoadLineType,
+    from: f64,
+    to: f64,
+}
+
+/// What bounds the lanes on one side of an arm.
 struct SideLines {
-    /// Between car lanes `j` and `j + 1`.
-    separators: Vec<i64>,
+    /// Between car lanes `j` and `j + 1`: broken, and on approaches solid near the stop line.
+    separators: Vec<Vec<Beside>>,
     /// Between the outer car lane and the bike lane.
-    bike_separator: Option<i64>,
-    /// The centre line (a road line) or the median kerb (a road edge) on this side.
-    centre: (i64, RoadLineType),
-    /// The road edge outside the lanes.
-    edge: i64,
+    bike_separator: Option<Beside>,
+    /// The centre line, or the kerbs of the median islands.
+    centre: Vec<Beside>,
+    /// The kerb pieces outside the lanes.
+    kerb: Vec<Beside>,
 }
 
 struct Builder<'a> {
@@ -147,17 +163,13 @@ pub(crate) fn build(layout: &Layout, rng: &mut impl Rng) -> (RoadMap, Network) {
         lanes: Vec::new(),
     };
     let arms = layout.arms.len();
-    let block_edges: Vec<i64> = (0..arms).map(|_| builder.id()).collect();
+    let kerbs = builder.kerbs();
     let mut approaches = Vec::with_capacity(arms);
     let mut departures = Vec::with_capacity(arms);
-    for arm in 0..arms {
-        let (approach, departure) =
-            builder.arm(arm, block_edges[arm], block_edges[(arm + arms - 1) % arms]);
+    for (arm, kerbs) in kerbs.into_iter().enumerate() {
+        let (approach, departure) = builder.arm(arm, kerbs);
         approaches.push(approach);
         departures.push(departure);
-    }
-    for (arm, &id) in block_edges.iter().enumerate() {
-        builder.block_edge(arm, id);
     }
     let connectors = builder.connectors(&approaches, &departures);
     let mut next_resource = connectors.len();
@@ -170,6 +182,7 @@ pub(crate) fn build(layout: &Layout, rng: &mut impl Rng) -> (RoadMap, Network) {
         })
         .collect();
     builder.junction_features();
+    builder.driveways();
     let conflicts = conflicts(layout, &mut builder.lanes, &connectors, &crosswalks);
     let network = Network {
         lanes: builder.lanes,
@@ -198,10 +211,11 @@ impl Builder<'_> {
             .collect()
     }
 
-    /// Points at `offset` along arm `arm` from arc length `from` outward, reversed if `inward`.
-    fn arm_line(&self, arm: usize, from: f64, offset: f64, inward: bool) -> Vec<Vec2> {
+    /// Points at `offset` along arm `arm` from arc length `from` out to `to`, reversed if
+    /// `inward`.
+    fn arm_line(&self, arm: usize, from: f64, to: f64, offset: f64, inward: bool) -> Vec<Vec2> {
         let a = &self.layout.arms[arm];
-        let mut points: Vec<Vec2> = a.stations(from).map(|s| a.point(s, offset)).collect();
+        let mut points: Vec<Vec2> = a.stations(from, to).map(|s| a.point(s, offset)).collect();
         if inward {
             points.reverse();
         }
@@ -236,45 +250,161 @@ impl Builder<'_> {
         self.lanes.len() - 1
     }
 
-    /// The lanes, lines and median of one arm; returns its approach and departure lanes.
-    fn arm(&mut self, arm: usize, approach_edge: i64, departure_edge: i64) -> (ArmLanes, ArmLanes) {
+    /// The kerbs, split as WOMD splits its road edges: per block one edge from the first
+    /// driveway on one arm round the corner to the first driveway on the next, then one per
+    /// stretch between driveways. Returns, per arm, the pieces along its left (approach) and
+    /// right kerbs. Edges run with the road on their left.
+    fn kerbs(&mut self) -> Vec<[Vec<Beside>; 2]> {
+        let layout = self.layout;
+        let arms = layout.arms.len();
+        let mut kerbs: Vec<[Vec<Beside>; 2]> = (0..arms).map(|_| Default::default()).collect();
+        let first_driveway = |arm: usize, side: usize| {
+            let a = &layout.arms[arm];
+            a.driveways[side].first().map_or(a.length, |d| d.0)
+        };
+        let kerb = |id, from, to| Beside {
+            id,
+            line_type: RoadLineType::Unknown,
+            from,
+            to,
+        };
+        for arm in 0..arms {
+            let next = (arm + 1) % arms;
+            let (left_end, right_end) = (first_driveway(arm, 0), first_driveway(next, 1));
+            let mut points =
+                self.arm_line(arm, CORNER_START, left_end, layout.half_width(arm), true);
+            points.extend(layout.corner(arm, 0.0, CORNER_START).into_iter().skip(1));
+            let out = self.arm_line(
+                next,
+                CORNER_START,
+                right_end,
+                -layout.half_width(next),
+                false,
+            );
+            points.extend(out.into_iter().skip(1));
+            let id = self.road_edge(RoadEdgeType::Boundary, &points);
+            kerbs[arm][0].push(kerb(id, STOP_LINE, left_end));
+            kerbs[next][1].push(kerb(id, STOP_LINE, right_end));
+        }
+        for (arm, a) in layout.arms.iter().enumerate() {
+            for (side, sign) in [(0, 1.0), (1, -1.0)] {
+                let driveways = &a.driveways[side];
+                for (k, &(_, from)) in driveways.iter().enumerate() {
+                    let to = driveways.get(k + 1).map_or(a.length, |d| d.0);
+                    let offset = sign * layout.half_width(arm);
+                    let points = self.arm_line(arm, from, to, offset, side == 0);
+                    let id = self.road_edge(RoadEdgeType::Boundary, &points);
+                    kerbs[arm][side].push(kerb(id, from, to));
+                }
+            }
+        }
+        kerbs
+    }
+
+    /// The median islands of arm `arm`, each one closed road edge round both of its kerbs,
+    /// rounded where it faces the junction or a gap; returns the stretches where their kerbs
+    /// run beside the lanes.
+    fn median_islands(&mut self, arm: usize) -> Vec<Beside> {
+        let a = &self.layout.arms[arm];
+        let radius = self.layout.road_of(arm).median / 2.0;
+        let mut tips = vec![STOP_LINE];
+        tips.extend(
+            a.median_breaks
+                .iter()
+                .flat_map(|&(start, end)| [start, end]),
+        );
+        tips.push(a.length);
+        tips.chunks(2)
+            .map(|island| {
+                let (near, far) = (island[0], island[1]);
+                let rounded_far = far < a.length;
+                // The straight kerbs between the caps, on the sample grid.
+                let from = on_grid(near + radius + SAMPLE_SPACING / 2.0);
+                let to = if rounded_far {
+                    on_grid(far - radius - SAMPLE_SPACING / 2.0)
+                } else {
+                    far
+                };
+                let mut points = self.arm_line(arm, from, to, radius, false);
+                points.extend(
+                    island_cap(a, to, radius, rounded_far, true)
+                        .into_iter()
+                        .skip(1),
+                );
+                points.extend(
+                    self.arm_line(arm, from, to, -radius, true)
+                        .into_iter()
+                        .skip(1),
+                );
+                points.extend(island_cap(a, from, radius, true, false).into_iter().skip(1));
+                Beside {
+                    id: self.road_edge(RoadEdgeType::Median, &points),
+                    line_type: RoadLineType::Unknown,
+                    from,
+                    to,
+                }
+            })
+            .collect()
+    }
+
+    /// The lanes, lines and median of one arm, given its kerbs; returns its approach and
+    /// departure lanes.
+    fn arm(&mut self, arm: usize, kerbs: [Vec<Beside>; 2]) -> (ArmLanes, ArmLanes) {
         let road = self.layout.road_of(arm).clone();
+        let a = &self.layout.arms[arm];
+        let (length, solid_from) = (a.length, a.solid_from);
+        let centre = if road.median > 0.0 {
+            self.median_islands(arm)
+        } else {
+            // One double yellow line serves both directions.
+            let line_type = RoadLineType::SolidDoubleYellow;
+            let points = self.arm_line(arm, STOP_LINE, length, 0.0, false);
+            vec![Beside {
+                id: self.road_line(line_type, &points),
+                line_type,
+                from: STOP_LINE,
+                to: length,
+            }]
+        };
         let mut sides: Vec<SideLines> = Vec::with_capacity(2);
-        for (sign, edge) in [(1.0, approach_edge), (-1.0, departure_edge)] {
+        for (sign, kerb) in [1.0, -1.0].into_iter().zip(kerbs) {
             let inward = sign > 0.0;
-            let centre = if road.median > 0.0 {
-                let points = self.arm_line(arm, STOP_LINE, sign * road.median / 2.0, inward);
-                (
-                    self.road_edge(RoadEdgeType::Median, &points),
-                    RoadLineType::Unknown,
-                )
-            } else if inward {
-                // One double yellow line serves both directions.
-                let points = self.arm_line(arm, STOP_LINE, 0.0, false);
-                (
-                    self.road_line(RoadLineType::SolidDoubleYellow, &points),
-                    RoadLineType::SolidDoubleYellow,
-                )
+            // Approach lines turn solid before the stop line, where lane changes are over.
+            let stretches = if inward {
+                vec![
+                    (solid_from, length, RoadLineType::BrokenSingleWhite),
+                    (STOP_LINE, solid_from, RoadLineType::SolidSingleWhite),
+                ]
             } else {
-                sides[0].centre
+                vec![(STOP_LINE, length, RoadLineType::BrokenSingleWhite)]
+            };
+            let line = |builder: &mut Self, (from, to, line_type), offset| {
+                let points = builder.arm_line(arm, from, to, offset, inward);
+                Beside {
+                    id: builder.road_line(line_type, &points),
+                    line_type,
+                    from,
+                    to,
+                }
             };
             let separators = (0..road.lanes_per_direction - 1)
                 .map(|j| {
-                    let points =
-                        self.arm_line(arm, STOP_LINE, sign * road.separator_offset(j), inward);
-                    self.road_line(RoadLineType::BrokenSingleWhite, &points)
+                    let offset = sign * road.separator_offset(j);
+                    (stretches.iter())
+                        .map(|&stretch| line(self, stretch, offset))
+                        .collect()
                 })
                 .collect();
             let bike_separator = road.bike_lane.map(|_| {
-                let offset = road.separator_offset(road.lanes_per_direction - 1);
-                let points = self.arm_line(arm, STOP_LINE, sign * offset, inward);
-                self.road_line(RoadLineType::SolidSingleWhite, &points)
+                let offset = sign * road.separator_offset(road.lanes_per_direction - 1);
+                let stretch = (STOP_LINE, length, RoadLineType::SolidSingleWhite);
+                line(self, stretch, offset)
             });
             sides.push(SideLines {
                 separators,
                 bike_separator,
-                centre,
-                edge,
+                centre: centre.clone(),
+                kerb,
             });
         }
         if self.layout.has_stop_line(arm) {
@@ -301,7 +431,33 @@ impl Builder<'_> {
             LaneRole::Departure { arm }
         };
         let a = &self.layout.arms[arm];
-        let last = a.stations(STOP_LINE).count() as i32 - 1;
+        let last = a.stations(STOP_LINE, a.length).count() as i32 - 1;
+        // Lane point i lies beside reference station STOP_LINE + i * SAMPLE_SPACING, counted
+        // from the map edge on approaches.
+        let index = |s: f64| {
+            let i = ((s - STOP_LINE) / SAMPLE_SPACING).round() as i32;
+            (if inward { last - i } else { i }).clamp(0, last)
+        };
+        let span = |from: f64, to: f64| {
+            let (i, j) = (index(from), index(to));
+            (i.min(j), i.max(j))
+        };
+        let boundaries = |stretches: &[Beside]| {
+            let mut segments: Vec<BoundarySegment> = stretches
+                .iter()
+                .map(|b| {
+                    let (start, end) = span(b.from, b.to);
+                    BoundarySegment {
+                        lane_start_index: start,
+                        lane_end_index: end,
+                        boundary_feature_id: b.id,
+                        boundary_type: b.line_type,
+                    }
+                })
+                .collect();
+            segments.sort_by_key(|b| b.lane_start_index);
+            segments
+        };
         // Bumps are only on straight arms, where lane and reference arc lengths agree.
         let bump_on_lane = |s_arm: f64| {
             if inward {
@@ -311,37 +467,33 @@ impl Builder<'_> {
             }
         };
         let bumps: Vec<f64> = a.speed_bump.map(bump_on_lane).into_iter().collect();
-        let boundary = |(id, boundary_type): (i64, RoadLineType)| BoundarySegment {
-            lane_start_index: 0,
-            lane_end_index: last,
-            boundary_feature_id: id,
-            boundary_type,
-        };
-        let ids: Vec<i64> = (0..road.lanes_per_direction).map(|_| self.id()).collect();
+        // Neighbours where the lines between them are broken.
+        let (first, end) = span(if inward { a.solid_from } else { STOP_LINE }, a.length);
         let neighbor = |id: i64| LaneNeighbor {
             feature_id: id,
-            self_start_index: 0,
-            self_end_index: last,
-            neighbor_start_index: 0,
-            neighbor_end_index: last,
+            self_start_index: first,
+            self_end_index: end,
+            neighbor_start_index: first,
+            neighbor_end_index: end,
         };
+        let ids: Vec<i64> = (0..road.lanes_per_direction).map(|_| self.id()).collect();
         let outer_line = lines
             .bike_separator
-            .map_or((lines.edge, RoadLineType::Unknown), |id| {
-                (id, RoadLineType::SolidSingleWhite)
-            });
+            .as_ref()
+            .map_or(&lines.kerb[..], std::slice::from_ref);
         let mut lanes = ArmLanes::default();
         for (j, &id) in ids.iter().enumerate() {
-            let points = self.arm_line(arm, STOP_LINE, sign * road.lane_offset(j), inward);
+            let points =
+                self.arm_line(arm, STOP_LINE, a.length, sign * road.lane_offset(j), inward);
             let left = if j == 0 {
-                lines.centre
+                &lines.centre
             } else {
-                (lines.separators[j - 1], RoadLineType::BrokenSingleWhite)
+                &lines.separators[j - 1]
             };
             let right = if j + 1 == ids.len() {
                 outer_line
             } else {
-                (lines.separators[j], RoadLineType::BrokenSingleWhite)
+                &lines.separators[j]
             };
             let mut lane = lane_feature(
                 id,
@@ -355,24 +507,24 @@ impl Builder<'_> {
                 .into_iter()
                 .collect();
             lane.right_neighbors = ids.get(j + 1).map(|&k| neighbor(k)).into_iter().collect();
-            lane.left_boundaries = vec![boundary(left)];
-            lane.right_boundaries = vec![boundary(right)];
+            lane.left_boundaries = boundaries(left);
+            lane.right_boundaries = boundaries(right);
             lanes.car.push(self.add_lane(
                 lane,
                 sim_lane(role, false, &points, road.speed_limit(), bumps.clone()),
             ));
         }
-        if let (Some(offset), Some(separator)) = (road.bike_lane_offset(), lines.bike_separator) {
+        if let (Some(offset), Some(separator)) = (road.bike_lane_offset(), &lines.bike_separator) {
             let id = self.id();
-            let points = self.arm_line(arm, STOP_LINE, sign * offset, inward);
+            let points = self.arm_line(arm, STOP_LINE, a.length, sign * offset, inward);
             let mut lane = lane_feature(
                 id,
                 LaneType::BikeLane,
                 road.speed_limit_mph,
                 self.map_points(&points),
             );
-            lane.left_boundaries = vec![boundary((separator, RoadLineType::SolidSingleWhite))];
-            lane.right_boundaries = vec![boundary((lines.edge, RoadLineType::Unknown))];
+            lane.left_boundaries = boundaries(std::slice::from_ref(separator));
+            lane.right_boundaries = boundaries(&lines.kerb);
             lanes.bike = Some(self.add_lane(
                 lane,
                 sim_lane(role, true, &points, road.speed_limit(), bumps),
@@ -381,28 +533,25 @@ impl Builder<'_> {
         lanes
     }
 
-    /// The road edge of the block between arm `arm` and the next: in along the left kerb of
-    /// `arm`, round the corner, out along the right kerb of the next arm.
-    fn block_edge(&mut self, arm: usize, id: i64) {
-        let next = (arm + 1) % self.layout.arms.len();
-        let mut points = self.arm_line(arm, CORNER_START, self.layout.half_width(arm), true);
-        points.extend(
-            self.layout
-                .corner(arm, 0.0, CORNER_START)
-                .into_iter()
-                .skip(1),
-        );
-        points.extend(
-            self.arm_line(next, CORNER_START, -self.layout.half_width(next), false)
-                .into_iter()
-                .skip(1),
-        );
-        let polyline = self.map_points(&points);
-        self.map.road_edges.push(RoadEdge {
-            id,
-            edge_type: RoadEdgeType::Boundary,
-            polyline,
-        });
+    /// A driveway where each kerb opening is, reaching across the sidewalk.
+    fn driveways(&mut self) {
+        for (k, arm) in self.layout.arms.iter().enumerate() {
+            let kerb = self.layout.half_width(k);
+            for (driveways, sign) in arm.driveways.iter().zip([1.0, -1.0]) {
+                for &(from, to) in driveways {
+                    let corners = [
+                        (from, kerb),
+                        (to, kerb),
+                        (to, kerb + DRIVEWAY_DEPTH),
+                        (from, kerb + DRIVEWAY_DEPTH),
+                    ]
+                    .map(|(s, offset)| arm.point(s, sign * offset));
+                    let polygon = self.map_points(&corners);
+                    let id = self.id();
+                    self.map.driveways.push(MapPolygon { id, polygon });
+                }
+            }
+        }
     }
 
     /// Crosswalks, speed bumps and stop signs. As in WOMD, a stop sign lists the lanes that
@@ -594,6 +743,28 @@ fn sim_lane(
         siblings: Vec::new(),
         clear_after: 0.0,
     }
+}
+
+/// Points round the end of a median island whose kerbs run `radius` either side of arm `a`'s
+/// reference line and stop at arc length `s`: from the kerb on the left of the outward
+/// direction to the right one if `outward` (the far end), the other way round at the near end;
+/// a semicircle bulging beyond `s` where `rounded`, else a straight cut.
+fn island_cap(a: &Arm, s: f64, radius: f64, rounded: bool, outward: bool) -> Vec<Vec2> {
+    let way = if outward { 1.0 } else { -1.0 };
+    if !rounded {
+        return sample_segment(
+            a.point(s, way * radius),
+            a.point(s, -way * radius),
+            SAMPLE_SPACING,
+        );
+    }
+    let steps = ((std::f64::consts::PI * radius / SAMPLE_SPACING).ceil() as usize).max(2);
+    (0..=steps)
+        .map(|i| {
+            let angle = std::f64::consts::PI * i as f64 / steps as f64;
+            a.point(s + way * radius * angle.sin(), way * radius * angle.cos())
+        })
+        .collect()
 }
 
 /// Conflict lists of every resource; also fills in the connectors' siblings and where they
