@@ -219,6 +219,26 @@ impl Path {
         }
     }
 
+    /// Where arc length `s` falls as a fractional vertex index, clamped to the path. Lanes
+    /// sampled at the same stations of one arm share vertex indices, so this maps a position on
+    /// one to the position beside it on another.
+    pub fn vertex_index(&self, s: f64) -> f64 {
+        let last = self.points.len() - 1;
+        let segment = self.cumulative.partition_point(|&c| c <= s).clamp(1, last) - 1;
+        let span = self.cumulative[segment + 1] - self.cumulative[segment];
+        segment as f64 + ((s - self.cumulative[segment]) / span).clamp(0.0, 1.0)
+    }
+
+    /// The arc length at fractional vertex index `index` (the inverse of
+    /// [`Path::vertex_index`]), clamped to the path.
+    pub fn arc_length_at_index(&self, index: f64) -> f64 {
+        let last = self.points.len() - 1;
+        let index = index.clamp(0.0, last as f64);
+        let segment = (index.floor() as usize).min(last - 1);
+        let f = index - segment as f64;
+        self.cumulative[segment] + (self.cumulative[segment + 1] - self.cumulative[segment]) * f
+    }
+
     /// The largest curvature over the path, from the turn at each vertex over the mean length of
     /// its two segments.
     pub fn max_curvature(&self) -> f64 {
@@ -305,6 +325,14 @@ pub(crate) fn connect(
         to,
         spacing,
     )
+}
+
+/// The quintic ease from 0 at `t` = 0 to 1 at `t` = 1 (clamped) whose first and second
+/// derivatives vanish at both ends: a lateral move along it starts and ends without a jerk in
+/// heading or curvature.
+pub(crate) fn smootherstep(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * t * (t * (6.0 * t - 15.0) + 10.0)
 }
 
 /// Equally spaced points at most `spacing` apart from `a` to `b`, both included.
@@ -405,6 +433,24 @@ mod tests {
         assert!((beyond.position.x - 10.0).abs() < 1e-9 && (beyond.position.y - 13.0).abs() < 1e-9);
         let before = path.pose_at(-2.0);
         assert!((before.position.x + 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn vertex_indices_map_arc_lengths_both_ways() {
+        let path = Path::new(&[
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(3.0, 0.0),
+        ]);
+        assert!((path.vertex_index(0.5) - 0.5).abs() < 1e-12);
+        assert!((path.vertex_index(2.0) - 1.5).abs() < 1e-12);
+        assert_eq!(path.vertex_index(-1.0), 0.0);
+        assert_eq!(path.vertex_index(9.0), 2.0);
+        for s in [0.0, 0.3, 1.0, 2.7, 3.0] {
+            assert!((path.arc_length_at_index(path.vertex_index(s)) - s).abs() < 1e-12);
+        }
+        assert!((smootherstep(0.5) - 0.5).abs() < 1e-12);
+        assert_eq!((smootherstep(-1.0), smootherstep(2.0)), (0.0, 1.0));
     }
 
     #[test]

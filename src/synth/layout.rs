@@ -225,7 +225,7 @@ impl Layout {
         let minor_lanes = pick_weighted(rng, &[(1, 0.6), (2, 0.4)]);
         let roads = vec![
             // Arterials have fewer driveways than side streets.
-            random_road(rng, major_lanes, 0.4, 30.0..=45.0, 22.0..55.0),
+            random_road(rng, major_lanes, 0.4, 30.0..=45.0, 16.0..40.0),
             random_road(rng, minor_lanes, 0.25, 25.0..=35.0, 12.0..30.0),
         ];
         let base = rng.random_range(0.0..TAU);
@@ -318,7 +318,7 @@ impl Layout {
             roads,
             arms,
             control,
-            u_turns: rng.random_bool(0.5),
+            u_turns: rng.random_bool(0.8),
         };
         // Real maps are in a global frame far from the origin.
         let centre = Vec2::new(

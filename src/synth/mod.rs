@@ -23,8 +23,11 @@
 //! (all-way, or the minor road of a T only), listed like WOMD on the lanes leaving the line.
 //!
 //! Agents move at 10 Hz after a 3 s warm-up. Vehicles (some trucks and buses) and cyclists
-//! follow lane centre lines on a randomly chosen route through the junction, with IDM
-//! car-following, lower speeds in turns and over bumps, and bounded acceleration and jerk. At
+//! follow lane centre lines on a randomly chosen route through the junction (a few percent
+//! U-turns), with IDM car-following, lower speeds in turns and over bumps, and bounded
+//! acceleration and jerk. On multi-lane roads they change lanes where the lines are broken: to
+//! reach the lane their movement needs, to the lane they prefer after the junction, or to pass
+//! a slower leader, into gaps that ask no one to brake hard, easing across over 3-6 s. At
 //! the stop line they need a reservation for their connector: given on green (or yellow too
 //! close to stop), after a halt at a stop sign, or on a priority road, and only while no user of
 //! a conflicting connector or crosswalk half is still in the way; without one they brake along
@@ -34,8 +37,9 @@
 //! (with the parallel green where there are lights), waiting at the kerb or in the middle for
 //! each half of the crosswalk. Some agents enter at the map edge or leave it during the 9.1 s,
 //! and a few tracks are blanked for short spells as occlusion would. Velocities are the
-//! simulated speed along the heading, which is the path tangent; positions integrate them by
-//! the trapezoid rule. The tracks to predict favour agents that turn, then ones that move.
+//! simulated speed along the heading, which is the tangent of the path driven (lane changes
+//! included); positions integrate the speed by the trapezoid rule. The tracks to predict favour
+//! agents that turn, then ones that move.
 //!
 //! Everything random comes from one ChaCha8 stream per (seed, index), so a scenario depends on
 //! nothing else and a dataset is byte-identical for the same configuration.

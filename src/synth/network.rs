@@ -34,6 +34,8 @@ const SIBLING_PARTING: f64 = 2.0;
 /// A U-turn needs at least this much between the inner approach lane and the outer departure
 /// lane (a turning radius of about 3.3 m).
 const MIN_U_TURN_CHORD: f64 = 6.5;
+/// Lane changes on departure lanes begin at least this far from the junction, m.
+const DEPARTURE_CHANGES_FROM: f64 = 20.0;
 /// How far driveways reach beyond the kerb, across the sidewalk, m.
 const DRIVEWAY_DEPTH: f64 = 5.0;
 
@@ -78,6 +80,14 @@ pub(crate) struct SimLane {
     /// For connectors: the arc length after which the centre line is clear of every conflicting
     /// connector and crosswalk half, so a driver whose rear is past it no longer blocks them.
     pub clear_after: f64,
+    /// The lanes leading into this one.
+    pub entries: Vec<usize>,
+    /// The same-direction lanes to the left and right, where the line between is broken.
+    pub left: Option<usize>,
+    pub right: Option<usize>,
+    /// Arc lengths between which a lane change onto this lane may run (empty without
+    /// neighbours).
+    pub change_window: (f64, f64),
 }
 
 impl SimLane {
@@ -111,6 +121,13 @@ pub(crate) struct Network {
 }
 
 impl Network {
+    /// The arc length on lane `to` beside arc length `s` on lane `from`, where the two run side
+    /// by side on one arm (they share the arm's stations, hence vertex indices).
+    pub fn beside(&self, from: usize, s: f64, to: usize) -> f64 {
+        let index = self.lanes[from].path.vertex_index(s);
+        self.lanes[to].path.arc_length_at_index(index)
+    }
+
     /// For a driver that has covered `route` (the last entry its current lane) up to arc length
     /// `s` on its current lane: the connector it is on or has just left, and how far along that
     /// connector it is (beyond its length once on the next lane).
@@ -514,6 +531,20 @@ impl Builder<'_> {
                 sim_lane(role, false, &points, road.speed_limit(), bumps.clone()),
             ));
         }
+        // Drivers change lanes over the broken lines, on departures once clear of the junction.
+        let opening = if inward { 0.0 } else { DEPARTURE_CHANGES_FROM };
+        for (j, &lane) in lanes.car.iter().enumerate() {
+            let sim = &mut self.lanes[lane];
+            sim.left = j.checked_sub(1).map(|k| lanes.car[k]);
+            sim.right = lanes.car.get(j + 1).copied();
+            if sim.left.is_some() || sim.right.is_some() {
+                let (from, to) = (
+                    sim.path.arc_length_at_index(f64::from(first)),
+                    sim.path.arc_length_at_index(f64::from(end)),
+                );
+                sim.change_window = (from.max(opening), to);
+            }
+        }
         if let (Some(offset), Some(separator)) = (road.bike_lane_offset(), &lines.bike_separator) {
             let id = self.id();
             let points = self.arm_line(arm, STOP_LINE, a.length, sign * offset, inward);
@@ -692,6 +723,8 @@ impl Builder<'_> {
         self.map.lanes[entry].exit_lanes.push(id);
         self.map.lanes[exit].entry_lanes.push(id);
         self.lanes[entry].exits.push(index);
+        self.lanes[exit].entries.push(index);
+        self.lanes[index].entries.push(entry);
         index
     }
 }
@@ -742,6 +775,10 @@ fn sim_lane(
         bumps,
         siblings: Vec::new(),
         clear_after: 0.0,
+        entries: Vec::new(),
+        left: None,
+        right: None,
+        change_window: (0.0, 0.0),
     }
 }
 

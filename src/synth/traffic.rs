@@ -10,8 +10,15 @@
 //! to rest at a stop sign for a second; always on a priority road). A driver without one follows
 //! its comfortable braking curve to a halt at the line. Acceleration is clamped to physical
 //! bounds and its rate of change limited.
+//!
+//! On multi-lane roads drivers change lanes where the lines between lanes are broken: to reach
+//! the lane their movement through the junction starts from (some are placed in another lane
+//! of their approach), or to overtake a slower leader when the next lane lets them go faster
+//! and offers the same movement. A change needs gaps in the new lane that ask neither the
+//! driver nor its new follower to brake hard; it then moves across along a smooth S over 3-6 s,
+//! following leaders in both lanes and counting as a leader in both until nearly across.
 
-use super::geometry::boxes_overlap;
+use super::geometry::{Pose, Vec2, boxes_overlap, smootherstep};
 use super::layout::{Control, Layout};
 use super::network::{LaneRole, Maneuver, Network, SimLane};
 use super::sim::{Body, DT, History, Holder, Kind, Reservations, Sample, Step, integrate};
@@ -48,6 +55,41 @@ const SAFE_DECELERATION: f64 = 3.0;
 /// Drivers ask for their reservation within braking distance at this rate, plus a margin.
 const COMMIT_DECELERATION: f64 = 2.5;
 const COMMIT_MARGIN: f64 = 8.0;
+/// How long a lane change takes at the speed it starts at, s, and the least distance it
+/// covers, m.
+const CHANGE_DURATION: std::ops::Range<f64> = 3.0..6.0;
+const MIN_CHANGE_LENGTH: f64 = 12.0;
+/// Drivers slower than this stay in their lane, m/s.
+const MIN_CHANGE_SPEED: f64 = 3.0;
+/// Drivers reconsider their lane every this many steps.
+const CHANGE_DECISION_STEPS: usize = 5;
+/// Gap acceptance: the hardest braking a lane change may ask of the driver or its new
+/// follower, m/s^2 (to overtake, and to reach the lane a movement needs), and the least
+/// bumper-to-bumper gap either side, m.
+const SAFE_CHANGE_DECELERATION: f64 = 2.0;
+const NEEDED_CHANGE_DECELERATION: f64 = 3.0;
+const MIN_CHANGE_GAP: f64 = 3.0;
+/// A driver that needs another lane but finds no gap slows to this share of its desired speed,
+/// so that one opens beside it.
+const GAP_SEEKING_SPEED_SHARE: f64 = 0.6;
+/// A changing driver counts as in the lane it leaves until this far through the move: its box
+/// is clear of that lane's traffic only near the end.
+const LEAVING_UNTIL: f64 = 0.9;
+/// Drivers overtake a leader closer than this (m) and slower than this share of their desired
+/// speed, where the other lane gains them at least this acceleration (m/s^2).
+const OVERTAKE_GAP: f64 = 45.0;
+const OVERTAKE_SPEED_SHARE: f64 = 0.85;
+const OVERTAKE_GAIN: f64 = 0.2;
+/// Share of vehicles (and of cyclists riding in car lanes) placed on a multi-lane approach
+/// that choose a movement from another of its lanes.
+const WISH_CHANCE: f64 = 0.6;
+const CYCLIST_WISH_CHANCE: f64 = 0.25;
+/// Share of vehicles on multi-lane departures that prefer another lane.
+const DEPARTURE_WISH_CHANCE: f64 = 0.4;
+/// Drivers do not start a lane change this close before a speed bump, m.
+const NO_CHANGE_BEFORE_BUMP: f64 = 60.0;
+/// Followers further behind than this do not matter to a lane change, m.
+const FOLLOWER_RANGE: f64 = 60.0;
 
 #[derive(Debug, Clone, Copy)]
 struct DriverParams {
@@ -59,6 +101,34 @@ struct DriverParams {
     comfortable_deceleration: f64,
     time_headway: f64,
     jam_gap: f64,
+    /// Whether the driver changes lanes to pass slower traffic.
+    overtakes: bool,
+}
+
+/// A lane change under way: the driver is on its new lane, displaced sideways by `offset`
+/// (towards the lane `from` it left) at arc length `start`, easing to none at
+/// `start + length`.
+#[derive(Debug, Clone, Copy)]
+struct LaneChange {
+    from: usize,
+    offset: f64,
+    start: f64,
+    length: f64,
+}
+
+impl LaneChange {
+    /// How far across the driver is at arc length `s`, from 0 to 1.
+    fn progress(&self, s: f64) -> f64 {
+        smootherstep((s - self.start) / self.length)
+    }
+}
+
+/// The lane a driver's chosen movement starts from, and its route from there, while it is
+/// still in another lane of the approach.
+#[derive(Debug, Clone)]
+struct Wish {
+    lane: usize,
+    route: Vec<usize>,
 }
 
 #[derive(Debug, Clone)]
@@ -76,6 +146,10 @@ struct Driver {
     holding: Option<usize>,
     /// When it came to rest at the stop sign of its current approach.
     stopped_at: Option<Step>,
+    change: Option<LaneChange>,
+    wish: Option<Wish>,
+    /// Whether it found no gap for the lane its wish needs at its last try.
+    seeking_gap: bool,
     active: bool,
     history: History,
 }
@@ -85,7 +159,7 @@ impl Driver {
         kind: Kind,
         body: Body,
         params: DriverParams,
-        route: Vec<usize>,
+        (route, wish): (Vec<usize>, Option<Wish>),
         s: f64,
         is_sdc: bool,
     ) -> Self {
@@ -100,6 +174,9 @@ impl Driver {
             a: 0.0,
             holding: None,
             stopped_at: None,
+            change: None,
+            wish,
+            seeking_gap: false,
             active: true,
             history: History::new(kind, body, is_sdc),
         }
@@ -134,8 +211,38 @@ impl Driver {
         ((2.0 * self.params.comfortable_deceleration * distance.max(0.0)).sqrt() - self.v) / DT
     }
 
+    /// Where the driver is and which way it faces: the tangent of the path it follows, lane
+    /// changes included; also how much longer that path is than the lane, per metre of lane.
+    fn pose(&self, network: &Network) -> (Pose, f64) {
+        let path = &network.lanes[self.lane()].path;
+        let Some(change) = self.change else {
+            return (path.pose_at(self.s), 1.0);
+        };
+        let at = |s: f64| {
+            let pose = path.pose_at(s);
+            let aside = change.offset * (1.0 - change.progress(s));
+            pose.position + Vec2::from_angle(pose.heading).left() * aside
+        };
+        const HALF_CHORD: f64 = 0.25;
+        let tangent = at(self.s + HALF_CHORD) - at(self.s - HALF_CHORD);
+        let pose = Pose {
+            position: at(self.s),
+            heading: tangent.angle(),
+        };
+        (pose, tangent.norm() / (2.0 * HALF_CHORD))
+    }
+
+    /// The lane a changing driver is still partly in, and its arc length there.
+    fn leaving(&self, network: &Network) -> Option<(usize, f64)> {
+        let change = self.change.filter(|c| c.progress(self.s) < LEAVING_UNTIL)?;
+        Some((
+            change.from,
+            network.beside(self.lane(), self.s, change.from),
+        ))
+    }
+
     fn state(&self, network: &Network, inflate_length: f64, inflate_width: f64) -> ObjectState {
-        let pose = network.lanes[self.lane()].path.pose_at(self.s);
+        let (pose, _) = self.pose(network);
         ObjectState {
             x: pose.position.x,
             y: pose.position.y,
@@ -216,9 +323,9 @@ impl<'a> Traffic<'a> {
         };
         let s = self.network.lanes[lane].path.length() - rng.random_range(45.0..85.0);
         let (_, params) = vehicle(rng);
-        let route = random_route(self.network, lane, rng);
+        let routes = self.routes(Kind::Vehicle, lane, s, rng);
         self.drivers
-            .push(Driver::new(Kind::Vehicle, body, params, route, s, true));
+            .push(Driver::new(Kind::Vehicle, body, params, routes, s, true));
     }
 
     /// A cyclist on a bike lane (mostly, where there are any) or the outer lane of a road.
@@ -303,14 +410,8 @@ impl<'a> Traffic<'a> {
         s: f64,
         rng: &mut impl Rng,
     ) -> bool {
-        let candidate = Driver::new(
-            kind,
-            body,
-            params,
-            random_route(self.network, lane, rng),
-            s,
-            false,
-        );
+        let routes = self.routes(kind, lane, s, rng);
+        let candidate = Driver::new(kind, body, params, routes, s, false);
         let padded = candidate.state(self.network, 6.0, 0.6);
         let placed = self.drivers.len() < self.max_drivers
             && self
@@ -342,17 +443,111 @@ impl<'a> Traffic<'a> {
         }
     }
 
+    /// A route from `lane`, where the driver is at arc length `s`, and maybe a wish for
+    /// another lane (see [`Traffic::wish`]).
+    fn routes(
+        &self,
+        kind: Kind,
+        lane: usize,
+        s: f64,
+        rng: &mut impl Rng,
+    ) -> (Vec<usize>, Option<Wish>) {
+        let route = random_route(self.network, lane, rng);
+        (route, self.wish(kind, lane, s, rng))
+    }
+
+    /// For some drivers on multi-lane roads, the wish to be in another lane of the same side:
+    /// on approaches for a movement that starts from there (a turn from the other side; the
+    /// route from their own lane is what they do if they cannot change in time), on departures
+    /// as a preference.
+    fn wish(&self, kind: Kind, lane: usize, s: f64, rng: &mut impl Rng) -> Option<Wish> {
+        let net = self.network;
+        let sim = &net.lanes[lane];
+        let (side, chance) = match (sim.role, kind) {
+            (LaneRole::Approach { arm }, Kind::Vehicle) => (&net.approaches[arm], WISH_CHANCE),
+            (LaneRole::Approach { arm }, _) => (&net.approaches[arm], CYCLIST_WISH_CHANCE),
+            (LaneRole::Departure { arm }, Kind::Vehicle) => {
+                (&net.departures[arm], DEPARTURE_WISH_CHANCE)
+            }
+            _ => return None,
+        };
+        let others: Vec<usize> = (side.car.iter().copied())
+            .filter(|&other| other != lane)
+            .collect();
+        if sim.bike
+            || others.is_empty()
+            || s + MIN_CHANGE_LENGTH > sim.change_window.1
+            || !rng.random_bool(chance)
+        {
+            return None;
+        }
+        let other = others[rng.random_range(0..others.len())];
+        let route = random_route(net, other, rng);
+        let approach = matches!(sim.role, LaneRole::Approach { .. });
+        if approach && same_movement(net, lane, &route).is_some() {
+            return None;
+        }
+        Some(Wish { lane: other, route })
+    }
+
     fn rebuild_occupancy(&mut self) {
         for lane in &mut self.occupancy {
             lane.clear();
         }
         for (i, d) in self.drivers.iter().enumerate().filter(|(_, d)| d.active) {
             self.occupancy[d.lane()].push((d.s, i));
+            if let Some((lane, s)) = d.leaving(self.network) {
+                self.occupancy[lane].push((s, i));
+            }
         }
     }
 
-    /// Gap to and speed of the nearest driver ahead along driver `i`'s route.
+    /// Gap to and speed of the nearest driver ahead of driver `i`: along its route, and while
+    /// it changes lanes also in the lane it leaves.
     fn leader(&self, i: usize) -> Option<(f64, f64)> {
+        let me = &self.drivers[i];
+        let on_route = self.route_leader(i);
+        let Some((lane, s)) = me.leaving(self.network) else {
+            return on_route;
+        };
+        let beside = self.nearest_ahead(lane, s, i).map(|(ahead, j)| {
+            let other = &self.drivers[j];
+            (ahead - (me.body.length + other.body.length) / 2.0, other.v)
+        });
+        on_route
+            .into_iter()
+            .chain(beside)
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
+    /// The nearest driver other than `i` ahead of arc length `s` on `lane` alone: how far
+    /// ahead, and who.
+    fn nearest_ahead(&self, lane: usize, s: f64, i: usize) -> Option<(f64, usize)> {
+        (self.occupancy[lane].iter())
+            .filter(|&&(other, j)| j != i && other > s)
+            .map(|&(other, j)| (other - s, j))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
+    /// The nearest driver other than `i` behind arc length `s` on `lane` or on a lane leading
+    /// into it: how far behind, and who.
+    fn nearest_behind(&self, lane: usize, s: f64, i: usize) -> Option<(f64, usize)> {
+        let behind_on = |lane: usize, extra: f64| {
+            (self.occupancy[lane].iter())
+                .filter(move |&&(other, j)| j != i && other + extra <= s)
+                .map(move |&(other, j)| (s - other - extra, j))
+        };
+        let entries = self.network.lanes[lane]
+            .entries
+            .iter()
+            .flat_map(|&entry| behind_on(entry, -self.network.lanes[entry].path.length()));
+        behind_on(lane, 0.0)
+            .chain(entries)
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
+    /// Gap to and speed of the nearest driver ahead along driver `i`'s route.
+    fn route_leader(&self, i: usize) -> Option<(f64, f64)> {
         let me = &self.drivers[i];
         let mut base = -me.s;
         for (k, &lane) in me.route[me.leg..].iter().enumerate() {
@@ -501,7 +696,10 @@ impl<'a> Traffic<'a> {
         let (cap, bound) = self.slow_sections(i);
         let stop_line = self.junction(i, step, reservations);
         let me = &self.drivers[i];
-        let v0 = me.desired_speed(&self.network.lanes[me.lane()]).min(cap);
+        let mut v0 = me.desired_speed(&self.network.lanes[me.lane()]).min(cap);
+        if me.seeking_gap {
+            v0 *= GAP_SEEKING_SPEED_SHARE;
+        }
         let mut a = me.idm(v0, leader).min(bound);
         if let Some(to_line) = stop_line {
             a = a.min(me.stop_within(to_line - STOP_LINE_STANDOFF));
@@ -513,6 +711,163 @@ impl<'a> Traffic<'a> {
         a
     }
 
+    /// Starts a lane change for driver `i` if it wants one and the gaps allow: towards the
+    /// lane its movement needs, or to pass a slower leader.
+    fn consider_lane_change(&mut self, i: usize, step: Step, rng: &mut impl Rng) {
+        let net = self.network;
+        if (step.0 + i) % CHANGE_DECISION_STEPS != 0 {
+            return;
+        }
+        self.drivers[i].seeking_gap = false;
+        let me = &self.drivers[i];
+        let lane = me.lane();
+        let sim = &net.lanes[lane];
+        // Not while braking, nor over a speed bump: the move is planned for a steady speed.
+        let bump_near = (sim.bumps.iter())
+            .any(|&b| (-me.body.length..NO_CHANGE_BEFORE_BUMP).contains(&(b - me.s)));
+        if me.change.is_some()
+            || me.holding.is_some()
+            || me.v < MIN_CHANGE_SPEED
+            || me.a < -BRAKE_ONSET
+            || bump_near
+        {
+            return;
+        }
+        if let Some(wish) = &me.wish {
+            if wish.lane == lane {
+                self.drivers[i].wish = None;
+                return;
+            }
+            let toward = if is_left_of(net, wish.lane, lane) {
+                sim.left
+            } else {
+                sim.right
+            };
+            let Some(target) = toward else {
+                self.drivers[i].wish = None;
+                return;
+            };
+            let s = net.beside(lane, me.s, target);
+            if s + shortest_change(me.v) > net.lanes[target].change_window.1 {
+                // Too late: it makes the movement its own lane offers instead.
+                self.drivers[i].wish = None;
+                return;
+            }
+            let route = if target == wish.lane {
+                wish.route.clone()
+            } else {
+                same_movement(net, target, &me.route[me.leg..])
+                    .unwrap_or_else(|| random_route(net, target, rng))
+            };
+            if self
+                .change_acceleration(i, target, s, NEEDED_CHANGE_DECELERATION)
+                .is_some()
+            {
+                self.start_lane_change(i, target, route, rng);
+            } else {
+                self.drivers[i].seeking_gap = true;
+            }
+            return;
+        }
+        if !me.params.overtakes {
+            return;
+        }
+        let desired = me.desired_speed(sim);
+        let Some((gap, leader_speed)) = self.leader(i) else {
+            return;
+        };
+        if gap > OVERTAKE_GAP || leader_speed > OVERTAKE_SPEED_SHARE * desired {
+            return;
+        }
+        let staying = me.idm(desired, Some((gap, leader_speed)));
+        let best = [sim.left, sim.right]
+            .into_iter()
+            .flatten()
+            .filter_map(|target| {
+                let s = net.beside(lane, me.s, target);
+                let window = net.lanes[target].change_window;
+                if s < window.0 || s + shortest_change(me.v) > window.1 {
+                    return None;
+                }
+                let route = same_movement(net, target, &me.route[me.leg..])?;
+                let gain =
+                    self.change_acceleration(i, target, s, SAFE_CHANGE_DECELERATION)? - staying;
+                (gain > OVERTAKE_GAIN).then_some((gain, target, route))
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((_, target, route)) = best {
+            self.start_lane_change(i, target, route, rng);
+        }
+    }
+
+    /// Gap acceptance for driver `i` moving into `lane` beside arc length `s` there: enough
+    /// room either side, and neither the driver nor its new follower would have to brake
+    /// harder than `safe`. Returns the driver's acceleration behind its new leader.
+    fn change_acceleration(&self, i: usize, lane: usize, s: f64, safe: f64) -> Option<f64> {
+        let me = &self.drivers[i];
+        let net = self.network;
+        let leader = self.nearest_ahead(lane, s, i).map(|(ahead, j)| {
+            let other = &self.drivers[j];
+            (ahead - (me.body.length + other.body.length) / 2.0, other.v)
+        });
+        if leader.is_some_and(|(gap, _)| gap < MIN_CHANGE_GAP) {
+            return None;
+        }
+        let mine = me.idm(me.desired_speed(&net.lanes[lane]), leader);
+        if mine < -safe {
+            return None;
+        }
+        if let Some((behind, j)) = self
+            .nearest_behind(lane, s, i)
+            .filter(|&(behind, _)| behind < FOLLOWER_RANGE)
+        {
+            let follower = &self.drivers[j];
+            let gap = behind - (me.body.length + follower.body.length) / 2.0;
+            let v0 = follower.desired_speed(&net.lanes[follower.lane()]);
+            if gap < MIN_CHANGE_GAP || follower.idm(v0, Some((gap, me.v))) < -safe {
+                return None;
+            }
+        }
+        Some(mine)
+    }
+
+    /// Moves driver `i` onto `target` (beside its lane) with `route` from there; it starts
+    /// where it is and eases across over 3-6 s.
+    fn start_lane_change(
+        &mut self,
+        i: usize,
+        target: usize,
+        route: Vec<usize>,
+        rng: &mut impl Rng,
+    ) {
+        let net = self.network;
+        let d = &mut self.drivers[i];
+        let from = d.lane();
+        let s = net.beside(from, d.s, target);
+        let room = net.lanes[target].change_window.1 - s;
+        // The distance it covers over the move at its present acceleration, up to its
+        // desired speed.
+        let duration = rng.random_range(CHANGE_DURATION);
+        let end_speed = (d.v + d.a * duration).clamp(0.0, d.desired_speed(&net.lanes[target]));
+        let length = ((d.v + end_speed) / 2.0 * duration)
+            .max(MIN_CHANGE_LENGTH)
+            .min(room);
+        let here = net.lanes[from].path.pose_at(d.s).position;
+        let there = net.lanes[target].path.pose_at(s);
+        let offset = (here - there.position).dot(Vec2::from_angle(there.heading).left());
+        d.change = Some(LaneChange {
+            from,
+            offset,
+            start: s,
+            length,
+        });
+        if d.wish.as_ref().is_some_and(|w| w.lane == target) {
+            d.wish = None;
+        }
+        (d.route, d.leg, d.s, d.stopped_at) = (route, 0, s, None);
+        self.occupancy[target].push((s, i));
+    }
+
     pub fn step(&mut self, step: Step, reservations: &mut Reservations, rng: &mut impl Rng) {
         self.rebuild_occupancy();
         for i in 0..self.drivers.len() {
@@ -520,12 +875,14 @@ impl<'a> Traffic<'a> {
                 continue;
             }
             // Drivers decide in turn on the same snapshot of positions and speeds, then all move.
+            self.consider_lane_change(i, step, rng);
             let wanted = self.desired_acceleration(i, step, reservations);
             let d = &mut self.drivers[i];
             d.a = wanted
                 .clamp(d.a - BRAKE_ONSET_PER_STEP, d.a + EASE_PER_STEP)
                 .clamp(-MAX_DECELERATION, d.params.max_acceleration);
         }
+        let mut departing = Vec::new();
         for (i, d) in self
             .drivers
             .iter_mut()
@@ -534,12 +891,22 @@ impl<'a> Traffic<'a> {
         {
             let (s, v, a) = integrate(d.s, d.v, d.a);
             (d.s, d.v, d.a) = (s, v, a);
+            if d.change.is_some_and(|c| d.s >= c.start + c.length) {
+                d.change = None;
+            }
             while d.leg + 1 < d.route.len()
                 && d.s > self.network.lanes[d.route[d.leg]].path.length()
             {
                 d.s -= self.network.lanes[d.route[d.leg]].path.length();
                 d.leg += 1;
                 d.stopped_at = None;
+                d.change = None;
+                if matches!(
+                    self.network.lanes[d.route[d.leg]].role,
+                    LaneRole::Departure { .. }
+                ) {
+                    departing.push(i);
+                }
             }
             if let Some(held) = d.holding
                 && let Some((connector, progress)) =
@@ -557,6 +924,10 @@ impl<'a> Traffic<'a> {
             if d.leg + 1 == d.route.len() && d.s > lane.path.length() && !d.is_sdc {
                 d.active = false;
             }
+        }
+        for i in departing {
+            let d = &self.drivers[i];
+            self.drivers[i].wish = self.wish(d.history.kind, d.lane(), d.s, rng);
         }
         self.enter(rng);
     }
@@ -599,8 +970,11 @@ impl<'a> Traffic<'a> {
 
     pub fn record(&mut self, index: usize) {
         for d in self.drivers.iter_mut().filter(|d| d.active) {
-            let pose = self.network.lanes[d.route[d.leg]].path.pose_at(d.s);
-            d.history.samples[index] = Some(Sample { pose, speed: d.v });
+            let (pose, stretch) = d.pose(self.network);
+            d.history.samples[index] = Some(Sample {
+                pose,
+                speed: d.v * stretch,
+            });
         }
     }
 
@@ -623,6 +997,43 @@ fn brake_for(v: f64, target: f64, distance: f64) -> f64 {
     }
 }
 
+/// The shortest distance a lane change at speed `v` may cover: it takes at least the shortest
+/// duration.
+fn shortest_change(v: f64) -> f64 {
+    (v * CHANGE_DURATION.start).max(MIN_CHANGE_LENGTH)
+}
+
+/// Whether `lane` lies somewhere left of `of` across the same side of an arm.
+fn is_left_of(network: &Network, lane: usize, of: usize) -> bool {
+    let mut current = of;
+    while let Some(left) = network.lanes[current].left {
+        if left == lane {
+            return true;
+        }
+        current = left;
+    }
+    false
+}
+
+/// The route from `lane` that makes the same movement as `route` (which starts on a lane
+/// beside it): through the connector to the same arm with the same manoeuvre, or on a
+/// departure lane just the lane itself; none if `lane` offers no such movement.
+fn same_movement(network: &Network, lane: usize, route: &[usize]) -> Option<Vec<usize>> {
+    let Some(LaneRole::Connector {
+        to_arm, maneuver, ..
+    }) = route.get(1).map(|&c| network.lanes[c].role)
+    else {
+        return Some(vec![lane]);
+    };
+    let connector = network.lanes[lane].exits.iter().copied().find(|&c| {
+        matches!(network.lanes[c].role,
+            LaneRole::Connector { to_arm: to, maneuver: m, .. } if (to, m) == (to_arm, maneuver))
+    })?;
+    let mut same = vec![lane, connector];
+    same.extend(network.lanes[connector].exits.first());
+    Some(same)
+}
+
 /// A route from `lane` to the edge of the map, choosing among the junction movements at
 /// random (straight more often than turns, U-turns rarely).
 fn random_route(network: &Network, lane: usize, rng: &mut impl Rng) -> Vec<usize> {
@@ -634,7 +1045,7 @@ fn random_route(network: &Network, lane: usize, rng: &mut impl Rng) -> Vec<usize
             LaneRole::Connector { maneuver, .. } => match maneuver {
                 Maneuver::Straight => 0.4,
                 Maneuver::Left | Maneuver::Right => 0.25,
-                Maneuver::UTurn => 0.12,
+                Maneuver::UTurn => 0.22,
             },
             _ => 1.0,
         };
@@ -679,6 +1090,7 @@ fn vehicle(rng: &mut impl Rng) -> (Body, DriverParams) {
         comfortable_deceleration: rng.random_range(1.8..3.0),
         time_headway: rng.random_range(1.0..1.8) + if heavy { 0.4 } else { 0.0 },
         jam_gap: rng.random_range(1.5..3.0),
+        overtakes: !heavy && rng.random_bool(0.7),
     };
     (body, params)
 }
@@ -696,6 +1108,7 @@ fn cyclist(rng: &mut impl Rng) -> (Body, DriverParams) {
         comfortable_deceleration: 2.0,
         time_headway: 1.0,
         jam_gap: 1.0,
+        overtakes: false,
     };
     (body, params)
 }
@@ -740,7 +1153,7 @@ mod tests {
             Kind::Vehicle,
             body,
             params,
-            route,
+            (route, None),
             net.lanes[lane].path.length() - 62.25,
             false,
         );
@@ -818,5 +1231,127 @@ mod tests {
             .filter(|&&(to_line, v, _)| to_line < STOPPED_DISTANCE && v < 0.05)
             .count();
         assert!(rested >= STOP_SIGN_DWELL_STEPS, "rested {rested} steps");
+    }
+
+    /// What one driver did at one step: its lane, arc length there, box, and whether it was
+    /// changing lanes.
+    type Trace = Vec<Vec<(usize, f64, ObjectState, bool)>>;
+
+    /// Steps `drivers` alone on `net` for `steps` steps; returns the trace and the drivers.
+    fn drive(
+        layout: &Layout,
+        net: &Network,
+        drivers: Vec<Driver>,
+        steps: usize,
+    ) -> (Trace, Vec<Driver>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut traffic = Traffic {
+            layout,
+            network: net,
+            max_drivers: drivers.len(),
+            drivers,
+            occupancy: vec![Vec::new(); net.lanes.len()],
+            entry_probability: 0.0,
+        };
+        let mut reservations = Reservations::new(&net.conflicts);
+        let trace = (0..steps)
+            .map(|n| {
+                traffic.step(Step(n), &mut reservations, &mut rng);
+                (traffic.drivers.iter())
+                    .map(|d| (d.lane(), d.s, d.state(net, 0.0, 0.0), d.change.is_some()))
+                    .collect()
+            })
+            .collect();
+        (trace, traffic.drivers)
+    }
+
+    /// The route from `lane` through its connector for `maneuver`.
+    fn movement(net: &Network, lane: usize, maneuver: Maneuver) -> Vec<usize> {
+        let connector = (net.lanes[lane].exits.iter().copied())
+            .find(|&c| matches!(net.lanes[c].role, LaneRole::Connector { maneuver: m, .. } if m == maneuver))
+            .unwrap();
+        vec![lane, connector, net.lanes[connector].exits[0]]
+    }
+
+    /// A car at `s` on `lane` doing 10 m/s, that does not overtake.
+    fn car(route: Vec<usize>, wish: Option<Wish>, s: f64, rng: &mut impl Rng) -> Driver {
+        let body = Body {
+            length: 4.5,
+            width: 1.9,
+            height: 1.6,
+        };
+        let (_, mut params) = vehicle(rng);
+        params.overtakes = false;
+        let mut driver = Driver::new(Kind::Vehicle, body, params, (route, wish), s, false);
+        driver.v = 10.0;
+        driver
+    }
+
+    /// Arm 0 of a plain 4-way junction has two approach lanes; a car in the outer one wants to
+    /// turn left, which it must do from the inner one.
+    fn left_turn_from_the_outer_lane(
+        alongside: bool,
+    ) -> (Network, [usize; 2], Vec<usize>, Trace, Vec<Driver>) {
+        let layout = four_way(Control::AllWayStop);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (_, net) = network::build(&layout, &mut rng);
+        let (inner, outer) = (net.approaches[0].car[0], net.approaches[0].car[1]);
+        let left = movement(&net, inner, Maneuver::Left);
+        let wish = Wish {
+            lane: inner,
+            route: left.clone(),
+        };
+        let straight = movement(&net, outer, Maneuver::Straight);
+        let mut drivers = vec![car(straight, Some(wish), 20.0, &mut rng)];
+        if alongside {
+            drivers.push(car(
+                movement(&net, inner, Maneuver::Straight),
+                None,
+                20.0,
+                &mut rng,
+            ));
+        }
+        let (trace, drivers) = drive(&layout, &net, drivers, 150);
+        (net, [inner, outer], left, trace, drivers)
+    }
+
+    #[test]
+    fn a_driver_moves_over_to_the_lane_its_turn_needs() {
+        let (net, [inner, outer], left, trace, drivers) = left_turn_from_the_outer_lane(false);
+        assert_eq!(drivers[0].route, left);
+        let changing = trace.iter().filter(|step| step[0].3).count() as f64 * DT;
+        assert!((2.5..=7.0).contains(&changing), "changed over {changing} s");
+        // Steadily across from the outer lane's centre line to the inner one's.
+        let on_approach: Vec<&ObjectState> = (trace.iter())
+            .filter(|step| [inner, outer].contains(&step[0].0))
+            .map(|step| &step[0].2)
+            .collect();
+        let aside: Vec<f64> = (on_approach.iter())
+            .map(|st| net.lanes[outer].path.distance_to(Vec2::new(st.x, st.y)))
+            .collect();
+        assert!(aside[0] < 0.01 && (aside[aside.len() - 1] - 3.5).abs() < 1e-6);
+        assert!(
+            aside
+                .windows(2)
+                .all(|w| w[1] >= w[0] - 1e-9 && w[1] - w[0] < 0.25)
+        );
+    }
+
+    #[test]
+    fn a_driver_changes_lanes_only_into_a_gap() {
+        let (_, [inner, _], left, trace, drivers) = left_turn_from_the_outer_lane(true);
+        assert_eq!(
+            drivers[0].route, left,
+            "it found a gap behind the car alongside"
+        );
+        for step in &trace {
+            assert!(!boxes_overlap(&step[0].2, &step[1].2));
+        }
+        let start = trace.iter().position(|step| step[0].3).unwrap();
+        let [(lane, s, _, _), (other_lane, other_s, _, _)] = trace[start][..] else {
+            unreachable!()
+        };
+        assert_eq!((lane, other_lane), (inner, inner));
+        assert!(other_s - s - 4.5 > 2.0, "moved in {} m behind", other_s - s);
     }
 }
