@@ -748,9 +748,13 @@ impl<'a> Traffic<'a> {
                 return;
             };
             let s = net.beside(lane, me.s, target);
-            if s + shortest_change(me.v) > net.lanes[target].change_window.1 {
+            let window = net.lanes[target].change_window;
+            if s + shortest_change(me.v) > window.1 {
                 // Too late: it makes the movement its own lane offers instead.
                 self.drivers[i].wish = None;
+                return;
+            }
+            if s < window.0 {
                 return;
             }
             let route = if target == wish.lane {
