@@ -6,8 +6,8 @@ use recoat::synth::{
     SynthConfig, SynthError, boxes_overlap, generate_scenario, shard_path, write_dataset,
 };
 use recoat::womd::{
-    AgentType, Lane, MapPoint, ObjectState, RoadEdgeType, RoadLineType, Scenario, ScenarioReader,
-    SignalState, Track,
+    AgentType, BoundarySegment, Lane, MapPoint, ObjectState, RoadEdgeType, RoadLineType, Scenario,
+    ScenarioReader, SignalState, Track,
 };
 use std::collections::{HashMap, HashSet};
 use std::f64::consts::PI;
@@ -455,11 +455,42 @@ fn lane_topology_is_consistent() {
                     }
                 }
             }
-            if !is_connector(lane) {
-                assert_eq!(
-                    (lane.left_boundaries.len(), lane.right_boundaries.len()),
-                    (1, 1)
-                );
+            for side in [&lane.left_boundaries, &lane.right_boundaries] {
+                // Pieces in order along the lane, meeting at most at a shared point.
+                for pair in side.windows(2) {
+                    assert!(
+                        pair[0].lane_end_index <= pair[1].lane_start_index,
+                        "{}: lane {} boundaries overlap",
+                        s.id,
+                        lane.id
+                    );
+                }
+                assert!(is_connector(lane) || !side.is_empty(), "{}", s.id);
+            }
+            // Neighbours are listed only where the line between them is broken.
+            for (neighbors, boundaries) in [
+                (&lane.left_neighbors, &lane.left_boundaries),
+                (&lane.right_neighbors, &lane.right_boundaries),
+            ] {
+                for n in neighbors {
+                    let between: Vec<&BoundarySegment> = boundaries
+                        .iter()
+                        .filter(|b| {
+                            b.lane_start_index < n.self_end_index
+                                && b.lane_end_index > n.self_start_index
+                        })
+                        .collect();
+                    assert!(
+                        !between.is_empty()
+                            && between
+                                .iter()
+                                .all(|b| b.boundary_type == RoadLineType::BrokenSingleWhite),
+                        "{}: lane {} neighbour {} across {between:?}",
+                        s.id,
+                        lane.id,
+                        n.feature_id
+                    );
+                }
             }
         }
         for sign in &s.map.stop_signs {
@@ -821,4 +852,379 @@ fn some_states_are_invalid_as_in_real_data() {
     let fraction = invalid as f64 / total as f64;
     assert!((0.03..0.4).contains(&fraction), "{fraction}");
     assert!(partial_tracks > SAMPLE * 3, "{partial_tracks}");
+}
+
+// Road edges as WOMD draws them. The real scenarios in ../shared/data/womd (`recoat inspect
+// --json`; motion_data_one_example is another format) have 17, 18, 18, 28, 28, 41 and 75 road
+// edges: median 28, range 17-75.
+const REAL_EDGES_MEDIAN: usize = 28;
+const REAL_EDGES: std::ops::RangeInclusive<usize> = 17..=75;
+
+#[test]
+fn road_edges_are_split_as_in_real_maps() {
+    let mut counts: Vec<usize> = sample().iter().map(|s| s.map.road_edges.len()).collect();
+    counts.sort_unstable();
+    let median = counts[counts.len() / 2];
+    assert!(
+        (20..=40).contains(&median) && median.abs_diff(REAL_EDGES_MEDIAN) <= 8,
+        "median {median} edges per scenario: {counts:?}"
+    );
+    // T junctions with few driveways make a short tail below the real minimum (2.6% of 1000
+    // scenarios), so the range is checked for nine in ten.
+    let in_range = counts.iter().filter(|c| REAL_EDGES.contains(c)).count();
+    assert!(
+        counts[0] >= 12 && in_range * 10 >= counts.len() * 9,
+        "{counts:?}"
+    );
+    let (mut medians, mut driveways) = (0, 0);
+    for s in sample() {
+        driveways += s.map.driveways.len();
+        for edge in &s.map.road_edges {
+            let (first, last) = (&edge.polyline[0], &edge.polyline[edge.polyline.len() - 1]);
+            if edge.edge_type == RoadEdgeType::Median {
+                // An island: one closed edge round both of its kerbs.
+                assert!(distance(first, last) < 1e-6, "{}: open median", s.id);
+                medians += 1;
+            } else {
+                assert_eq!(edge.edge_type, RoadEdgeType::Boundary);
+            }
+            for pair in edge.polyline.windows(2) {
+                assert!(distance(&pair[0], &pair[1]) <= 0.6, "{}", s.id);
+            }
+        }
+    }
+    // Divided roads have islands, kerbs have driveway openings.
+    assert!(
+        medians >= 5 && driveways > 10 * SAMPLE,
+        "{medians} {driveways}"
+    );
+}
+
+/// Whether segments `ab` and `cd` cross or touch.
+fn segments_meet(a: &MapPoint, b: &MapPoint, c: &MapPoint, d: &MapPoint) -> bool {
+    let side = |p: &MapPoint, q: &MapPoint, r: &MapPoint| {
+        ((q.x - p.x) * (r.y - p.y) - (q.y - p.y) * (r.x - p.x)).signum()
+    };
+    side(a, b, c) * side(a, b, d) <= 0.0 && side(c, d, a) * side(c, d, b) <= 0.0
+}
+
+fn point_segment_distance(p: &MapPoint, a: &MapPoint, b: &MapPoint) -> f64 {
+    let (dx, dy) = (b.x - a.x, b.y - a.y);
+    let length2 = dx * dx + dy * dy;
+    let t = if length2 > 0.0 {
+        (((p.x - a.x) * dx + (p.y - a.y) * dy) / length2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p.x - a.x - t * dx).hypot(p.y - a.y - t * dy)
+}
+
+#[test]
+fn road_edges_keep_clear_of_lanes_and_connectors() {
+    const CELL: f64 = 4.0;
+    const CLEARANCE: f64 = 0.5;
+    let cell = |p: &MapPoint| ((p.x / CELL).floor() as i64, (p.y / CELL).floor() as i64);
+    let mut checked = 0;
+    for s in sample() {
+        // Lane segments by the grid cells of their ends (segments are shorter than a cell).
+        let mut grid: HashMap<(i64, i64), Vec<(usize, usize)>> = HashMap::new();
+        for (l, lane) in s.map.lanes.iter().enumerate() {
+            for k in 0..lane.polyline.len() - 1 {
+                let (a, b) = (cell(&lane.polyline[k]), cell(&lane.polyline[k + 1]));
+                grid.entry(a).or_default().push((l, k));
+                if b != a {
+                    grid.entry(b).or_default().push((l, k));
+                }
+            }
+        }
+        for edge in &s.map.road_edges {
+            for pair in edge.polyline.windows(2) {
+                let (cx, cy) = cell(&pair[0]);
+                let nearby = (-1..=1)
+                    .flat_map(|dx| (-1..=1).map(move |dy| (cx + dx, cy + dy)))
+                    .flat_map(|c| grid.get(&c).into_iter().flatten());
+                for &(l, k) in nearby {
+                    let lane = &s.map.lanes[l];
+                    let (a, b) = (&lane.polyline[k], &lane.polyline[k + 1]);
+                    let gap = point_segment_distance(&pair[0], a, b)
+                        .min(point_segment_distance(a, &pair[0], &pair[1]));
+                    assert!(
+                        !segments_meet(&pair[0], &pair[1], a, b) && gap >= CLEARANCE,
+                        "{}: edge {} within {gap:.2} m of lane {} (connector: {})",
+                        s.id,
+                        edge.id,
+                        lane.id,
+                        is_connector(lane)
+                    );
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(checked > 100_000, "{checked}");
+}
+
+/// Finds the lane a state drives along: the nearest lane point within 2 m whose lane runs
+/// within 0.6 rad of the heading.
+struct LaneLocator<'a> {
+    scenario: &'a Scenario,
+    grid: HashMap<(i64, i64), Vec<(usize, usize)>>,
+}
+
+/// Where a state is on a lane: the lane's index in the map, and the signed distance to the
+/// left of its centre line.
+#[derive(Debug, Clone, Copy)]
+struct OnLane {
+    lane: usize,
+    lateral: f64,
+}
+
+impl<'a> LaneLocator<'a> {
+    const CELL: f64 = 2.0;
+
+    fn new(scenario: &'a Scenario) -> Self {
+        let mut grid: HashMap<(i64, i64), Vec<(usize, usize)>> = HashMap::new();
+        for (l, lane) in scenario.map.lanes.iter().enumerate() {
+            for (k, p) in lane.polyline.iter().enumerate() {
+                grid.entry(Self::cell(p.x, p.y)).or_default().push((l, k));
+            }
+        }
+        Self { scenario, grid }
+    }
+
+    fn cell(x: f64, y: f64) -> (i64, i64) {
+        (
+            (x / Self::CELL).floor() as i64,
+            (y / Self::CELL).floor() as i64,
+        )
+    }
+
+    fn locate(&self, st: &ObjectState) -> Option<OnLane> {
+        let (cx, cy) = Self::cell(st.x, st.y);
+        let heading = f64::from(st.heading);
+        let position = MapPoint {
+            x: st.x,
+            y: st.y,
+            z: 0.0,
+        };
+        // (distance, lane, segment start) of the nearest aligned lane segment.
+        let mut best: Option<(f64, usize, usize)> = None;
+        for c in (-1..=1).flat_map(|dx| (-1..=1).map(move |dy| (cx + dx, cy + dy))) {
+            for &(l, k) in self.grid.get(&c).into_iter().flatten() {
+                let p = &self.scenario.map.lanes[l].polyline;
+                for segment in [k.wrapping_sub(1), k] {
+                    let (Some(a), Some(b)) = (p.get(segment), p.get(segment.wrapping_add(1)))
+                    else {
+                        continue;
+                    };
+                    let d = point_segment_distance(&position, a, b);
+                    if wrap(heading_of(a, b) - heading).abs() < 0.6
+                        && d < 2.0
+                        && best.is_none_or(|(nearest, _, _)| d < nearest)
+                    {
+                        best = Some((d, l, segment));
+                    }
+                }
+            }
+        }
+        let (distance, lane, k) = best?;
+        let p = &self.scenario.map.lanes[lane].polyline;
+        let (a, b) = (&p[k], &p[k + 1]);
+        let left = (b.x - a.x) * (st.y - a.y) - (b.y - a.y) * (st.x - a.x);
+        Some(OnLane {
+            lane,
+            lateral: distance.copysign(left),
+        })
+    }
+}
+
+/// A lane change seen in a track: from centred on lane `from` at step `left_at` to centred on
+/// its neighbour `to` at step `arrived_at`, and how far apart the two centre lines are there.
+#[derive(Debug)]
+struct SeenChange {
+    left_at: usize,
+    arrived_at: usize,
+    width: f64,
+    /// The largest sideways move between two steps, m.
+    largest_step: f64,
+}
+
+fn distance_to_lane(lane: &Lane, st: &ObjectState) -> f64 {
+    let p = MapPoint {
+        x: st.x,
+        y: st.y,
+        z: 0.0,
+    };
+    (lane.polyline.windows(2))
+        .map(|w| point_segment_distance(&p, &w[0], &w[1]))
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn lane_changes(locator: &LaneLocator, track: &Track) -> Vec<SeenChange> {
+    const CENTRED: f64 = 0.3;
+    let lanes = &locator.scenario.map.lanes;
+    let ids: HashMap<i64, usize> = lanes.iter().enumerate().map(|(i, l)| (l.id, i)).collect();
+    let on: Vec<Option<OnLane>> = track
+        .states
+        .iter()
+        .map(|st| st.valid.then(|| locator.locate(st)).flatten())
+        .collect();
+    let mut changes = Vec::new();
+    let mut t = 0;
+    while t < on.len() {
+        let Some(start) = on[t].filter(|o| o.lateral.abs() < CENTRED) else {
+            t += 1;
+            continue;
+        };
+        let from = &lanes[start.lane];
+        let neighbours: HashSet<usize> = (from.left_neighbors.iter())
+            .chain(&from.right_neighbors)
+            .map(|n| ids[&n.feature_id])
+            .collect();
+        // The last step centred on `from` before the track turns up centred on a neighbour.
+        let mut left_at = t;
+        let mut found = None;
+        for (u, o) in on.iter().enumerate().skip(t + 1) {
+            let Some(o) = o else { break };
+            if o.lane == start.lane && o.lateral.abs() < CENTRED {
+                left_at = u;
+            } else if neighbours.contains(&o.lane) && o.lateral.abs() < CENTRED {
+                found = Some(u);
+                break;
+            } else if o.lane != start.lane && !neighbours.contains(&o.lane) {
+                break;
+            }
+        }
+        let Some(arrived_at) = found else {
+            t = left_at + 1;
+            continue;
+        };
+        // How far the track is from the centre line of the lane it left, step by step.
+        let off_from: Vec<f64> = (left_at..=arrived_at)
+            .map(|u| distance_to_lane(from, &track.states[u]))
+            .collect();
+        // The centre lines' distance where it arrives: `from` lies to the left of the new lane
+        // if that is its right neighbour.
+        let arrived = on[arrived_at].unwrap();
+        let to_right = (from.right_neighbors.iter()).any(|n| ids[&n.feature_id] == arrived.lane);
+        let width = off_from[off_from.len() - 1]
+            + if to_right {
+                arrived.lateral
+            } else {
+                -arrived.lateral
+            };
+        let largest_step = off_from
+            .windows(2)
+            .map(|w| (w[1] - w[0]).abs())
+            .fold(0.0, f64::max);
+        changes.push(SeenChange {
+            left_at,
+            arrived_at,
+            width,
+            largest_step,
+        });
+        t = arrived_at;
+    }
+    changes
+}
+
+#[test]
+fn vehicles_change_lanes_smoothly_into_gaps() {
+    let (mut vehicles, mut changers, mut changes) = (0, 0, 0);
+    for s in sample() {
+        let locator = LaneLocator::new(s);
+        let others: Vec<&Track> = (s.tracks.iter())
+            .filter(|t| t.agent_type != AgentType::Pedestrian)
+            .collect();
+        for track in s
+            .tracks
+            .iter()
+            .filter(|t| t.agent_type == AgentType::Vehicle)
+        {
+            vehicles += 1;
+            let seen = lane_changes(&locator, track);
+            changers += usize::from(!seen.is_empty());
+            for change in &seen {
+                changes += 1;
+                // One lane width across, between lanes of the same direction, over a few
+                // seconds and without sideways jumps.
+                assert!(
+                    (3.0..4.0).contains(&change.width),
+                    "{} track {}: {change:?}",
+                    s.id,
+                    track.id
+                );
+                let seconds = (change.arrived_at - change.left_at) as f64 * DT;
+                assert!(
+                    (1.0..=6.0).contains(&seconds) && change.largest_step < 0.3,
+                    "{} track {}: {change:?}",
+                    s.id,
+                    track.id
+                );
+                // Into a gap: the box overlaps no other vehicle or cyclist meanwhile.
+                for step in change.left_at..=change.arrived_at {
+                    for other in others.iter().filter(|o| o.id != track.id) {
+                        let (a, b) = (&track.states[step], &other.states[step]);
+                        assert!(
+                            !(b.valid && boxes_overlap(a, b)),
+                            "{} track {} meets {} at step {step}",
+                            s.id,
+                            track.id,
+                            other.id
+                        );
+                    }
+                }
+            }
+        }
+    }
+    let share = changers as f64 / vehicles as f64;
+    assert!(
+        (0.025..0.2).contains(&share),
+        "{changers} of {vehicles} vehicles change lanes ({changes} changes)"
+    );
+}
+
+#[test]
+fn some_vehicles_make_u_turns_where_the_road_is_wide() {
+    // U-turns are a few percent of movements, so count them over more scenarios.
+    let (mut crossings, mut u_turns) = (0, 0);
+    for index in 0..200 {
+        let s = generate_scenario(SEED + 7, index);
+        let locator = LaneLocator::new(&s);
+        let lanes = &s.map.lanes;
+        let approach =
+            |l: usize| lanes[l].entry_lanes.is_empty() && !lanes[l].exit_lanes.is_empty();
+        let departure =
+            |l: usize| !lanes[l].entry_lanes.is_empty() && lanes[l].exit_lanes.is_empty();
+        for track in s
+            .tracks
+            .iter()
+            .filter(|t| t.agent_type == AgentType::Vehicle)
+        {
+            let on: Vec<usize> = (track.states.iter())
+                .filter(|st| st.valid)
+                .filter_map(|st| locator.locate(st))
+                .map(|o| o.lane)
+                .collect();
+            // Through the junction during the scenario: on an approach, later on a departure.
+            let Some(first) = on.iter().position(|&l| approach(l)) else {
+                continue;
+            };
+            if !on[first..].iter().any(|&l| departure(l)) {
+                continue;
+            }
+            crossings += 1;
+            let valid: Vec<&ObjectState> = track.states.iter().filter(|st| st.valid).collect();
+            let turned: f64 = valid
+                .windows(2)
+                .map(|w| wrap(f64::from(w[1].heading) - f64::from(w[0].heading)))
+                .sum();
+            u_turns += usize::from(turned.abs() > 150f64.to_radians());
+        }
+    }
+    let share = u_turns as f64 / crossings as f64;
+    assert!(
+        (0.03..=0.08).contains(&share),
+        "{u_turns} U-turns of {crossings} vehicles through the junction"
+    );
 }
