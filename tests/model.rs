@@ -459,14 +459,16 @@ fn layer_table_lists_layers_and_counts_all_parameters() {
     );
     for layer in [
         "target_encoder",
-        "backbone.stages.3",
+        "backbone.stages.1",
         "attention",
         "path_encoder",
         "decoder",
     ] {
         assert!(table.contains(layer), "{table}");
     }
-    assert!(table.contains("[B, 64, 4, 4]"), "{table}");
+    // 60x60 pooled raster, 4x4 patches (15x15), the second stage halving to 8x8.
+    assert!(table.contains("[B, 16, 15, 15]"), "{table}");
+    assert!(table.contains("[B, 32, 8, 8]"), "{table}");
 }
 
 #[test]

@@ -70,6 +70,15 @@ impl StemConfig {
             .with_max_pool(false)
     }
 
+    /// A raster pooled by `input_pool`, then a patch embedding: a convolution whose kernel and
+    /// stride are `patch`, no max-pool. One dense product per patch instead of thin 3x3
+    /// convolutions over the larger map: the cheapest stem for a small network on a CPU.
+    pub fn patches(input_pool: usize, patch: usize) -> Self {
+        Self::cheap(input_pool)
+            .with_kernel_size(patch)
+            .with_stride(patch)
+    }
+
     /// Total downsampling factor of the stem.
     pub fn reduction(&self) -> usize {
         self.input_pool * self.stride * if self.max_pool { 2 } else { 1 }
@@ -533,7 +542,7 @@ mod tests {
             // A patch-embedding stem: kernel = stride, no padding.
             ResNetConfig::new(BlockKind::Basic, vec![1, 1])
                 .with_base_width(4)
-                .with_stem(StemConfig::cheap(4).with_kernel_size(4).with_stride(4)),
+                .with_stem(StemConfig::patches(4, 4)),
         ] {
             let network = config.init(&device);
             let side = 240 / config.stem.input_pool;
@@ -558,7 +567,7 @@ mod tests {
         let device = Device::flex();
         let config = ResNetConfig::new(BlockKind::Basic, vec![1, 1])
             .with_base_width(4)
-            .with_stem(StemConfig::cheap(4).with_kernel_size(4).with_stride(4))
+            .with_stem(StemConfig::patches(4, 4))
             .with_pooling(FeaturePooling::Flatten)
             .with_d_output(5);
         // 60 pixels, patches of 4 to 15, the second stage halves to 8: 8 channels x 8 x 8.

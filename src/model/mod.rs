@@ -125,8 +125,9 @@ impl ReCoAtConfig {
         Self::new()
     }
 
-    /// A small network for tests and CPU demos: an average-pooled raster through a four-stage
-    /// ResNet of one basic block per stage and widths 8 to 64, 32-feature encoders.
+    /// A small network for tests and CPU demos: the raster pooled to 60x60, cut into 4x4
+    /// patches (15x15 of them), a two-stage ResNet of one basic block per stage (widths 16 and
+    /// 32), 32-feature encoders.
     pub fn tiny() -> Self {
         let dropout = 0.1;
         let encoder = TrajectoryEncoderConfig::new()
@@ -134,9 +135,9 @@ impl ReCoAtConfig {
             .with_d_output(32);
         Self::new()
             .with_backbone(
-                ResNetConfig::new(BlockKind::Basic, vec![1, 1, 1, 1])
-                    .with_base_width(8)
-                    .with_stem(StemConfig::cheap(4))
+                ResNetConfig::new(BlockKind::Basic, vec![1, 1])
+                    .with_base_width(16)
+                    .with_stem(StemConfig::patches(4, 4))
                     .with_d_output(32)
                     .with_dropout(dropout),
             )
