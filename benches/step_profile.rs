@@ -2,7 +2,7 @@
 //! `valgrind --tool=callgrind` do not depend on what else the machine runs, and callgrind's
 //! per-function table shows which operations take the step's time.
 //!
-//! `cargo bench -p recoat-benches --bench step_profile --no-run`, then
+//! `cargo bench --bench step_profile --no-run` (from the workspace root), then
 //! `valgrind --tool=callgrind target/release/deps/step_profile-* [variant] [steps]` with variant
 //! one of full, no-image, no-interaction, no-paths, history-only (of the tiny configuration) or a
 //! training config file (`.toml`, its model); default full, 3 steps after one warm-up step.

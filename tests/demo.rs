@@ -41,9 +41,51 @@ fn short_demo_writes_a_complete_report() {
     }
     assert!(numbers >= 3 * 3 * 6, "{numbers} numbers in the tables");
     assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
-    for method in ["recoat", "lstm-only", "constant-velocity"] {
+    for method in [
+        "recoat",
+        "recoat, blank raster",
+        "lstm-only",
+        "constant-velocity",
+    ] {
         assert!(text.contains(&format!("| {method} |")), "{method} row");
     }
+    // The verdicts the issue asks for, each with the three methods' numbers.
+    for verdict in [
+        "- mAP over all types and horizons: ReCoAt ",
+        "- Vehicle minADE at 8 s: ReCoAt ",
+        "- Vehicle minFDE at 8 s: ReCoAt ",
+        "- Vehicle mAP at 8 s: ReCoAt ",
+        "- pedestrian mAP: ReCoAt ",
+        "- Context ablation: ",
+    ] {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(verdict))
+            .unwrap_or_else(|| panic!("no verdict {verdict:?} in\n{text}"));
+        // A verdict either way ("beats" or "does NOT beat"): the tiny run learns nothing yet.
+        assert!(
+            line.contains(" beat") || verdict.contains("ablation"),
+            "{line}"
+        );
+    }
+    // The training table reports the data wait of all six runs.
+    let training_rows = text
+        .lines()
+        .filter(|l| l.starts_with("| recoat ") || l.starts_with("| lstm-only "))
+        .filter(|l| l.contains("`runs/") && l.contains('%'))
+        .count();
+    assert_eq!(training_rows, 6, "{text}");
+    // Three data sets, the test set never trained on: the training configs read only training
+    // data and rank on validation.
+    for set in ["train", "validation", "test"] {
+        assert!(out.join("data").join(set).is_dir(), "{set} set");
+    }
+    let config = std::fs::read_to_string(out.join("configs/recoat-vehicle.toml")).unwrap();
+    assert!(!config.contains("data/test"), "{config}");
+    assert!(
+        text.contains("recoat synth --out") && text.contains("--seed 5"),
+        "{text}"
+    );
     for command in [
         "recoat synth",
         "recoat train --config",
