@@ -24,6 +24,10 @@ pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Pixmap {
         .collect();
     let (x0, x1) = bounds(finite.iter().map(|p| p.0));
     let (y0, y1) = bounds(finite.iter().map(|p| p.1));
+    // Room above and below, so that a flat baseline at the minimum or a peak at the maximum is
+    // not hidden by the frame.
+    let pad = (y1 - y0) * Y_PADDING;
+    let (y0, y1) = (y0 - pad, y1 + pad);
     let (w, h) = (WIDTH as f32 - 2.0 * MARGIN, HEIGHT as f32 - 2.0 * MARGIN);
     let to_px = |x: f64, y: f64| {
         (
@@ -119,6 +123,9 @@ pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Pixmap {
 }
 
 /// Min and max, widened when they coincide or nothing is finite.
+/// Share of the y range added above and below the data.
+const Y_PADDING: f64 = 0.05;
+
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
         (lo.min(v), hi.max(v))
@@ -156,9 +163,14 @@ mod tests {
             .filter(|p| p.red() > 200 && p.green() < 60)
             .count();
         assert!(reddish > 200, "{reddish} red pixels");
-        // The first point is the top left of the plot area, the last the bottom right.
+        // The first point is at the left of the plot area, inside the padding below its top;
+        // the last at the right, as far above its bottom.
         let at = |x: u32, y: u32| chart.pixel(x, y).unwrap();
-        assert!(at(MARGIN as u32, MARGIN as u32).red() > 100);
-        assert!(at(WIDTH - MARGIN as u32 - 1, HEIGHT - MARGIN as u32 - 1).red() > 100);
+        let h = HEIGHT as f64 - 2.0 * MARGIN as f64;
+        let inset = (h * Y_PADDING / (1.0 + 2.0 * Y_PADDING)).round() as u32;
+        assert!(at(MARGIN as u32 + 1, MARGIN as u32 + inset).red() > 100);
+        assert!(at(WIDTH - MARGIN as u32 - 2, HEIGHT - MARGIN as u32 - inset).red() > 100);
+        // The frame's top edge there is not the series.
+        assert!(at(MARGIN as u32 + 1, MARGIN as u32).red() < 100);
     }
 }
