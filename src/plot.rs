@@ -35,6 +35,7 @@ pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Pixmap {
             MARGIN + h - ((y - y0) / (y1 - y0)) as f32 * h,
         )
     };
+    let legend = Legend::place(title, series);
     let mut paint = Paint::default();
     paint.set_color(Color::from_rgba8(90, 90, 100, 255));
     let frame = Rect::from_xywh(MARGIN, MARGIN, w, h).expect("positive size");
@@ -74,17 +75,11 @@ pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Pixmap {
                 None,
             );
         }
-        draw_text(
-            &mut pixmap,
-            MARGIN as i32 + 8,
-            MARGIN as i32 + 8 + i as i32 * (GLYPH_PX as i32 + 4),
-            s.name,
-            1,
-            s.color.to_color_u8(),
-        );
+        let (x, y) = legend.row(i);
+        draw_text(&mut pixmap, x, y, s.name, 1, s.color.to_color_u8());
     }
     let white = Color::WHITE.to_color_u8();
-    draw_text(&mut pixmap, MARGIN as i32, 16, title, 2, white);
+    draw_text(&mut pixmap, MARGIN as i32, 16, title, TITLE_SCALE, white);
     draw_text(&mut pixmap, 4, MARGIN as i32, &format!("{y1:.3}"), 1, white);
     draw_text(
         &mut pixmap,
@@ -123,6 +118,43 @@ pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Pixmap {
 }
 
 /// Min and max, widened when they coincide or nothing is finite.
+/// Where the series' names go: in the top margin, right-aligned beside the title, where they
+/// hide no line; inside the plot's top left corner when they do not fit there.
+struct Legend {
+    left: i32,
+    top: i32,
+}
+
+const TITLE_SCALE: u32 = 2;
+const LEGEND_ROW: i32 = GLYPH_PX as i32 + 4;
+
+impl Legend {
+    fn place(title: &str, series: &[Series]) -> Self {
+        let widest = series
+            .iter()
+            .map(|s| s.name.chars().count())
+            .max()
+            .unwrap_or(0);
+        let width = (widest as u32 * GLYPH_PX) as i32;
+        let left = WIDTH as i32 - MARGIN as i32 - width;
+        let title_end =
+            MARGIN as i32 + (title.chars().count() as u32 * GLYPH_PX * TITLE_SCALE) as i32;
+        let height = series.len() as i32 * LEGEND_ROW;
+        if left >= title_end + GLYPH_PX as i32 && height + 4 <= MARGIN as i32 {
+            Self { left, top: 4 }
+        } else {
+            Self {
+                left: MARGIN as i32 + 8,
+                top: MARGIN as i32 + 8,
+            }
+        }
+    }
+
+    fn row(&self, i: usize) -> (i32, i32) {
+        (self.left, self.top + i as i32 * LEGEND_ROW)
+    }
+}
+
 /// Share of the y range added above and below the data.
 const Y_PADDING: f64 = 0.05;
 
@@ -172,5 +204,46 @@ mod tests {
         assert!(at(WIDTH - MARGIN as u32 - 2, HEIGHT - MARGIN as u32 - inset).red() > 100);
         // The frame's top edge there is not the series.
         assert!(at(MARGIN as u32 + 1, MARGIN as u32).red() < 100);
+    }
+
+    #[test]
+    fn the_legend_goes_beside_the_title_when_it_fits() {
+        let red = Color::from_rgba8(255, 0, 0, 255);
+        let points = [(0.0, 0.0), (1.0, 1.0)];
+        let names = ["recoat", "lstm-only", "constant-velocity"];
+        let series: Vec<Series> = names
+            .iter()
+            .map(|name| Series {
+                name,
+                points: &points,
+                color: red,
+            })
+            .collect();
+        let beside = Legend::place("pedestrian validation mAP", &series);
+        assert!(
+            beside.row(2).1 + LEGEND_ROW <= MARGIN as i32,
+            "in the top margin"
+        );
+        assert_eq!(
+            beside.left + 17 * GLYPH_PX as i32,
+            WIDTH as i32 - MARGIN as i32,
+            "right-aligned to the plot"
+        );
+        // A title too long to share the margin with the names puts them inside the plot.
+        let inside = Legend::place("a very long chart title that fills the top margin", &series);
+        assert_eq!(inside.row(0), (MARGIN as i32 + 8, MARGIN as i32 + 8));
+        // So do more names than the margin holds.
+        let many: Vec<Series> = (0..5)
+            .map(|_| Series {
+                name: "x",
+                points: &points,
+                color: red,
+            })
+            .collect();
+        assert_eq!(Legend::place("loss", &many).row(0).1, MARGIN as i32 + 8);
+        // The chart writes the names where the legend says: red pixels in the top margin.
+        let chart = line_chart("loss", "step", &series);
+        let top = &chart.pixels()[..(WIDTH * MARGIN as u32) as usize];
+        assert!(top.iter().any(|p| p.red() > 200 && p.green() < 60));
     }
 }
