@@ -117,7 +117,6 @@ pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Pixmap {
     pixmap
 }
 
-/// Min and max, widened when they coincide or nothing is finite.
 /// Where the series' names go: in the top margin, right-aligned beside the title, where they
 /// hide no line; inside the plot's top left corner when they do not fit there.
 struct Legend {
@@ -127,6 +126,8 @@ struct Legend {
 
 const TITLE_SCALE: u32 = 2;
 const LEGEND_ROW: i32 = GLYPH_PX as i32 + 4;
+/// The first legend row's top when it sits in the margin.
+const LEGEND_TOP: i32 = 4;
 
 impl Legend {
     fn place(title: &str, series: &[Series]) -> Self {
@@ -140,8 +141,11 @@ impl Legend {
         let title_end =
             MARGIN as i32 + (title.chars().count() as u32 * GLYPH_PX * TITLE_SCALE) as i32;
         let height = series.len() as i32 * LEGEND_ROW;
-        if left >= title_end + GLYPH_PX as i32 && height + 4 <= MARGIN as i32 {
-            Self { left, top: 4 }
+        if left >= title_end + GLYPH_PX as i32 && LEGEND_TOP + height <= MARGIN as i32 {
+            Self {
+                left,
+                top: LEGEND_TOP,
+            }
         } else {
             Self {
                 left: MARGIN as i32 + 8,
@@ -158,6 +162,7 @@ impl Legend {
 /// Share of the y range added above and below the data.
 const Y_PADDING: f64 = 0.05;
 
+/// Min and max, widened when they coincide or nothing is finite.
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
         (lo.min(v), hi.max(v))
@@ -224,8 +229,9 @@ mod tests {
             beside.row(2).1 + LEGEND_ROW <= MARGIN as i32,
             "in the top margin"
         );
+        let widest = "constant-velocity".len() as i32;
         assert_eq!(
-            beside.left + 17 * GLYPH_PX as i32,
+            beside.left + widest * GLYPH_PX as i32,
             WIDTH as i32 - MARGIN as i32,
             "right-aligned to the plot"
         );

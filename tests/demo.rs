@@ -62,11 +62,12 @@ fn short_demo_writes_a_complete_report() {
             .lines()
             .find(|l| l.starts_with(verdict))
             .unwrap_or_else(|| panic!("no verdict {verdict:?} in\n{text}"));
-        // A verdict either way ("beats" or "does NOT beat"): the tiny run learns nothing yet.
-        assert!(
-            line.contains(" beat") || verdict.contains("ablation"),
-            "{line}"
-        );
+        // A verdict either way ("beats" or "does NOT beat"): a six-second run need not learn.
+        if verdict.contains("ablation") {
+            assert!(line.contains("(with the raster "), "{line}");
+        } else {
+            assert!(line.contains(" beat"), "{line}");
+        }
     }
     // The training table reports the data wait of all six runs.
     let training_rows = text

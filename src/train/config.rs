@@ -806,6 +806,13 @@ mod tests {
         table
     }
 
+    /// The tiny network is written twice, as `configs/tiny.toml` (what `--config tiny` and the
+    /// demo train) and as `ReCoAtConfig::tiny()` (what the tests build): they must not drift.
+    #[test]
+    fn the_tiny_config_file_holds_the_tiny_model() {
+        assert_eq!(tiny().model, crate::model::ReCoAtConfig::tiny());
+    }
+
     #[test]
     fn every_bad_value_is_refused_naming_its_key_and_no_run_folder_is_written() {
         let dir = tempfile::tempdir().unwrap();
