@@ -3,6 +3,7 @@
 //! just the run in progress. Also: a fresh run refuses a folder that holds one unless told to
 //! overwrite it, and a resume refuses a batch size that would move its place in the epoch.
 
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -19,6 +20,11 @@ fn run(dir: &Path, args: &[&str]) -> Output {
 
 /// A synthetic training set and the tiny config training on it, for ever unless stopped.
 fn setup(dir: &Path) -> PathBuf {
+    setup_with(dir, &[])
+}
+
+/// As [`setup`], with some `key = value` lines of the config replaced.
+fn setup_with(dir: &Path, replaced: &[(&str, &str)]) -> PathBuf {
     let synth = run(
         dir,
         &["synth", "--out", "data", "--scenarios", "12", "--seed", "5"],
@@ -32,7 +38,11 @@ fn setup(dir: &Path) -> PathBuf {
             Some("validation") => "validation = []".into(),
             Some("epochs") => "epochs = 1000000".into(),
             Some("out") => "out = \"run\"".into(),
-            _ => l.to_string(),
+            Some(key) => match replaced.iter().find(|(k, _)| *k == key) {
+                Some((k, v)) => format!("{k} = {v}"),
+                None => l.to_string(),
+            },
+            None => l.to_string(),
         })
         .map(|l| l + "\n")
         .collect();
@@ -121,16 +131,27 @@ fn the_first_ctrl_c_saves_and_says_where_and_the_run_resumes_from_there() {
 #[test]
 fn a_second_ctrl_c_aborts_at_once() {
     let dir = tempfile::tempdir().unwrap();
-    setup(dir.path());
+    // A wide backbone makes each step long, so the second Ctrl-C comes well before the step
+    // ends and the first one's checkpoint is written.
+    setup_with(dir.path(), &[("base_width", "128")]);
     let mut child = spawn_training(dir.path());
     wait_for_lines(&dir.path().join("run/steps.csv"), 2, &mut child);
+    // Two signals sent before the process takes the first merge into one, so the second goes
+    // only once the first is acknowledged.
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
     interrupt(&child);
+    let mut seen = String::new();
+    while !seen.contains("stopping at the next safe point") {
+        let read = stderr.read_line(&mut seen).unwrap();
+        assert!(read > 0, "no acknowledgement: {seen}");
+    }
     interrupt(&child);
-    let (code, stderr) = finish(child);
-    assert_eq!(code, Some(130), "{stderr}");
+    stderr.read_to_string(&mut seen).unwrap();
+    let code = child.wait().unwrap().code();
+    assert_eq!(code, Some(130), "{seen}");
     assert!(
-        !stderr.contains("the checkpoint is in"),
-        "aborted without saving: {stderr}"
+        !seen.contains("the checkpoint is in"),
+        "aborted without saving: {seen}"
     );
 }
 
