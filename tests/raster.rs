@@ -1,11 +1,10 @@
 //! Rendering the real WOMD scenarios in `../shared/data/womd/` (skipped when absent), the
-//! `render` command's files and errors, and a timing run (`-- --ignored`).
+//! `render` command's files and errors. Speed is `cargo bench --bench raster`.
 
 use recoat::features::{SampleFilter, SceneIndex};
 use recoat::raster::*;
 use recoat::womd::{Scenario, ScenarioReader};
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 use tiny_skia::Pixmap;
 
 const FILES: [&str; 3] = [
@@ -145,81 +144,4 @@ fn unreadable_input_is_an_error_naming_the_file() {
     )
     .unwrap_err();
     assert!(err.to_string().contains("broken.tfrecord"), "{err}");
-}
-
-/// Renders the real scenarios into `<tmp>/render` for looking at, with contact sheets.
-#[test]
-#[ignore]
-fn render_real_scenarios_for_inspection() {
-    let files = real_files();
-    let out = std::env::temp_dir().join("render");
-    let summary = render_files(&files, &out, &RenderOptions::default(), None).unwrap();
-    render_files(
-        &files,
-        &out,
-        &RenderOptions {
-            sheet: true,
-            ..RenderOptions::default()
-        },
-        None,
-    )
-    .unwrap();
-    eprintln!("{summary} -> {}", out.display());
-}
-
-/// CPU time this process has used (user + system), where Linux reports it; 100 Hz ticks.
-fn process_cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the parenthesised command name; utime and stime are the 14th and 15th.
-    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
-    let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
-    Some(ticks as f64 / 100.0)
-}
-
-/// Features plus one raster per agent to predict, per-scenario setup included, on `threads`
-/// threads: samples per wall-clock second and per CPU second (the per-core figure, which holds
-/// when other processes share the cores).
-fn samples_per_second(scenarios: &[Scenario], threads: usize) -> (f64, Option<f64>) {
-    use rayon::prelude::*;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    let rounds = 200;
-    let (start, cpu_start) = (Instant::now(), process_cpu_seconds());
-    let samples: usize = pool.install(|| {
-        (0..rounds)
-            .into_par_iter()
-            .flat_map_iter(|_| scenarios.iter())
-            .map_init(Rasterizer::new, |rasterizer, scenario| {
-                let set = SceneIndex::new(scenario).samples(&SampleFilter::default());
-                let scene = SceneGeometry::new(scenario);
-                let mut rgb = vec![0; RASTER_BYTES];
-                for sample in &set.samples {
-                    rasterizer.render(&scene, sample, &mut rgb).unwrap();
-                }
-                set.samples.len()
-            })
-            .sum()
-    });
-    let wall = samples as f64 / start.elapsed().as_secs_f64();
-    let cpu = cpu_start
-        .zip(process_cpu_seconds())
-        .map(|(a, b)| samples as f64 / (b - a));
-    (wall, cpu)
-}
-
-#[test]
-#[ignore]
-fn timing_samples_per_second() {
-    let scenarios = scenarios(&real_files());
-    if scenarios.is_empty() {
-        return;
-    }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    for threads in [1, cores] {
-        let (wall, cpu) = samples_per_second(&scenarios, threads);
-        let per_cpu = cpu.map_or(String::new(), |c| format!(", {c:.0} per CPU second"));
-        eprintln!("{threads} thread(s): {wall:.0} samples/s{per_cpu}");
-    }
 }
