@@ -2,7 +2,8 @@
 //! examples (rasters included), and the same step with each part of the network switched off:
 //! the differences show where the step's time goes. Also the batcher (examples to tensors).
 //!
-//! `cargo bench --bench train_step` (from the workspace root: `-p` would resolve features anew and compile Burn again)
+//! `cargo bench --bench train_step` (from the workspace root: `-p` would resolve features anew
+//! and compile Burn again)
 
 use std::time::Duration;
 

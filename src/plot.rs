@@ -12,6 +12,12 @@ pub struct Series<'a> {
 const WIDTH: u32 = 640;
 const HEIGHT: u32 = 360;
 const MARGIN: f32 = 48.0;
+/// Share of the y range added above and below the data.
+const Y_PADDING: f64 = 0.05;
+const TITLE_SCALE: u32 = 2;
+const LEGEND_ROW: i32 = GLYPH_PX as i32 + 4;
+/// The first legend row's top when it sits in the margin.
+const LEGEND_TOP: i32 = 4;
 
 /// A chart of the series over a shared x and y range, with the range and names written on it.
 pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Pixmap {
@@ -124,11 +130,6 @@ struct Legend {
     top: i32,
 }
 
-const TITLE_SCALE: u32 = 2;
-const LEGEND_ROW: i32 = GLYPH_PX as i32 + 4;
-/// The first legend row's top when it sits in the margin.
-const LEGEND_TOP: i32 = 4;
-
 impl Legend {
     fn place(title: &str, series: &[Series]) -> Self {
         let widest = series
@@ -158,9 +159,6 @@ impl Legend {
         (self.left, self.top + i as i32 * LEGEND_ROW)
     }
 }
-
-/// Share of the y range added above and below the data.
-const Y_PADDING: f64 = 0.05;
 
 /// Min and max, widened when they coincide or nothing is finite.
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
