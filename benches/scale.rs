@@ -21,11 +21,12 @@ use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, Throughput};
 
+use recoat::config::{GradientSync, TrainConfig};
 use recoat::data::{DataConfig, EpochStream, Example, build_examples};
 use recoat::model::{DeviceList, LossConfig, ReCoAtConfig};
 use recoat::synth::{SynthConfig, write_dataset};
+use recoat::train::Replicas;
 use recoat::train::nadam::NadamConfig;
-use recoat::train::{GradientSync, Replicas, TrainConfig};
 use recoat::womd::AgentType;
 
 /// One timed call: examples per second of wall time, and per second of the process's CPU time
@@ -90,7 +91,8 @@ fn pipeline(c: &mut Criterion) {
         workers,
         strict: false,
         drop_last: false,
-        rasters: true,
+        image_pool: Some(ReCoAtConfig::tiny().backbone.stem.input_pool),
+        cache_budget_bytes: 0,
     };
     let (_, examples) = recoat::data::scan_counts(&[data.clone()], AgentType::Vehicle).unwrap();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -164,6 +166,7 @@ fn training(c: &mut Criterion) {
         .unwrap_or(32);
     let config = model_config();
     let examples = training_examples(batch);
+    let batch_examples: Vec<&Example> = examples.iter().collect();
     let loss = LossConfig::new();
 
     let mut group = c.benchmark_group("train");
@@ -184,7 +187,7 @@ fn training(c: &mut Criterion) {
                 timed(&label, iters * batch as u64, || {
                     for i in 0..iters {
                         let step = replicas
-                            .step(model.take().unwrap(), &examples, &loss, i)
+                            .step(model.take().unwrap(), &batch_examples, &loss, i)
                             .unwrap();
                         model = Some(optimizer.step(1e-4, step.model, step.grads));
                     }

@@ -30,7 +30,7 @@ fn main() {
         "no-paths" => tiny.with_use_paths(false),
         "history-only" => tiny.history_only(),
         path if path.ends_with(".toml") => {
-            recoat::train::TrainConfig::load(std::path::Path::new(path))
+            recoat::config::TrainConfig::load(std::path::Path::new(path))
                 .expect("a training config")
                 .model
         }

@@ -10,6 +10,7 @@
 //! training table (throughput, data wait, examples in memory), validation mAP against training
 //! time, training curves, pictures and the commands that repeat each step.
 
+use crate::config::TrainConfig;
 use crate::metrics::{Classifier, MetricValues, MetricsReport};
 use crate::plot::{Series, line_chart};
 use crate::predict::baseline::Baseline;
@@ -18,7 +19,7 @@ use crate::predict::submission::SubmissionMetadata;
 use crate::predict::{PredictOptions, run as predict};
 use crate::raster::save_pixmap_png;
 use crate::synth::{SynthConfig, write_dataset};
-use crate::train::{EpochLog, TrainConfig, TrainSummary, train, type_average};
+use crate::train::{EpochLog, TrainSummary, train, type_average};
 use crate::womd::AgentType;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -2,6 +2,8 @@
 //! the Waymo Open Motion Dataset: reading, synthesising, features, rasters, training, prediction
 //! and the official metrics.
 
+pub mod checkpoint;
+pub mod config;
 pub mod data;
 pub mod demo;
 pub mod features;

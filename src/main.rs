@@ -2,13 +2,13 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
+use recoat::config::{BUILT_IN_CONFIGS, ConfigSource, GradientSync, Overrides, TrainConfig};
 use recoat::metrics::Classifier;
 use recoat::model::{DeviceList, DeviceSpec};
 use recoat::predict::baseline::Baseline;
 use recoat::predict::manifest::{DefaultRuns, PredictManifest};
 use recoat::predict::shard::Shard;
 use recoat::predict::submission::SubmissionMetadata;
-use recoat::train::{BUILT_IN_CONFIGS, ConfigSource, GradientSync, Overrides, TrainConfig};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -428,7 +428,7 @@ fn run(cli: Cli) -> Result<()> {
                 Some(s) => s,
                 None => bail!("give the scenario files and the submission"),
             };
-            let n = recoat::predict::submission::validate_files(&scenarios, &submission)?;
+            let n = recoat::predict::check::validate_files(&scenarios, &submission)?;
             println!("{}: valid ({n} scenarios)", submission.display());
         }
         Command::Demo(args) => {
@@ -490,7 +490,7 @@ fn train(args: TrainArgs) -> Result<()> {
             config.check_inputs()?;
             eprintln!("config: {source}");
             if args.overwrite {
-                recoat::train::checkpoint::clear_run(&config.training.out)?;
+                recoat::checkpoint::clear_run(&config.training.out)?;
             }
             recoat::train::train(&config)
         }
@@ -520,9 +520,9 @@ fn config(command: ConfigCommand) -> Result<()> {
                 let config = TrainConfig::parse(text, Path::new(name))?;
                 println!("  {name:<11} {}", config.describe());
             }
-            let files = recoat::train::local_configs();
+            let files = recoat::config::local_configs();
             if !files.is_empty() {
-                println!("in ./{}/ (found first):", recoat::train::LOCAL_CONFIG_DIR);
+                println!("in ./{}/ (found first):", recoat::config::LOCAL_CONFIG_DIR);
             }
             for path in files {
                 let described =
@@ -531,7 +531,7 @@ fn config(command: ConfigCommand) -> Result<()> {
             }
         }
         ConfigCommand::Show { name } => {
-            let (source, text) = recoat::train::find_config(&name)?;
+            let (source, text) = recoat::config::find_config(&name)?;
             if let ConfigSource::File(path) = source {
                 eprintln!("config: {}", path.display());
             }

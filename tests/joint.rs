@@ -5,11 +5,11 @@
 
 use recoat::metrics::{JointPrediction, JointTrajectory, interacting_pair};
 use recoat::predict::AgentPrediction;
-use recoat::predict::joint::{
-    InteractionPrediction, JointOptions, joint_modes, read_joint_jsonl, write_joint_jsonl,
-};
+use recoat::predict::check::{is_joint, validate};
+use recoat::predict::joint::{JointOptions, joint_modes};
 use recoat::predict::joint_submission::{build_joint_submission, joint_submission_predictions};
-use recoat::predict::submission::{SubmissionMetadata, is_joint, validate};
+use recoat::predict::records::{InteractionPrediction, read_joint_jsonl, write_jsonl};
+use recoat::predict::submission::SubmissionMetadata;
 use recoat::womd::proto;
 use recoat::womd::{AgentType, ObjectState, RequiredPrediction, Scenario, Track};
 use std::collections::BTreeMap;
@@ -220,7 +220,7 @@ fn joint_jsonl_round_trips_and_bad_lines_name_file_and_line() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("joint.jsonl");
     let written = [interaction("b", 6), interaction("a", 2)];
-    write_joint_jsonl(&mut std::fs::File::create(&path).unwrap(), &written).unwrap();
+    write_jsonl(&mut std::fs::File::create(&path).unwrap(), &written).unwrap();
     let read = read_joint_jsonl(&path).unwrap();
     assert_eq!(read.keys().collect::<Vec<_>>(), ["a", "b"]);
     assert_eq!(read["b"], written[0].to_joint());
@@ -390,7 +390,7 @@ fn jsonl<T: serde::de::DeserializeOwned>(path: &str) -> Vec<T> {
 
 /// Trains the tiny vehicle model for two steps on `data`, into `out`.
 fn tiny_vehicle_model(data: &Path, out: &Path) {
-    let mut config = recoat::train::TrainConfig::built_in("tiny").unwrap();
+    let mut config = recoat::config::TrainConfig::built_in("tiny").unwrap();
     config.data.train = vec![data.to_owned()];
     config.data.validation = vec![];
     config.optimizer.learning_rate = 2e-3;

@@ -12,10 +12,11 @@
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::{GradientsParams, SgdConfig};
 use burn::tensor::{Device, Tensor};
+use recoat::config::{Overrides, TrainConfig};
 use recoat::data::{DataConfig, EpochStream, Example, build_examples, split_batch};
 use recoat::model::{DeviceKind, DeviceList, LossConfig, ReCoAt, ReCoAtConfig};
 use recoat::synth::{SynthConfig, write_dataset};
-use recoat::train::{Overrides, Replicas, TrainConfig, resume, train};
+use recoat::train::{Replicas, resume, train};
 use recoat::womd::AgentType;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -284,8 +285,8 @@ fn cuda_replicas_step_like_one_device() {
         Err(_) => "cuda:0,cuda:1".parse().unwrap(),
     };
     for sync in [
-        recoat::train::GradientSync::AllReduce,
-        recoat::train::GradientSync::Gather,
+        recoat::config::GradientSync::AllReduce,
+        recoat::config::GradientSync::Gather,
     ] {
         let replicas = match Replicas::open(&list, sync) {
             Ok(replicas) => replicas,
@@ -424,7 +425,7 @@ fn two_device_training_checkpoints_and_resumes_exactly() {
     // The checkpoint is a one-device checkpoint: it loads and predicts like any other.
     let device = recoat::model::device(DeviceKind::Cpu).unwrap();
     let load = |run: &TrainConfig| {
-        recoat::train::checkpoint::load_model(&run.training.out.join("last"), run, &device).unwrap()
+        recoat::checkpoint::load_model(&run.training.out.join("last"), run, &device).unwrap()
     };
     assert_eq!(
         weights(&load(&straight).valid()),

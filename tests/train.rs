@@ -2,11 +2,10 @@
 //! and resumed run ends with the same weights as an uninterrupted one, bad configs and empty data
 //! are clear errors.
 
+use recoat::config::{DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection};
 use recoat::model::{DeviceKind, LossConfig, ReCoAtConfig};
 use recoat::synth::{SynthConfig, write_dataset};
-use recoat::train::{
-    DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection, resume, train,
-};
+use recoat::train::{resume, train};
 use recoat::womd::AgentType;
 use std::path::{Path, PathBuf};
 
@@ -126,8 +125,8 @@ fn stopped_and_resumed_run_ends_with_the_same_weights() {
 /// The trajectories and probabilities the run's last checkpoint predicts for the data.
 fn outputs(run: &TrainConfig, data: &Path) -> (Vec<f32>, Vec<f32>) {
     let device = recoat::model::device(DeviceKind::Cpu).unwrap();
-    let model = recoat::train::checkpoint::load_model(&run.training.out.join("last"), run, &device)
-        .unwrap();
+    let model =
+        recoat::checkpoint::load_model(&run.training.out.join("last"), run, &device).unwrap();
     let scenario = recoat::womd::read_scenarios(&[data.to_owned()])
         .unwrap()
         .next()

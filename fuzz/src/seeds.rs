@@ -4,7 +4,7 @@
 
 use recoat::predict::AgentPrediction;
 use recoat::predict::baseline::Baseline;
-use recoat::predict::records::{group_by_scenario, write_predictions_jsonl};
+use recoat::predict::records::{group_by_scenario, write_jsonl};
 use recoat::predict::submission::{SubmissionMetadata, build_submission};
 use recoat::womd::{RequiredPrediction, Scenario, TfRecordReader, TfRecordWriter};
 use std::path::{Path, PathBuf};
@@ -129,7 +129,7 @@ impl Seeds {
         let submission = build_submission(&by_scenario, &SubmissionMetadata::default());
         let submissions = vec![prost::Message::encode_to_vec(&submission)];
         let mut jsonl = Vec::new();
-        write_predictions_jsonl(&mut jsonl, &predictions).expect("writing to memory");
+        write_jsonl(&mut jsonl, &predictions).expect("writing to memory");
         let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
         let toml = ["tiny.toml", "vehicle.toml", "pedestrian.toml"]
             .iter()

@@ -2,16 +2,16 @@
 //! promises does not hold. A target returning means the input was handled: accepted, or
 //! refused with an error value.
 
+use recoat::config::TrainConfig;
 use recoat::features::{AgentSample, SampleFilter, SceneIndex};
 use recoat::metrics::{MetricsAccumulator, MetricsConfig, MetricsReport};
 use recoat::predict::baseline::Baseline;
+use recoat::predict::check::SubmissionCheck;
 use recoat::predict::records::{group_by_scenario, parse_predictions_jsonl};
 use recoat::predict::submission::{
-    SubmissionCheck, SubmissionMetadata, build_submission, decode_submission,
-    submission_predictions,
+    SubmissionMetadata, build_submission, decode_submission, submission_predictions,
 };
 use recoat::raster::{RASTER_BYTES, Rasterizer, SceneGeometry};
-use recoat::train::TrainConfig;
 use recoat::womd::tfrecord::MAX_RECORD_BYTES;
 use recoat::womd::{Scenario, ScenarioSummary, TfRecordReader};
 use std::path::Path;

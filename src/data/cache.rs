@@ -6,10 +6,9 @@
 //! either way, in an order that depends only on (seed, epoch), so a resumed run sees the batches
 //! an uninterrupted one would.
 
+use super::config::{DataConfig, DataError, DataStats};
 use super::example::Example;
-use super::pipeline::{
-    DataConfig, DataError, DataStats, EpochStream, epoch_rng, for_each_scenario, scan_counts,
-};
+use super::pipeline::{EpochStream, epoch_rng, for_each_scenario, scan_counts};
 use crate::raster::RASTER_SIZE;
 use crate::womd::expand_inputs;
 use rand::seq::SliceRandom;

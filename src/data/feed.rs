@@ -10,8 +10,8 @@
 //! worker count changes the speed, never the order, so a run resumed with another worker count
 //! still ends with the same weights.
 
+use super::config::{DataConfig, DataError};
 use super::example::{Example, build_examples};
-use super::pipeline::{DataConfig, DataError};
 use crate::raster::Rasterizer;
 use crate::womd::ScenarioReader;
 use crate::worker::catch_panic;
@@ -251,67 +251,6 @@ fn next_message(
 
 #[cfg(test)]
 pub(super) mod tests {
-    use super::*;
-    use crate::data::EpochStream;
-    use crate::womd::{AgentType, ScenarioReader, TfRecordWriter};
-
     /// A scenario id on which building examples panics (in test builds only).
     pub const PANICKING_SCENARIO: &str = "fault-injection";
-
-    #[test]
-    fn a_panicking_worker_ends_the_epoch_with_an_error_naming_file_and_record() {
-        let dir = tempfile::tempdir().unwrap();
-        let synth = dir.path().join("synth");
-        crate::synth::write_dataset(
-            &synth,
-            &crate::synth::SynthConfig {
-                scenarios: 3,
-                seed: 2,
-                shards: 1,
-            },
-            None,
-        )
-        .unwrap();
-        // The same scenarios, the second renamed to the one that panics.
-        let source = crate::womd::expand_inputs(&[synth]).unwrap().remove(0);
-        let path = dir.path().join("faulty.tfrecord");
-        let mut writer = TfRecordWriter::new(std::fs::File::create(&path).unwrap());
-        for (index, record) in ScenarioReader::open(&source).unwrap().enumerate() {
-            let mut scenario = record.unwrap().scenario;
-            if index == 1 {
-                scenario.id = PANICKING_SCENARIO.into();
-            }
-            writer.write_record(&scenario.encode()).unwrap();
-        }
-        drop(writer);
-        let config = DataConfig {
-            inputs: vec![path.clone()],
-            agent_type: AgentType::Vehicle,
-            batch_size: 2,
-            shuffle_buffer: 0,
-            chunk_scenarios: 2,
-            workers: 2,
-            prefetch_batches: 2,
-            strict: false,
-            drop_last: false,
-            image_pool: None,
-            cache_budget_bytes: 0,
-        };
-        let results: Vec<_> = EpochStream::start(&config, 1, 0).unwrap().collect();
-        let error = results
-            .iter()
-            .find_map(|r| r.as_ref().err())
-            .expect("the epoch ends with an error, not silently short")
-            .to_string();
-        assert!(
-            error.contains("building features and rasters")
-                && error.contains("faulty.tfrecord record 1")
-                && error.contains("injected fault"),
-            "{error}"
-        );
-        assert!(
-            results.last().unwrap().is_err(),
-            "nothing follows the error"
-        );
-    }
 }

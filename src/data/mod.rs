@@ -5,12 +5,14 @@
 
 mod batch;
 mod cache;
+mod config;
 mod example;
 pub mod feed;
 mod pipeline;
 
 pub use batch::{Batch, make_batch, make_input};
 pub use cache::{EpochBatches, ExampleCache, Examples, TrainingData, example_bytes};
+pub use config::{DataConfig, DataError, DataStats};
 pub use example::{Example, build_examples};
 pub use feed::split_batch;
-pub use pipeline::{DataConfig, DataError, DataStats, EpochStream, scan_counts};
+pub use pipeline::{EpochStream, scan_counts};

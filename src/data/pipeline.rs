@@ -12,10 +12,11 @@
 //! A worker that fails or panics ends the epoch with an error naming the stage, the file and the
 //! record, never with a silently short epoch.
 
+use super::config::{DataConfig, DataError, DataStats};
 use super::example::Example;
 use super::feed::{Fed, ScenarioFeed};
 use crate::features::{SampleFilter, build_samples};
-use crate::womd::{AgentType, ScenarioReader, WomdError, expand_inputs};
+use crate::womd::{AgentType, ScenarioReader, expand_inputs};
 use crate::worker::catch_panic;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -23,58 +24,6 @@ use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
-
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct DataConfig {
-    pub inputs: Vec<PathBuf>,
-    pub agent_type: AgentType,
-    pub batch_size: usize,
-    /// Examples held for shuffling when streaming; 0 or 1 keeps file order.
-    pub shuffle_buffer: usize,
-    /// Scenarios each worker prepares ahead of the batches.
-    pub chunk_scenarios: usize,
-    /// Worker threads reading, decoding and building examples (0: one per core); see
-    /// [`super::feed`].
-    pub workers: usize,
-    /// Batches prepared ahead of the model when streaming.
-    pub prefetch_batches: usize,
-    /// Stop at the first corrupt record instead of counting and skipping it.
-    pub strict: bool,
-    /// Drop a last incomplete batch (training) or keep it (validation, prediction).
-    pub drop_last: bool,
-    /// The average-pooling factor of the rasters the model reads, or `None` for a model
-    /// without the image encoder (no rasters are drawn).
-    pub image_pool: Option<usize>,
-    /// The examples are built once and kept in memory when they take at most this many bytes.
-    pub cache_budget_bytes: usize,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum DataError {
-    #[error(transparent)]
-    Womd(#[from] WomdError),
-    #[error("no {agent_type} agents to predict in {inputs}")]
-    Empty {
-        agent_type: &'static str,
-        inputs: String,
-    },
-    #[error("{stage} failed on {location}: {message}")]
-    Worker {
-        stage: &'static str,
-        location: String,
-        message: String,
-    },
-}
-
-/// What one pass over the data met.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
-pub struct DataStats {
-    pub scenarios: usize,
-    pub examples: usize,
-    pub skipped_agents: usize,
-    /// One line per corrupt record skipped (file, record, offset, reason).
-    pub corrupt_records: Vec<String>,
-}
 
 /// Counts scenarios and agents of the type without rasterising: the size of an epoch, and the
 /// check that there is anything to train on.
@@ -320,5 +269,69 @@ fn take(buffer: &mut Vec<Example>, shuffle: bool, rng: &mut ChaCha8Rng) -> Examp
         buffer.swap_remove(i)
     } else {
         buffer.remove(0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::feed::tests::PANICKING_SCENARIO;
+    use crate::womd::TfRecordWriter;
+
+    #[test]
+    fn a_panicking_worker_ends_the_epoch_with_an_error_naming_file_and_record() {
+        let dir = tempfile::tempdir().unwrap();
+        let synth = dir.path().join("synth");
+        crate::synth::write_dataset(
+            &synth,
+            &crate::synth::SynthConfig {
+                scenarios: 3,
+                seed: 2,
+                shards: 1,
+            },
+            None,
+        )
+        .unwrap();
+        // The same scenarios, the second renamed to the one that panics.
+        let source = crate::womd::expand_inputs(&[synth]).unwrap().remove(0);
+        let path = dir.path().join("faulty.tfrecord");
+        let mut writer = TfRecordWriter::new(std::fs::File::create(&path).unwrap());
+        for (index, record) in ScenarioReader::open(&source).unwrap().enumerate() {
+            let mut scenario = record.unwrap().scenario;
+            if index == 1 {
+                scenario.id = PANICKING_SCENARIO.into();
+            }
+            writer.write_record(&scenario.encode()).unwrap();
+        }
+        drop(writer);
+        let config = DataConfig {
+            inputs: vec![path.clone()],
+            agent_type: AgentType::Vehicle,
+            batch_size: 2,
+            shuffle_buffer: 0,
+            chunk_scenarios: 2,
+            workers: 2,
+            prefetch_batches: 2,
+            strict: false,
+            drop_last: false,
+            image_pool: None,
+            cache_budget_bytes: 0,
+        };
+        let results: Vec<_> = EpochStream::start(&config, 1, 0).unwrap().collect();
+        let error = results
+            .iter()
+            .find_map(|r| r.as_ref().err())
+            .expect("the epoch ends with an error, not silently short")
+            .to_string();
+        assert!(
+            error.contains("building features and rasters")
+                && error.contains("faulty.tfrecord record 1")
+                && error.contains("injected fault"),
+            "{error}"
+        );
+        assert!(
+            results.last().unwrap().is_err(),
+            "nothing follows the error"
+        );
     }
 }

@@ -33,7 +33,7 @@ pub use classify::{TrajectoryType, classify_track};
 pub use config::{Classifier, MetricsConfig, PREDICTION_POINTS, StepConfig};
 pub use joint::{JointPrediction, JointTrajectory, interacting_pair};
 pub(crate) use object::predicted_box;
-pub use prediction::{ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
+pub use prediction::{MAX_TRAJECTORIES, ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
 pub use report::{MetricValues, MetricsReport};
 
 /// Why a scenario's predictions cannot be scored. Scenario-level errors name the scenario, and

@@ -7,6 +7,9 @@ use super::object::{Group, Mode};
 use crate::womd::{Scenario, Track};
 use std::collections::{BTreeMap, BTreeSet};
 
+/// The challenge server takes at most this many trajectories per object (or per joint pair).
+pub const MAX_TRAJECTORIES: usize = 6;
+
 /// One predicted mode: 16 global (x, y) points for track steps 15, 20, …, 90, and its score.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ScoredTrajectory {

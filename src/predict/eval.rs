@@ -5,13 +5,12 @@
 //! validator's checks ([`SubmissionCheck`]): a predictions file is checked as the submission it
 //! would make.
 
-use super::joint::{is_joint_jsonl, read_joint_jsonl};
+use super::check::{SubmissionCheck, is_joint};
 use super::joint_submission::joint_submission_predictions;
-use super::records::{PredictionError, read_predictions_jsonl};
+use super::records::{PredictionError, is_joint_jsonl, read_joint_jsonl, read_predictions_jsonl};
 use super::shard::{Shard, read_shard};
 use super::submission::{
-    SubmissionCheck, SubmissionError, SubmissionMetadata, build_submission, is_joint,
-    read_submission, submission_predictions,
+    SubmissionError, SubmissionMetadata, build_submission, read_submission, submission_predictions,
 };
 use crate::metrics::{
     Classifier, JointPrediction, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,

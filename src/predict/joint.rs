@@ -6,137 +6,18 @@
 //! submission (`joint_submission`) and as pictures.
 
 use super::joint_submission::build_joint_submission;
-use super::records::{AgentPrediction, PredictionError};
+use super::records::{AgentPrediction, InteractionPrediction, write_jsonl};
 use super::run::{
     CHUNK_SCENARIOS, PredictOptions, PredictSummary, RunError, load_predictor, write_outputs,
 };
-use super::submission::MAX_TRAJECTORIES;
-use crate::metrics::{
-    JointPrediction, JointTrajectory, PREDICTION_POINTS, interacting_pair, predicted_box,
-};
-use crate::womd::{AgentType, RequiredPrediction, Scenario};
-use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
-use std::io::{BufRead, Write};
-use std::path::Path;
-
-/// One scenario's joint prediction as `predict --joint` writes it, one JSON object per line.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InteractionPrediction {
-    pub scenario_id: String,
-    /// The interacting pair, in `objects_of_interest` order.
-    pub track_ids: Vec<i32>,
-    pub agent_types: Vec<AgentType>,
-    /// Per joint mode, per agent (in `track_ids` order), 16 global points at 2 Hz over 8 s.
-    pub trajectories: Vec<Vec<Vec<[f32; 2]>>>,
-    /// One per joint mode.
-    pub probabilities: Vec<f32>,
-}
-
-impl InteractionPrediction {
-    /// The metrics' form.
-    pub fn to_joint(&self) -> JointPrediction {
-        JointPrediction {
-            scenario_id: self.scenario_id.clone(),
-            object_ids: self.track_ids.clone(),
-            modes: self
-                .trajectories
-                .iter()
-                .zip(&self.probabilities)
-                .map(|(trajectories, &confidence)| JointTrajectory {
-                    trajectories: trajectories.clone(),
-                    confidence,
-                })
-                .collect(),
-        }
-    }
-}
+use crate::metrics::{MAX_TRAJECTORIES, PREDICTION_POINTS, interacting_pair, predicted_box};
+use crate::womd::{RequiredPrediction, Scenario};
 
 /// What `predict --joint` does beyond marginal prediction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct JointOptions {
     /// Rank mode pairs whose predicted boxes overlap after all others.
     pub drop_colliding: bool,
-}
-
-pub fn write_joint_jsonl(
-    out: &mut impl Write,
-    predictions: &[InteractionPrediction],
-) -> std::io::Result<()> {
-    for p in predictions {
-        serde_json::to_writer(&mut *out, p)?;
-        out.write_all(b"\n")?;
-    }
-    Ok(())
-}
-
-/// Reads a joint predictions file, by scenario id; a scenario may appear once.
-pub fn read_joint_jsonl(path: &Path) -> Result<BTreeMap<String, JointPrediction>, PredictionError> {
-    let mut by_scenario = BTreeMap::new();
-    for line in jsonl_lines(path)? {
-        let (line, text) = line?;
-        let parse_error = |reason: String| PredictionError::Parse {
-            path: path.to_owned(),
-            line,
-            reason,
-        };
-        let p: InteractionPrediction =
-            serde_json::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
-        if p.trajectories.len() != p.probabilities.len() {
-            return Err(parse_error(format!(
-                "{} joint modes but {} probabilities",
-                p.trajectories.len(),
-                p.probabilities.len()
-            )));
-        }
-        if by_scenario
-            .insert(p.scenario_id.clone(), p.to_joint())
-            .is_some()
-        {
-            return Err(parse_error(format!(
-                "scenario {} predicted more than once",
-                p.scenario_id
-            )));
-        }
-    }
-    Ok(by_scenario)
-}
-
-/// Whether a predictions file holds joint predictions: its first record has `track_ids`.
-pub fn is_joint_jsonl(path: &Path) -> Result<bool, PredictionError> {
-    let Some(first) = jsonl_lines(path)?.next() else {
-        return Ok(false);
-    };
-    let (line, text) = first?;
-    let value: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| PredictionError::Parse {
-            path: path.to_owned(),
-            line,
-            reason: e.to_string(),
-        })?;
-    Ok(value.get("track_ids").is_some())
-}
-
-/// The non-empty lines of a file with their 1-based numbers, streamed.
-fn jsonl_lines(
-    path: &Path,
-) -> Result<impl Iterator<Item = Result<(usize, String), PredictionError>>, PredictionError> {
-    let io = |source| PredictionError::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let path = path.to_owned();
-    let lines = std::io::BufReader::new(file).lines().enumerate();
-    Ok(lines.filter_map(move |(i, line)| match line {
-        Ok(text) if text.trim().is_empty() => None,
-        Ok(text) => Some(Ok((i + 1, text))),
-        Err(source) => Some(Err(PredictionError::Io {
-            path: path.clone(),
-            source,
-        })),
-    }))
 }
 
 /// A copy of the scenario that asks to predict exactly its pair (`interacting_pair`), so the
@@ -297,7 +178,7 @@ pub fn run(options: &PredictOptions, joint: &JointOptions) -> Result<JointSummar
     }
 
     let mut jsonl = Vec::new();
-    write_joint_jsonl(&mut jsonl, &predictions).expect("writing to memory");
+    write_jsonl(&mut jsonl, &predictions).expect("writing to memory");
     let pairs = predictions.len();
     let written = write_outputs(options, &jsonl, parameters, |metadata| {
         let by_scenario = predictions

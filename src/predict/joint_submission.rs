@@ -5,11 +5,9 @@
 //! the server checks them.
 
 use super::submission::{
-    SubmissionError, SubmissionMetadata, check_confidence, check_count, check_trajectory,
-    trajectory_points, trajectory_proto, with_header,
+    SubmissionError, SubmissionMetadata, trajectory_points, trajectory_proto, with_header,
 };
 use crate::metrics::{JointPrediction, JointTrajectory};
-use crate::womd::Scenario;
 use crate::womd::proto;
 use crate::womd::proto::challenge_scenario_predictions::PredictionSet as PredictionKind;
 use crate::womd::proto::motion_challenge_submission::SubmissionType;
@@ -116,38 +114,4 @@ pub fn joint_submission_predictions(
         }
     }
     Ok(out)
-}
-
-/// The server's checks of one interaction scenario's entry: a joint prediction of 1 to 6
-/// modes, each with exactly the two objects of interest (`pair`, track indices), 16 finite
-/// points each and a finite confidence.
-pub(crate) fn check_scenario(
-    scenario: &Scenario,
-    pair: [usize; 2],
-    entry: &proto::ChallengeScenarioPredictions,
-    problems: &mut Vec<String>,
-) {
-    let Some(PredictionKind::JointPrediction(joint)) = &entry.prediction_set else {
-        problems.push(format!("scenario {}: no joint prediction", scenario.id));
-        return;
-    };
-    let at = format!("scenario {}", scenario.id);
-    check_count(&at, "joint modes", joint.joint_trajectories.len(), problems);
-    let mut required: Vec<i32> = pair.iter().map(|&i| scenario.tracks[i].id).collect();
-    required.sort_unstable();
-    for (k, mode) in joint.joint_trajectories.iter().enumerate() {
-        let at = format!("{at} joint mode {k}");
-        let mut ids: Vec<i32> = mode.trajectories.iter().map(|t| t.object_id()).collect();
-        ids.sort_unstable();
-        if ids != required {
-            problems.push(format!(
-                "{at}: objects {ids:?}, expected the two objects of interest {required:?}, once each"
-            ));
-        }
-        for t in &mode.trajectories {
-            let at = format!("{at} object {}", t.object_id());
-            check_trajectory(&at, t.trajectory.as_ref(), problems);
-        }
-        check_confidence(&at, mode.confidence(), problems);
-    }
 }

@@ -271,4 +271,13 @@ mod tests {
         assert!(!path.exists());
         PredictManifest::remove_beside(&predictions).unwrap();
     }
+
+    #[test]
+    fn the_paper_configs_write_the_default_runs() {
+        for (agent_type, run) in DEFAULT_RUNS {
+            let config = crate::config::TrainConfig::built_in(agent_type.name()).unwrap();
+            assert_eq!(config.training.out, Path::new(run));
+            assert_eq!(config.data.train, [Path::new("data/womd/training")]);
+        }
+    }
 }

@@ -4,6 +4,7 @@
 //! scenarios for job arrays, with the merge of their submissions and evaluations.
 
 pub mod baseline;
+pub mod check;
 pub mod eval;
 pub mod joint;
 pub mod joint_submission;
@@ -18,6 +19,6 @@ pub mod shard;
 pub mod submission;
 
 pub use records::{
-    AgentPrediction, PredictionError, read_predictions_jsonl, write_predictions_jsonl,
+    AgentPrediction, InteractionPrediction, PredictionError, read_predictions_jsonl, write_jsonl,
 };
 pub use run::{PredictOptions, PredictSummary, RunError, run};

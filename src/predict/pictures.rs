@@ -2,9 +2,8 @@
 //! ground truth in white, the six predictions coloured by probability with the probability
 //! written at each end point. Joint predictions get one picture per pair, one colour per mode.
 
-use super::joint::InteractionPrediction;
 use super::predictor::ScenarioOutput;
-use super::records::AgentPrediction;
+use super::records::{AgentPrediction, InteractionPrediction};
 use crate::data::{Example, build_examples};
 use crate::features::{FUTURE_POINTS, FUTURE_STRIDE};
 use crate::raster::{

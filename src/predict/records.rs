@@ -1,7 +1,10 @@
-//! Per-agent predictions (`predictions.jsonl`: one JSON object per line) and their grouping into
-//! the per-scenario form the metrics take.
+//! The prediction records: per-agent predictions (`predictions.jsonl`: one JSON object per line)
+//! and their grouping into the per-scenario form the metrics take, and the joint predictions of
+//! interacting pairs (`predict --joint`), in the same file format.
 
-use crate::metrics::{ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
+use crate::metrics::{
+    JointPrediction, JointTrajectory, ObjectPrediction, ScenarioPrediction, ScoredTrajectory,
+};
 use crate::womd::AgentType;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -59,11 +62,9 @@ pub enum PredictionError {
     },
 }
 
-pub fn write_predictions_jsonl(
-    out: &mut impl Write,
-    predictions: &[AgentPrediction],
-) -> std::io::Result<()> {
-    for p in predictions {
+/// Writes records, marginal or joint, one JSON object per line.
+pub fn write_jsonl<T: Serialize>(out: &mut impl Write, records: &[T]) -> std::io::Result<()> {
+    for p in records {
         serde_json::to_writer(&mut *out, p)?;
         out.write_all(b"\n")?;
     }
@@ -147,6 +148,107 @@ fn add_agent(by_scenario: &mut BTreeMap<String, ScenarioPrediction>, p: AgentPre
     });
 }
 
+/// One scenario's joint prediction as `predict --joint` writes it, one JSON object per line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InteractionPrediction {
+    pub scenario_id: String,
+    /// The interacting pair, in `objects_of_interest` order.
+    pub track_ids: Vec<i32>,
+    pub agent_types: Vec<AgentType>,
+    /// Per joint mode, per agent (in `track_ids` order), 16 global points at 2 Hz over 8 s.
+    pub trajectories: Vec<Vec<Vec<[f32; 2]>>>,
+    /// One per joint mode.
+    pub probabilities: Vec<f32>,
+}
+
+impl InteractionPrediction {
+    /// The metrics' form.
+    pub fn to_joint(&self) -> JointPrediction {
+        JointPrediction {
+            scenario_id: self.scenario_id.clone(),
+            object_ids: self.track_ids.clone(),
+            modes: self
+                .trajectories
+                .iter()
+                .zip(&self.probabilities)
+                .map(|(trajectories, &confidence)| JointTrajectory {
+                    trajectories: trajectories.clone(),
+                    confidence,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Reads a joint predictions file, by scenario id; a scenario may appear once.
+pub fn read_joint_jsonl(path: &Path) -> Result<BTreeMap<String, JointPrediction>, PredictionError> {
+    let mut by_scenario = BTreeMap::new();
+    for line in jsonl_lines(path)? {
+        let (line, text) = line?;
+        let parse_error = |reason: String| PredictionError::Parse {
+            path: path.to_owned(),
+            line,
+            reason,
+        };
+        let p: InteractionPrediction =
+            serde_json::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
+        if p.trajectories.len() != p.probabilities.len() {
+            return Err(parse_error(format!(
+                "{} joint modes but {} probabilities",
+                p.trajectories.len(),
+                p.probabilities.len()
+            )));
+        }
+        if by_scenario
+            .insert(p.scenario_id.clone(), p.to_joint())
+            .is_some()
+        {
+            return Err(parse_error(format!(
+                "scenario {} predicted more than once",
+                p.scenario_id
+            )));
+        }
+    }
+    Ok(by_scenario)
+}
+
+/// Whether a predictions file holds joint predictions: its first record has `track_ids`.
+pub fn is_joint_jsonl(path: &Path) -> Result<bool, PredictionError> {
+    let Some(first) = jsonl_lines(path)?.next() else {
+        return Ok(false);
+    };
+    let (line, text) = first?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| PredictionError::Parse {
+            path: path.to_owned(),
+            line,
+            reason: e.to_string(),
+        })?;
+    Ok(value.get("track_ids").is_some())
+}
+
+/// The non-empty lines of a file with their 1-based numbers, streamed.
+fn jsonl_lines(
+    path: &Path,
+) -> Result<impl Iterator<Item = Result<(usize, String), PredictionError>>, PredictionError> {
+    let io = |source| PredictionError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let path = path.to_owned();
+    let lines = std::io::BufReader::new(file).lines().enumerate();
+    Ok(lines.filter_map(move |(i, line)| match line {
+        Ok(text) if text.trim().is_empty() => None,
+        Ok(text) => Some(Ok((i + 1, text))),
+        Err(source) => Some(Err(PredictionError::Io {
+            path: path.clone(),
+            source,
+        })),
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -163,7 +265,7 @@ mod tests {
         let written = vec![agent("b", 7), agent("a", 3), agent("b", 9)];
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("p.jsonl");
-        write_predictions_jsonl(&mut std::fs::File::create(&path).unwrap(), &written).unwrap();
+        write_jsonl(&mut std::fs::File::create(&path).unwrap(), &written).unwrap();
         let read = read_predictions_jsonl(&path).unwrap();
         assert_eq!(read.keys().collect::<Vec<_>>(), ["a", "b"]);
         let b = &read["b"];

@@ -3,14 +3,14 @@
 
 use super::baseline::Baseline;
 use super::predictor::{PredictError, Predictor};
-use super::records::{AgentPrediction, group_by_scenario, write_predictions_jsonl};
+use super::records::{AgentPrediction, group_by_scenario, write_jsonl};
 use super::shard::{Shard, read_shard};
 use super::submission::{
     SubmissionError, SubmissionMetadata, build_submission, format_parameter_count,
     write_atomically, write_submission, write_submission_tar,
 };
+use crate::checkpoint::{self, CheckpointError};
 use crate::model::{DeviceSpec, device};
-use crate::train::checkpoint::{self, CheckpointError};
 use crate::womd::proto::MotionChallengeSubmission;
 use crate::womd::{AgentType, Scenario, WomdError};
 use burn::module::Module;
@@ -123,7 +123,7 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
     }
 
     let mut jsonl = Vec::new();
-    write_predictions_jsonl(&mut jsonl, &predictions).expect("writing to memory");
+    write_jsonl(&mut jsonl, &predictions).expect("writing to memory");
     let agents = predictions.len();
     let written = write_outputs(options, &jsonl, parameters, |metadata| {
         build_submission(&group_by_scenario(predictions), metadata)

@@ -1,15 +1,13 @@
-//! Training: the Nadam optimiser, the learning-rate schedule, the training loop, checkpoints and logs.
+//! Training: the Nadam optimiser, the learning-rate schedule, the training loop and its logs.
+//! Checkpoints are [`crate::checkpoint`]'s, validation goes through [`crate::predict`]'s
+//! predictor and [`crate::metrics`], and nothing below depends on this module.
 
-pub mod checkpoint;
-mod config;
 pub mod nadam;
 pub mod parallel;
 mod run;
 pub mod schedule;
+#[cfg(test)]
+mod tests;
 
-pub use config::{
-    BUILT_IN_CONFIGS, ConfigError, ConfigSource, DataSection, LOCAL_CONFIG_DIR, OptimizerSection,
-    Overrides, TrainConfig, TrainingSection, find_config, local_configs,
-};
-pub use parallel::{GradientSync, Replicas};
+pub use parallel::Replicas;
 pub use run::{EpochLog, TrainError, TrainSummary, resume, train, type_average, validate};

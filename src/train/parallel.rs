@@ -33,6 +33,7 @@
 //! and its rank, so a run is reproducible and resumable all the same (Burn's RNGs are per
 //! backend, not per device).
 
+use crate::config::GradientSync;
 use crate::data::{Batch, Example, make_batch, split_batch};
 use crate::model::{
     DeviceError, DeviceKind, DeviceList, LossConfig, ReCoAt, autodiff_device, nccl_available,
@@ -42,24 +43,9 @@ use burn::module::{Module, ModuleMapper, Param};
 use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::tensor::distributed::{DistributedConfig, DistributedContext, ReduceOperation};
 use burn::tensor::{Device, Tensor};
-use serde::{Deserialize, Serialize};
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
-
-/// How the replicas' gradients are combined (`training.gradient_sync`, `--gradient-sync`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum GradientSync {
-    /// Burn's all-reduce where every device is a distinct CUDA device and NCCL is present,
-    /// gather otherwise.
-    #[default]
-    Auto,
-    /// Move the gradients to the first device and sum them there (any backend).
-    Gather,
-    /// Burn's distributed all-reduce (CUDA devices with NCCL only).
-    AllReduce,
-}
 
 #[derive(Debug, thiserror::Error)]
 pub enum ParallelError {

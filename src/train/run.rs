@@ -2,11 +2,11 @@
 //! decay, validation through the shared prediction and metrics code, logs and checkpoints, and
 //! exact resumption.
 
-use super::checkpoint::{self, CheckpointError, Progress};
 use super::nadam::NadamConfig;
 use super::parallel::{ParallelError, Replicas};
 use super::schedule::ExponentialLrSchedule;
-use super::{Overrides, TrainConfig};
+use crate::checkpoint::{self, CheckpointError, Progress};
+use crate::config::{Overrides, TrainConfig};
 use crate::data::{DataConfig, DataError, DataStats, TrainingData};
 use crate::metrics::{
     MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
@@ -27,7 +27,7 @@ use std::time::Instant;
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
     #[error(transparent)]
-    Config(#[from] super::ConfigError),
+    Config(#[from] crate::config::ConfigError),
     #[error(transparent)]
     Data(#[from] DataError),
     #[error(transparent)]

@@ -5,6 +5,7 @@
 
 pub mod inputs;
 pub mod scenario;
+mod scenario_proto;
 pub mod stats;
 pub mod tf_example;
 pub mod tfrecord;

@@ -1,11 +1,12 @@
-//! Checkpoints: `OUT/last/` (model, optimiser, progress) after every epoch and on interruption,
-//! `OUT/best/` by validation mAP, and `OUT/config.toml` beside them. A checkpoint directory is
+//! Checkpoints and run folders: `OUT/last/` (model, optimiser, progress) after every epoch and
+//! on interruption, `OUT/best/` by validation mAP, and `OUT/config.toml` beside them; what
+//! training writes and prediction reads. A checkpoint directory is
 //! written and flushed to disk under a temporary name, then swapped into place
 //! ([`crate::files::publish_dir`]): a crash at any instant leaves the previous checkpoint or the
 //! new one whole, and the next run finishes an interrupted swap. Non-finite weights are never
 //! saved, so the last good checkpoint survives a diverging run.
 
-use super::TrainConfig;
+use crate::config::TrainConfig;
 use crate::files::{DirSlot, publish_dir, readable_dir, recover_dir, write_atomically};
 use crate::model::ReCoAt;
 use burn::module::Module;
