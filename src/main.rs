@@ -136,8 +136,9 @@ struct TrainArgs {
     /// Epochs to train (default: the config's `training.epochs`).
     #[arg(long)]
     epochs: Option<usize>,
-    /// Device, or comma-separated devices for data-parallel training (cpu, ndarray, wgpu[:N],
-    /// cuda[:N]; e.g. `--devices cuda:0,cuda:1`; default: the config's `training.device`).
+    /// Device, or comma-separated devices for data-parallel training (auto, cpu, ndarray,
+    /// wgpu[:N], cuda[:N]; e.g. `--devices cuda:0,cuda:1`; default: the config's
+    /// `training.device`; auto: the first hardware GPU, else the CPU).
     #[arg(long, visible_alias = "devices")]
     device: Option<DeviceList>,
     /// How several devices combine their gradients (default: the config's, auto: Burn's
@@ -185,7 +186,8 @@ struct PredictArgs {
     /// Agents whose type has no model get this baseline instead of an error (default: none).
     #[arg(long, value_enum)]
     fallback: Option<Baseline>,
-    /// Device to predict on: cpu, ndarray, wgpu[:N] or cuda[:N] (`recoat devices` lists them).
+    /// Device to predict on: auto (the first hardware GPU, else the CPU), cpu, ndarray, wgpu[:N]
+    /// or cuda[:N] (`recoat devices` lists them).
     #[arg(long, default_value = "cpu")]
     device: DeviceSpec,
     /// Agents per forward pass.

@@ -1,6 +1,10 @@
-//! The `--device` choice over Burn's backends: `cpu`, `ndarray`, `wgpu[:N]` (alias `gpu[:N]`) and
-//! `cuda[:N]`, one device or a comma-separated list of them (`cuda:0,cuda:1`), and the listing
-//! `recoat devices` prints.
+//! The `--device` choice over Burn's backends: `auto`, `cpu`, `ndarray`, `wgpu[:N]` (alias
+//! `gpu[:N]`) and `cuda[:N]`, one device or a comma-separated list of them (`cuda:0,cuda:1`), and
+//! the listing `recoat devices` prints.
+//!
+//! `auto` is the first hardware GPU (CUDA, then wgpu), else the CPU: never a software rasteriser
+//! such as Mesa's llvmpipe, which wgpu offers on a machine without GPU and which runs the paper
+//! network far slower than the CPU backend (name `wgpu` to use it anyway).
 //!
 //! `cpu` is burn-flex, Burn's pure-Rust CPU backend with its default SIMD kernels and rayon
 //! threads: the fastest correct CPU backend measured for this model (see `benches/model.rs`).
@@ -19,6 +23,8 @@ use std::str::FromStr;
 /// A compute backend.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum DeviceKind {
+    /// The first hardware GPU, else the CPU ([`resolve`]).
+    Auto,
     /// burn-flex on the CPU.
     #[default]
     Cpu,
@@ -34,6 +40,7 @@ impl DeviceKind {
     /// The name used on the command line and in configs.
     pub fn name(self) -> &'static str {
         match self {
+            DeviceKind::Auto => "auto",
             DeviceKind::Cpu => "cpu",
             DeviceKind::Ndarray => "ndarray",
             DeviceKind::Wgpu => "wgpu",
@@ -82,11 +89,16 @@ impl FromStr for DeviceSpec {
             None => (text.trim(), None),
         };
         let kind = match name {
+            "auto" => DeviceKind::Auto,
             "cpu" => DeviceKind::Cpu,
             "ndarray" => DeviceKind::Ndarray,
             "wgpu" | "gpu" => DeviceKind::Wgpu,
             "cuda" => DeviceKind::Cuda,
-            _ => return Err(bad("expected cpu, ndarray, wgpu[:N], gpu[:N] or cuda[:N]")),
+            _ => {
+                return Err(bad(
+                    "expected auto, cpu, ndarray, wgpu[:N], gpu[:N] or cuda[:N]",
+                ));
+            }
         };
         let index = match index {
             None => None,
@@ -178,6 +190,12 @@ impl FromStr for DeviceList {
             .split(',')
             .map(str::parse)
             .collect::<Result<Vec<DeviceSpec>, _>>()?;
+        if specs.len() > 1 && specs.iter().any(|s| s.kind == DeviceKind::Auto) {
+            return Err(DeviceError::Parse {
+                text: text.to_string(),
+                reason: "auto stands alone: list the devices to use several".into(),
+            });
+        }
         Ok(Self(specs))
     }
 }
@@ -220,10 +238,66 @@ pub enum DeviceError {
     },
 }
 
-/// The inference device of `spec`: tensors on it record no gradients, and modules built on it
-/// run batch norm and dropout in inference mode.
+/// What `spec` stands for on this machine, and for `auto` why: the first CUDA device, else the
+/// first wgpu adapter that is a card (a software rasteriser reports no physical device), else
+/// the CPU. Any other spec stands for itself.
+pub fn resolve(spec: DeviceSpec) -> (DeviceSpec, Option<String>) {
+    if spec.kind != DeviceKind::Auto {
+        return (spec, None);
+    }
+    let first_card = |kind: DeviceKind| {
+        let devices = enumerate(kind).unwrap_or_default();
+        let index = devices.iter().position(is_card)?;
+        let spec = DeviceSpec {
+            kind,
+            index: Some(index),
+        };
+        Some((spec, describe(kind, &devices[index])))
+    };
+    if let Some((spec, name)) =
+        first_card(DeviceKind::Cuda).or_else(|| first_card(DeviceKind::Wgpu))
+    {
+        return (spec, Some(format!("auto: the first hardware GPU, {name}")));
+    }
+    let software: Vec<String> = enumerate(DeviceKind::Wgpu)
+        .unwrap_or_default()
+        .iter()
+        .map(|d| gpu_name(d))
+        .collect();
+    let why = if software.is_empty() {
+        "auto: no GPU found".to_string()
+    } else {
+        format!(
+            "auto: no hardware GPU (wgpu offers only {}, a software rasteriser: name `wgpu` to use it)",
+            software.join(", ")
+        )
+    };
+    (
+        DeviceKind::Cpu.into(),
+        Some(format!(
+            "{why}; the CPU, {}",
+            describe(DeviceKind::Cpu, &Device::flex())
+        )),
+    )
+}
+
+/// Whether a GPU device is a card rather than a CPU or a software rasteriser.
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+fn is_card(device: &Device) -> bool {
+    device
+        .identity()
+        .is_some_and(|identity| identity.physical.is_some())
+}
+
+#[cfg(not(any(feature = "wgpu", feature = "cuda")))]
+fn is_card(_: &Device) -> bool {
+    false
+}
+
+/// The inference device of `spec` (`auto` resolved, see [`resolve`]): tensors on it record no
+/// gradients, and modules built on it run batch norm and dropout in inference mode.
 pub fn device(spec: impl Into<DeviceSpec>) -> Result<Device, DeviceError> {
-    let spec = spec.into();
+    let (spec, _) = resolve(spec.into());
     let devices = enumerate(spec.kind)?;
     devices
         .get(spec.index.unwrap_or(0))
@@ -251,6 +325,11 @@ pub struct DeviceListing {
 /// Every backend this build knows, with its devices or the reason it has none.
 pub fn list_devices() -> Vec<DeviceListing> {
     let mut lines = Vec::new();
+    let (auto, why) = resolve(DeviceKind::Auto.into());
+    lines.push(DeviceListing {
+        spec: DeviceKind::Auto.name().into(),
+        description: format!("{auto} ({})", why.unwrap_or_default()),
+    });
     for kind in [
         DeviceKind::Cpu,
         DeviceKind::Ndarray,
@@ -282,6 +361,7 @@ pub fn list_devices() -> Vec<DeviceListing> {
 /// The devices of a backend, in the order `:N` counts them; an error where there are none.
 fn enumerate(kind: DeviceKind) -> Result<Vec<Device>, DeviceError> {
     match kind {
+        DeviceKind::Auto => enumerate(resolve(kind.into()).0.kind),
         DeviceKind::Cpu => Ok(vec![Device::flex()]),
         DeviceKind::Ndarray => ndarray_device().map(|d| vec![d]),
         DeviceKind::Wgpu => wgpu_devices(),
@@ -296,7 +376,7 @@ fn describe(kind: DeviceKind, device: &Device) -> String {
             format!("burn-flex on the CPU ({threads} threads)")
         }
         DeviceKind::Ndarray => "burn-ndarray on the CPU".into(),
-        DeviceKind::Wgpu | DeviceKind::Cuda => gpu_name(device),
+        DeviceKind::Auto | DeviceKind::Wgpu | DeviceKind::Cuda => gpu_name(device),
     }
 }
 
@@ -398,7 +478,7 @@ mod tests {
         let error = |text: &str| text.parse::<DeviceList>().unwrap_err().to_string();
         assert_eq!(
             error("tpu"),
-            "device `tpu`: expected cpu, ndarray, wgpu[:N], gpu[:N] or cuda[:N]"
+            "device `tpu`: expected auto, cpu, ndarray, wgpu[:N], gpu[:N] or cuda[:N]"
         );
         assert_eq!(
             error("cpu:1"),
@@ -408,7 +488,48 @@ mod tests {
             error("cuda:0,cuda:x"),
             "device `cuda:x`: the index after `:` must be a whole number"
         );
-        assert!(error("cuda:0,").contains("expected cpu"));
+        assert!(error("cuda:0,").contains("expected auto, cpu"));
+        assert_eq!(
+            error("auto,cpu"),
+            "device `auto,cpu`: auto stands alone: list the devices to use several"
+        );
+    }
+
+    /// `auto` takes a card when there is one and the CPU otherwise, never a software
+    /// rasteriser: on a machine whose only wgpu adapter is llvmpipe it is the CPU.
+    #[test]
+    fn auto_takes_a_hardware_gpu_else_the_cpu() {
+        let (spec, why) = resolve("auto".parse().unwrap());
+        let why = why.expect("auto says why");
+        let cards: Vec<DeviceSpec> = [DeviceKind::Cuda, DeviceKind::Wgpu]
+            .into_iter()
+            .flat_map(|kind| {
+                let devices = enumerate(kind).unwrap_or_default();
+                let first = devices.iter().position(is_card);
+                first.map(|index| DeviceSpec {
+                    kind,
+                    index: Some(index),
+                })
+            })
+            .collect();
+        match cards.first() {
+            Some(&card) => {
+                assert_eq!(spec, card, "{why}");
+                assert!(why.starts_with("auto: the first hardware GPU"), "{why}");
+            }
+            None => {
+                assert_eq!(spec, DeviceKind::Cpu.into(), "{why}");
+                assert!(why.contains("the CPU, burn-flex"), "{why}");
+                for software in enumerate(DeviceKind::Wgpu).unwrap_or_default() {
+                    assert!(why.contains(&gpu_name(&software)), "{why}");
+                }
+            }
+        }
+        // `resolve` leaves a named device alone.
+        assert_eq!(
+            resolve(DeviceKind::Wgpu.into()),
+            (DeviceKind::Wgpu.into(), None)
+        );
     }
 
     #[test]

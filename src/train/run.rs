@@ -11,7 +11,7 @@ use crate::data::{DataConfig, DataError, DataStats, TrainingData};
 use crate::metrics::{
     MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
 };
-use crate::model::{ReCoAt, device};
+use crate::model::{ReCoAt, device, resolve};
 use crate::predict::predictor::{PredictError, Predictor, predicted_ids};
 use crate::predict::records::group_by_scenario;
 use crate::womd::{AgentType, Scenario, ScenarioReader, WomdError, expand_inputs};
@@ -220,6 +220,9 @@ fn trim_logs(out: &Path, progress: &Progress) -> Result<(), TrainError> {
 
 fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummary, TrainError> {
     let t = &config.training;
+    if let (chosen, Some(why)) = resolve(t.device.main()) {
+        eprintln!("device: {chosen} ({why})");
+    }
     let replicas = Replicas::open(&t.device, t.gradient_sync)?;
     let device = device(t.device.main()).map_err(|e| TrainError::Device(e.to_string()))?;
     let train_device = replicas.main_device().clone();
