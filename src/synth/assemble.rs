@@ -1,10 +1,11 @@
 //! From simulated histories to a WOMD [`Scenario`]: tracks (dropping any driver whose box ever
 //! overlaps another's), the tracks to predict, occlusions, signal states and the scenario id.
 
+use super::agents::{CURRENT_STEP, DT, History, Kind, STEPS};
 use super::geometry::{boxes_overlap, wrap_angle};
 use super::layout::{Control, Layout};
 use super::network::{self, LaneRole, Network};
-use super::sim::{self, CURRENT_STEP, DT, History, Kind, STEPS};
+use super::sim;
 use crate::womd::{
     AgentType, LaneSignal, ObjectState, RequiredPrediction, RoadMap, Scenario, Track,
 };

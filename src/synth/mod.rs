@@ -44,12 +44,14 @@
 //! Everything random comes from one ChaCha8 stream per (seed, index), so a scenario depends on
 //! nothing else and a dataset is byte-identical for the same configuration.
 
+mod agents;
 mod assemble;
 mod dataset;
 mod geometry;
 mod layout;
 mod network;
 mod pedestrians;
+mod reservations;
 mod signals;
 mod sim;
 mod traffic;

@@ -20,7 +20,7 @@ use super::layout::{
     Arm, CORNER_START, CROSSWALK_FAR, CROSSWALK_NEAR, CROSSWALK_OVERHANG, Layout, MPH,
     SAMPLE_SPACING, STOP_LINE, on_grid,
 };
-use super::sim::Conflict;
+use super::reservations::Conflict;
 use crate::womd::{
     BoundarySegment, Lane, LaneNeighbor, LaneType, MapPoint, MapPolygon, RoadEdge, RoadEdgeType,
     RoadLine, RoadLineType, RoadMap, StopSign,

@@ -4,10 +4,11 @@
 //! connector over it) and, at traffic lights, until the parallel road has green; then in the
 //! middle until it holds the far half. A few stand still.
 
+use super::agents::{Body, DT, History, Kind, Sample, Step, integrate};
 use super::geometry::{Path, Vec2, connect};
 use super::layout::{CORNER_START, CROSSWALK_FAR, CROSSWALK_NEAR, Control, Layout};
 use super::network::Network;
-use super::sim::{Body, DT, History, Holder, Kind, Reservations, Sample, Step, integrate};
+use super::reservations::{Holder, Reservations};
 use crate::womd::SignalState;
 use rand::Rng;
 

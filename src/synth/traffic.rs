@@ -18,10 +18,11 @@
 //! driver nor its new follower to brake hard; it then moves across along a smooth S over 3-6 s,
 //! following leaders in both lanes and counting as a leader in both until nearly across.
 
+use super::agents::{Body, DT, History, Kind, Sample, Step, integrate};
 use super::geometry::{Pose, Vec2, boxes_overlap, smootherstep};
 use super::layout::{Control, Layout};
 use super::network::{LaneRole, Maneuver, Network, SimLane};
-use super::sim::{Body, DT, History, Holder, Kind, Reservations, Sample, Step, integrate};
+use super::reservations::{Holder, Reservations};
 use crate::womd::{ObjectState, SignalState};
 use rand::Rng;
 
