@@ -41,14 +41,7 @@ pub(super) fn conflicts(
                     last_approach(&b.path, &a.path, distance).unwrap_or(b.path.length());
                 clear_after[i] = clear_after[i].max(last_on_a);
                 clear_after[j] = clear_after[j].max(last_on_b);
-                conflicts[i].push(Conflict {
-                    with: j,
-                    clear: last_on_b,
-                });
-                conflicts[j].push(Conflict {
-                    with: i,
-                    clear: last_on_a,
-                });
+                mutual(&mut conflicts, (i, last_on_a), (j, last_on_b));
             }
         }
     }
@@ -58,14 +51,8 @@ pub(super) fn conflicts(
             for (r, &lane) in connectors.iter().enumerate() {
                 if let Some(last) = last_over_crosswalk_half(layout, arm, side, &lanes[lane].path) {
                     clear_after[r] = clear_after[r].max(last);
-                    conflicts[half].push(Conflict {
-                        with: r,
-                        clear: last,
-                    });
-                    conflicts[r].push(Conflict {
-                        with: half,
-                        clear: f64::INFINITY,
-                    });
+                    // Walkers are clear of the crosswalk half only once they release it.
+                    mutual(&mut conflicts, (half, f64::INFINITY), (r, last));
                 }
             }
         }
@@ -74,6 +61,19 @@ pub(super) fn conflicts(
         lanes[lane].clear_after = clear;
     }
     conflicts
+}
+
+/// Records that resources `a` and `b` conflict, each given with how far along it its users
+/// must be before users of the other may go.
+fn mutual(conflicts: &mut [Vec<Conflict>], (a, a_clear): (usize, f64), (b, b_clear): (usize, f64)) {
+    conflicts[a].push(Conflict {
+        with: b,
+        clear: b_clear,
+    });
+    conflicts[b].push(Conflict {
+        with: a,
+        clear: a_clear,
+    });
 }
 
 /// Arc length of the last point on `path` over (or within a body width of) the half of arm
