@@ -14,6 +14,9 @@
 //! side by side need (connectors sharing an entry lane are "siblings" instead: their vehicles
 //! follow each other until the paths part), and each half of a crosswalk (either side of the
 //! centre line) conflicts with the connectors that pass over it.
+//!
+//! This file owns [`build`], the order the parts are built in: `arms`, `connectors`,
+//! `features` and `conflicts`, over the `builder` they share and the `graph` they fill.
 
 mod arms;
 mod builder;
