@@ -244,13 +244,13 @@ pub fn load_optimizer(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::model::ReCoAtConfig;
     use burn::module::{ModuleMapper, Param};
 
     /// Turns every weight into NaN, as a diverged run would.
-    struct Poison;
+    pub(crate) struct Poison;
 
     impl ModuleMapper for Poison {
         fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {

@@ -245,19 +245,10 @@ pub fn predicted_ids(predictions: &[AgentPrediction]) -> BTreeSet<i32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::checkpoint::tests::Poison;
     use crate::features::test_scenes::{moving_track, scenario};
     use crate::model::ReCoAtConfig;
-    use burn::module::{Module, ModuleMapper, Param};
-    use burn::prelude::Tensor;
-
-    /// Every weight times NaN: a model that diverged.
-    struct Poison;
-
-    impl ModuleMapper for Poison {
-        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
-            param.map(|t| t.mul_scalar(f32::NAN))
-        }
-    }
+    use burn::module::Module;
 
     fn predictor(model: ReCoAt, device: Device) -> Predictor {
         Predictor {
