@@ -108,6 +108,29 @@ pub fn scenario(tracks: Vec<Track>, lanes: Vec<Lane>) -> Scenario {
     }
 }
 
+/// `scenario` with two more tracks: a pedestrian (track 2) walking at 1.2 m/s from (8, -6) and
+/// an oncoming vehicle (track 3) at 6 m/s from `vehicle_at`, for the rotation tests.
+pub fn with_pedestrian_and_oncoming_vehicle(
+    mut scenario: Scenario,
+    vehicle_at: [f64; 2],
+) -> Scenario {
+    scenario.tracks.push(moving_track(
+        2,
+        AgentType::Pedestrian,
+        [8.0, -6.0],
+        2.0,
+        1.2,
+    ));
+    scenario.tracks.push(moving_track(
+        3,
+        AgentType::Vehicle,
+        vehicle_at,
+        std::f64::consts::PI,
+        6.0,
+    ));
+    scenario
+}
+
 /// The scenario rotated by `angle` about the origin, then moved by `shift`: every position,
 /// velocity, heading and map point.
 pub fn moved(scenario: &Scenario, angle: f64, shift: [f64; 2]) -> Scenario {

@@ -347,21 +347,7 @@ fn assert_invariant(sc: &Scenario) {
 
 #[test]
 fn features_do_not_change_when_the_scene_is_rotated_and_moved() {
-    let mut sc = junction();
-    sc.tracks.push(moving_track(
-        2,
-        AgentType::Pedestrian,
-        [8.0, -6.0],
-        2.0,
-        1.2,
-    ));
-    sc.tracks.push(moving_track(
-        3,
-        AgentType::Vehicle,
-        [-12.0, 3.7],
-        std::f64::consts::PI,
-        6.0,
-    ));
+    let sc = with_pedestrian_and_oncoming_vehicle(junction(), [-12.0, 3.7]);
     assert_invariant(&sc);
 }
 

@@ -274,21 +274,7 @@ fn assert_rasters_invariant(sc: &Scenario) {
 
 #[test]
 fn rasters_do_not_change_when_the_scene_is_rotated_and_moved() {
-    let mut sc = street();
-    sc.tracks.push(moving_track(
-        2,
-        AgentType::Pedestrian,
-        [8.0, -6.0],
-        2.0,
-        1.2,
-    ));
-    sc.tracks.push(moving_track(
-        3,
-        AgentType::Vehicle,
-        [-12.0, 8.0],
-        std::f64::consts::PI,
-        6.0,
-    ));
+    let sc = with_pedestrian_and_oncoming_vehicle(street(), [-12.0, 8.0]);
     assert_rasters_invariant(&sc);
     for file in [
         "motion_data_one_scenario.tfrecord",
