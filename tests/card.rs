@@ -2,25 +2,10 @@
 //! `recoat train --config vehicle.toml`, `recoat predict scenario.tfrecord`, `recoat eval`. The
 //! tiny config and a small synthetic data set in the default layout keep it fast.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn recoat(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recoat"))
-        .args(args)
-        .current_dir(dir)
-        .env("BURN_DEVICE", "flex")
-        .output()
-        .expect("runs")
-}
-
-fn stdout(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
+use common::{jsonl, recoat_in, stderr, stdout};
+use std::process::Output;
 
 fn ok(out: Output) -> Output {
     assert!(out.status.success(), "{}", stderr(&out));
@@ -41,14 +26,14 @@ fn the_cards_commands_work_as_written_in_an_empty_directory() {
     let dir = tmp.path();
 
     // The paper's config by name, without the data: the way to get it, and nothing written.
-    let err = fails(recoat(dir, &["train", "--config", "vehicle.toml"]));
+    let err = fails(recoat_in(dir, &["train", "--config", "vehicle.toml"]));
     assert!(err.contains("data/womd/training: no such file"), "{err}");
     assert!(err.contains("https://waymo.com/open/"), "{err}");
     assert!(!dir.join("runs").exists());
 
     // The default synthetic layout, which the built-in tiny config reads.
     for (split, scenarios, seed) in [("training", "6", "1"), ("validation", "2", "2")] {
-        let out = ok(recoat(
+        let out = ok(recoat_in(
             dir,
             &[
                 "synth",
@@ -67,7 +52,7 @@ fn the_cards_commands_work_as_written_in_an_empty_directory() {
     }
 
     // 1. Train by name, into the run `recoat predict` looks for.
-    let out = ok(recoat(
+    let out = ok(recoat_in(
         dir,
         &[
             "train",
@@ -92,7 +77,7 @@ fn the_cards_commands_work_as_written_in_an_empty_directory() {
     assert!(saved.contains("data/synth/training"), "{saved}");
 
     // 2. Predict with no --models: the missing runs are named with the command that trains them.
-    let err = fails(recoat(dir, &["predict", "scenario.tfrecord"]));
+    let err = fails(recoat_in(dir, &["predict", "scenario.tfrecord"]));
     assert!(
         err.contains("runs/pedestrian and runs/cyclist do not exist"),
         "{err}"
@@ -103,7 +88,7 @@ fn the_cards_commands_work_as_written_in_an_empty_directory() {
     );
     assert!(!dir.join("predictions.jsonl").exists());
 
-    let out = ok(recoat(
+    let out = ok(recoat_in(
         dir,
         &[
             "predict",
@@ -125,15 +110,11 @@ fn the_cards_commands_work_as_written_in_an_empty_directory() {
         stderr(&out)
     );
     let inspect: serde_json::Value = serde_json::from_slice(
-        &ok(recoat(dir, &["inspect", "--json", "scenario.tfrecord"])).stdout,
+        &ok(recoat_in(dir, &["inspect", "--json", "scenario.tfrecord"])).stdout,
     )
     .unwrap();
     let to_predict = inspect["total"]["tracks_to_predict"].as_u64().unwrap();
-    let lines: Vec<serde_json::Value> = std::fs::read_to_string(dir.join("predictions.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines: Vec<serde_json::Value> = jsonl(dir.join("predictions.jsonl"));
     assert_eq!(lines.len() as u64, to_predict);
     assert!(summary.starts_with(&format!("predicted {to_predict} agents in 2 scenarios")));
     // Vehicles come from the trained model (six modes), the others from the baseline (one).
@@ -164,7 +145,7 @@ fn the_cards_commands_work_as_written_in_an_empty_directory() {
     );
 
     // 3. Eval with no arguments: predictions.jsonl against the scenarios it answers.
-    let out = ok(recoat(dir, &["eval"]));
+    let out = ok(recoat_in(dir, &["eval"]));
     assert!(
         stderr(&out).contains(
             "scoring predictions.jsonl against scenario.tfrecord (listed in predictions.manifest.json)"
@@ -175,14 +156,14 @@ fn the_cards_commands_work_as_written_in_an_empty_directory() {
     let table = stdout(&out);
     assert!(table.contains("VEHICLE"), "{table}");
     let report: serde_json::Value =
-        serde_json::from_slice(&ok(recoat(dir, &["eval", "--json"])).stdout).unwrap();
+        serde_json::from_slice(&ok(recoat_in(dir, &["eval", "--json"])).stdout).unwrap();
     let ade = report["breakdown"]["VEHICLE_15"]["min_ade"]
         .as_f64()
         .unwrap();
     assert!(ade > 0.0 && ade < 100.0, "vehicle minADE at 8 s: {ade}");
     // Explicit files work as before, and give the same numbers.
     let explicit: serde_json::Value = serde_json::from_slice(
-        &ok(recoat(
+        &ok(recoat_in(
             dir,
             &[
                 "eval",

@@ -1,8 +1,12 @@
 //! The `recoat` binary end to end: output formats, exit codes and one-line errors on bad input.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::{recoat_in, shared_file, stderr};
+use std::path::Path;
 use std::process::{Command, Output};
 
+/// Runs the binary as a user would, without choosing a Burn device.
 fn recoat(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_recoat"))
         .args(args)
@@ -10,22 +14,11 @@ fn recoat(args: &[&str]) -> Output {
         .expect("runs")
 }
 
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn real_scenario() -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/womd/motion_data_one_scenario.tfrecord");
-    path.exists().then_some(path).or_else(|| {
-        eprintln!("skipped: the real WOMD sample is absent");
-        None
-    })
-}
-
 #[test]
 fn inspect_json_reports_the_real_scenario() {
-    let Some(path) = real_scenario() else { return };
+    let Some(path) = shared_file("motion_data_one_scenario.tfrecord") else {
+        return;
+    };
     let out = recoat(&["inspect", "--json", path.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -199,16 +192,6 @@ fn every_option_of_every_subcommand_has_a_help_line_with_its_default() {
     }
     assert!(checked > 60, "only {checked} options found");
     assert!(missing.is_empty(), "{}", missing.join("\n"));
-}
-
-/// Runs the binary in `dir`.
-fn recoat_in(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recoat"))
-        .args(args)
-        .current_dir(dir)
-        .env("BURN_DEVICE", "flex")
-        .output()
-        .expect("runs")
 }
 
 /// Bad values from the command line and from a config file are refused in one line naming the

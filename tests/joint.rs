@@ -3,6 +3,9 @@
 //! checks, and `predict --joint` / `eval` / `validate-submission` end to end, with a tiny model
 //! on synthetic scenarios and with the baseline on the real ones.
 
+mod common;
+
+use common::{jsonl, ok, read_all, recoat, synth_dataset, tiny_vehicle_model};
 use recoat::metrics::{JointPrediction, JointTrajectory, interacting_pair};
 use recoat::predict::AgentPrediction;
 use recoat::predict::check::{is_joint, validate};
@@ -14,7 +17,6 @@ use recoat::womd::proto;
 use recoat::womd::{AgentType, ObjectState, RequiredPrediction, Scenario, Track};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 const STEPS: usize = 91;
 
@@ -261,6 +263,18 @@ fn by_scenario(predictions: &[InteractionPrediction]) -> BTreeMap<String, JointP
         .collect()
 }
 
+/// The first scenario's joint prediction in a submission built of joint predictions.
+fn first_joint_prediction(
+    submission: &mut proto::MotionChallengeSubmission,
+) -> &mut proto::JointPrediction {
+    let Some(proto::challenge_scenario_predictions::PredictionSet::JointPrediction(joint)) =
+        &mut submission.scenario_predictions[0].prediction_set
+    else {
+        unreachable!("built as a joint prediction")
+    };
+    joint
+}
+
 #[test]
 fn the_interaction_submission_round_trips_and_keeps_each_modes_objects_apart() {
     let predictions = by_scenario(&[interaction("s", 3), interaction("t", 1)]);
@@ -282,22 +296,14 @@ fn the_interaction_submission_round_trips_and_keeps_each_modes_objects_apart() {
     );
 
     // A mode may list its objects in another order: read back in the first mode's order.
-    let Some(proto::challenge_scenario_predictions::PredictionSet::JointPrediction(joint)) =
-        &mut submission.scenario_predictions[0].prediction_set
-    else {
-        unreachable!("built as a joint prediction")
-    };
+    let joint = first_joint_prediction(&mut submission);
     joint.joint_trajectories[1].trajectories.reverse();
     assert_eq!(
         joint_submission_predictions(path, &submission).unwrap(),
         predictions
     );
     // Every mode must hold the same objects (the op's rule).
-    let Some(proto::challenge_scenario_predictions::PredictionSet::JointPrediction(joint)) =
-        &mut submission.scenario_predictions[0].prediction_set
-    else {
-        unreachable!("built as a joint prediction")
-    };
+    let joint = first_joint_prediction(&mut submission);
     joint.joint_trajectories[2].trajectories[0].object_id = Some(3);
     let err = joint_submission_predictions(path, &submission)
         .unwrap_err()
@@ -356,64 +362,10 @@ fn joint_submissions_are_checked_as_the_server_does() {
     );
 }
 
-fn recoat(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recoat"))
-        .args(args)
-        .env("BURN_DEVICE", "flex")
-        .output()
-        .expect("runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn read_all(path: &Path) -> Vec<Scenario> {
-    recoat::womd::read_scenarios(&[path.to_owned()])
-        .unwrap()
-        .map(|r| r.unwrap().scenario)
-        .collect()
-}
-
-fn jsonl<T: serde::de::DeserializeOwned>(path: &str) -> Vec<T> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
-
-/// Trains the tiny vehicle model for two steps on `data`, into `out`.
-fn tiny_vehicle_model(data: &Path, out: &Path) {
-    let mut config = recoat::config::TrainConfig::built_in("tiny").unwrap();
-    config.data.train = vec![data.to_owned()];
-    config.data.validation = vec![];
-    config.optimizer.learning_rate = 2e-3;
-    let t = &mut config.training;
-    (t.epochs, t.batch_size, t.seed, t.out) = (1, 8, 3, out.to_owned());
-    t.max_steps_per_epoch = Some(2);
-    recoat::train::train(&config).unwrap();
-}
-
 #[test]
 fn predict_joint_with_a_model_combines_its_marginal_modes() {
     let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("data");
-    recoat::synth::write_dataset(
-        &data,
-        &recoat::synth::SynthConfig {
-            scenarios: 8,
-            seed: 5,
-            shards: 1,
-        },
-        None,
-    )
-    .unwrap();
+    let data = synth_dataset(&tmp.path().join("data"), 8, 5, 1);
     let run = tmp.path().join("run");
     tiny_vehicle_model(&data, &run);
     let p = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();

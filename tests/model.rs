@@ -1,6 +1,8 @@
 //! The ReCoAt network and loss: shapes, attention, path pooling, the loss on a hand-computed
 //! example, gradient routing, overfitting, checkpoints and backends.
 
+mod common;
+
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
@@ -9,6 +11,7 @@ use burn::tensor::activation::softmax;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use common::max_abs_difference;
 use recoat::features::{
     FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
 };
@@ -30,14 +33,6 @@ fn values<const D: usize>(tensor: &Tensor<D>) -> Vec<f32> {
 
 fn scalar(tensor: &Tensor<1>) -> f64 {
     values(tensor)[0] as f64
-}
-
-fn max_abs_difference(a: &[f32], b: &[f32]) -> f32 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f32::max)
 }
 
 /// A synthetic scene per sample: the target drives along +x at a random speed on a random

@@ -1,39 +1,10 @@
 //! `recoat predict`, `eval` and `validate-submission` through the binary, on synthetic and real
 //! scenarios.
 
+mod common;
+
+use common::{ok, recoat, synth};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn recoat(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recoat"))
-        .args(args)
-        .env("BURN_DEVICE", "flex")
-        .output()
-        .expect("runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn synth(dir: &Path, n: usize, seed: u64) -> String {
-    let d = dir.to_str().unwrap();
-    ok(&recoat(&[
-        "synth",
-        "--out",
-        d,
-        "--scenarios",
-        &n.to_string(),
-        "--seed",
-        &seed.to_string(),
-    ]));
-    d.to_string()
-}
 
 #[test]
 fn baseline_predictions_submission_and_eval_agree() {
@@ -116,13 +87,16 @@ fn predictions_for_other_scenarios_are_refused() {
         "--out",
         jsonl.to_str().unwrap(),
     ]));
-    let out = recoat(&[
-        "eval",
-        "--scenarios",
-        &b,
-        "--predictions",
-        jsonl.to_str().unwrap(),
-    ]);
+    let eval = |scenarios: &str| {
+        recoat(&[
+            "eval",
+            "--scenarios",
+            scenarios,
+            "--predictions",
+            jsonl.to_str().unwrap(),
+        ])
+    };
+    let out = eval(&b);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("missing from the predictions"), "{err}");
@@ -132,13 +106,7 @@ fn predictions_for_other_scenarios_are_refused() {
     let text = std::fs::read_to_string(&jsonl).unwrap();
     let fewer: Vec<&str> = text.lines().skip(1).collect();
     std::fs::write(&jsonl, fewer.join("\n")).unwrap();
-    let out = recoat(&[
-        "eval",
-        "--scenarios",
-        &a,
-        "--predictions",
-        jsonl.to_str().unwrap(),
-    ]);
+    let out = eval(&a);
     assert!(!out.status.success());
 }
 

@@ -9,34 +9,22 @@
 //! `scripts/gpu-check.sh`: backend parity with the CPU, and CUDA replicas with Burn's
 //! all-reduce.
 
+mod common;
+
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::{GradientsParams, SgdConfig};
 use burn::tensor::{Device, Tensor};
+use common::{max_abs_difference, ok, recoat, synth_dataset, tiny_config};
 use recoat::config::{Overrides, TrainConfig};
 use recoat::data::{DataConfig, EpochStream, Example, build_examples, split_batch};
 use recoat::model::{DeviceKind, DeviceList, LossConfig, ReCoAt, ReCoAtConfig};
-use recoat::synth::{SynthConfig, write_dataset};
 use recoat::train::{Replicas, resume, train};
 use recoat::womd::AgentType;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 /// Burn's RNG is process-wide: runs that must be reproducible take turns.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn synth(dir: &Path, scenarios: usize, seed: u64, shards: usize) -> PathBuf {
-    write_dataset(
-        dir,
-        &SynthConfig {
-            scenarios,
-            seed,
-            shards,
-        },
-        None,
-    )
-    .unwrap();
-    dir.to_owned()
-}
 
 /// The vehicle examples of the data, rasters included.
 fn examples(data: &Path) -> Vec<Example> {
@@ -107,14 +95,6 @@ fn gradients(model: &ReCoAt, grads: &GradientsParams) -> Vec<f32> {
     collect.1
 }
 
-fn max_difference(a: &[f32], b: &[f32]) -> f32 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max)
-}
-
 /// One optimiser step of `model` over `batch` on `replicas`: the new weights, the gradients and
 /// the loss. Plain gradient descent: its step is linear in the gradients, while Adam-type steps
 /// (Nadam's included) turn a gradient near zero into a step of up to the learning rate, so that
@@ -134,7 +114,7 @@ fn one_step(model: &ReCoAt, batch: &[Example], replicas: &Replicas) -> (Vec<f32>
 fn assert_replicas_match_one_device(devices: Vec<Device>) {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let all = examples(&synth(dir.path(), 6, 31, 1));
+    let all = examples(&synth_dataset(dir.path(), 6, 31, 1));
     // An odd batch, so the slices differ in size (4 and 3 for two devices).
     assert!(all.len() >= 7, "{} examples", all.len());
     let batch = &all[..7];
@@ -150,8 +130,8 @@ fn assert_replicas_match_one_device(devices: Vec<Device>) {
     let (many_weights, many_grads, many_loss) = one_step(&model, batch, &replicas);
 
     let scale = one_grads.iter().fold(0.0f32, |m, g| m.max(g.abs()));
-    let grad_error = max_difference(&one_grads, &many_grads);
-    let weight_error = max_difference(&one_weights, &many_weights);
+    let grad_error = max_abs_difference(&one_grads, &many_grads);
+    let weight_error = max_abs_difference(&one_weights, &many_weights);
     eprintln!(
         "loss {one_loss} vs {many_loss}; gradients differ by {grad_error} (largest {scale}), weights by {weight_error}"
     );
@@ -164,7 +144,7 @@ fn assert_replicas_match_one_device(devices: Vec<Device>) {
         "loss {one_loss} on one device, {many_loss} on replicas"
     );
     // The step moved the weights; the replicas' step is the same.
-    let moved = max_difference(&before, &one_weights);
+    let moved = max_abs_difference(&before, &one_weights);
     assert!(moved > 1e-2, "the step moved the weights by {moved} only");
     assert!(
         weight_error <= 1e-6,
@@ -242,7 +222,7 @@ fn relative(error: f32, reference: &[f32]) -> f32 {
 fn gpu_backends_match_the_cpu_forward_and_backward() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let all = examples(&synth(dir.path(), 6, 31, 1));
+    let all = examples(&synth_dataset(dir.path(), 6, 31, 1));
     let batch = &all[..4];
     let tiny = ReCoAtConfig::tiny();
     let (backbone, decoder) = (tiny.backbone.clone(), tiny.decoder.clone());
@@ -265,8 +245,8 @@ fn gpu_backends_match_the_cpu_forward_and_backward() {
         };
         let (o, l, g) = forward_backward(&model.clone().fork(&device), batch, &device);
         let (forward, backward) = (
-            relative(max_difference(&outputs, &o), &outputs),
-            relative(max_difference(&grads, &g), &grads),
+            relative(max_abs_difference(&outputs, &o), &outputs),
+            relative(max_abs_difference(&grads, &g), &grads),
         );
         eprintln!(
             "parity {name} vs cpu: outputs {forward:.2e}, loss {l} vs {loss}, gradients {backward:.2e} (of the largest)"
@@ -298,14 +278,14 @@ fn cuda_replicas_step_like_one_device() {
         eprintln!("{}", replicas.describe());
         let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
         let dir = tempfile::tempdir().unwrap();
-        let all = examples(&synth(dir.path(), 6, 31, 1));
+        let all = examples(&synth_dataset(dir.path(), 6, 31, 1));
         let batch = &all[..7];
         let main = replicas.main_device().clone();
         main.seed(5);
         let model = comparable_model().init(&main);
         let (one, _, _) = one_step(&model, batch, &Replicas::new(vec![main], false));
         let (many, _, _) = one_step(&model, batch, &replicas);
-        let error = max_difference(&one, &many);
+        let error = max_abs_difference(&one, &many);
         eprintln!("{sync:?}: weights differ by {error}");
         assert!(error <= 1e-5, "{sync:?}: weights differ by {error}");
     }
@@ -314,7 +294,7 @@ fn cuda_replicas_step_like_one_device() {
 #[test]
 fn batch_split_deals_every_example_once() {
     let dir = tempfile::tempdir().unwrap();
-    let all = examples(&synth(dir.path(), 3, 8, 1));
+    let all = examples(&synth_dataset(dir.path(), 3, 8, 1));
     for n in 0..all.len().min(11) {
         for devices in 1..5 {
             let slices = split_batch(&all[..n], devices);
@@ -366,7 +346,7 @@ fn epoch_order(
 #[test]
 fn workers_feed_every_example_once_in_an_order_of_the_files_alone() {
     let dir = tempfile::tempdir().unwrap();
-    let data = synth(dir.path(), 14, 4, 5);
+    let data = synth_dataset(dir.path(), 14, 4, 5);
     let (_, agents) = recoat::data::scan_counts(&[data.clone()], AgentType::Vehicle).unwrap();
     let one = epoch_order(&data, 1, 16, 0);
     assert_eq!(one.len(), agents);
@@ -386,17 +366,11 @@ fn workers_feed_every_example_once_in_an_order_of_the_files_alone() {
 }
 
 fn train_config(data: &Path, out: &Path, device: DeviceList) -> TrainConfig {
-    let mut config = TrainConfig::built_in("tiny").unwrap();
-    config.data.train = vec![data.to_owned()];
-    config.data.validation = vec![];
+    let mut config = tiny_config(data, out, 2, 3);
     config.data.shuffle_buffer = 64;
     config.data.chunk_scenarios = 4;
     config.data.workers = 2;
-    config.optimizer.learning_rate = 2e-3;
-    let t = &mut config.training;
-    (t.epochs, t.batch_size, t.seed, t.device) = (2, 8, 3, device);
-    t.out = out.to_owned();
-    t.max_steps_per_epoch = Some(3);
+    config.training.device = device;
     config
 }
 
@@ -404,7 +378,7 @@ fn train_config(data: &Path, out: &Path, device: DeviceList) -> TrainConfig {
 fn two_device_training_checkpoints_and_resumes_exactly() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let data = synth(&dir.path().join("data"), 12, 5, 3);
+    let data = synth_dataset(&dir.path().join("data"), 12, 5, 3);
     let two: DeviceList = "cpu,cpu".parse().unwrap();
     let straight = train_config(&data, &dir.path().join("straight"), two.clone());
     train(&straight).unwrap();
@@ -434,24 +408,7 @@ fn two_device_training_checkpoints_and_resumes_exactly() {
     // And the two devices trained: the weights are not the initial ones.
     device.seed(3);
     let fresh = weights(&straight.model.init(&device));
-    assert!(max_difference(&fresh, &weights(&load(&straight))) > 1e-3);
-}
-
-fn recoat(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recoat"))
-        .args(args)
-        .env("BURN_DEVICE", "flex")
-        .output()
-        .expect("runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    assert!(max_abs_difference(&fresh, &weights(&load(&straight))) > 1e-3);
 }
 
 fn failure(out: &Output) -> String {
@@ -474,7 +431,7 @@ fn predicted_scenarios(jsonl: &Path) -> Vec<String> {
 #[test]
 fn sharded_prediction_merges_into_the_unsharded_submission() {
     let tmp = tempfile::tempdir().unwrap();
-    let data = synth(&tmp.path().join("data"), 10, 13, 3);
+    let data = synth_dataset(&tmp.path().join("data"), 10, 13, 3);
     let data = data.to_str().unwrap();
     let p = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
     let predict = |extra: &[&str], out: &str, sub: &str| {
@@ -591,7 +548,7 @@ fn assert_reports_agree(a: &serde_json::Value, b: &serde_json::Value, tolerance:
 #[test]
 fn partial_evaluations_merge_into_the_unsharded_report() {
     let tmp = tempfile::tempdir().unwrap();
-    let data = synth(&tmp.path().join("data"), 12, 17, 4);
+    let data = synth_dataset(&tmp.path().join("data"), 12, 17, 4);
     let data = data.to_str().unwrap();
     let p = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
     ok(&recoat(&[
@@ -685,7 +642,7 @@ fn devices_are_listed_and_missing_backends_fail_in_one_line() {
         &tmp.path().join("run"),
         DeviceKind::Cpu.into(),
     );
-    c.data.train = vec![synth(&tmp.path().join("data"), 2, 1, 1)];
+    c.data.train = vec![synth_dataset(&tmp.path().join("data"), 2, 1, 1)];
     std::fs::write(&config, c.to_toml()).unwrap();
     let cuda = failure(&recoat(&[
         "train",

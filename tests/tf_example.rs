@@ -3,55 +3,23 @@
 //! mixing both formats, a hand-built Example with what the sample lacks, and one-line errors for
 //! what is neither format.
 
+mod common;
+
+use common::{ok, read_all, recoat, shared_file};
 use recoat::data::build_examples;
 use recoat::raster::{RASTER_BYTES, Rasterizer, palette};
 use recoat::womd::tf_example::proto::{
     BytesList, Example, Feature, Features, FloatList, Int64List, feature::Kind,
 };
 use recoat::womd::{
-    AgentType, LaneType, RoadEdgeType, RoadLineType, Scenario, ScenarioReader, SignalState,
-    TfRecordReader, TfRecordWriter, decode_record,
+    AgentType, LaneType, RoadEdgeType, RoadLineType, SignalState, TfRecordReader, TfRecordWriter,
+    decode_record,
 };
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn shared(name: &str) -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/womd")
-        .join(name);
-    path.exists().then_some(path).or_else(|| {
-        eprintln!("skipped: {name} is absent");
-        None
-    })
-}
-
-fn read_all(path: &Path) -> Vec<Scenario> {
-    ScenarioReader::open(path)
-        .unwrap()
-        .map(|r| r.unwrap().scenario)
-        .collect()
-}
-
-fn recoat(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recoat"))
-        .args(args)
-        .env("BURN_DEVICE", "flex")
-        .output()
-        .expect("runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
+use std::path::Path;
 
 #[test]
 fn the_real_sample_converts_with_its_counts_states_map_and_signals() {
-    let Some(path) = shared("motion_data_one_example.tfrecord") else {
+    let Some(path) = shared_file("motion_data_one_example.tfrecord") else {
         return;
     };
     let scenarios = read_all(&path);
@@ -153,7 +121,7 @@ fn the_real_sample_converts_with_its_counts_states_map_and_signals() {
 
 #[test]
 fn rasters_and_predictions_are_drawn_from_the_real_sample() {
-    let Some(path) = shared("motion_data_one_example.tfrecord") else {
+    let Some(path) = shared_file("motion_data_one_example.tfrecord") else {
         return;
     };
     let scenario = read_all(&path).remove(0);
@@ -244,8 +212,8 @@ fn write_records(path: &Path, payloads: &[Vec<u8>]) {
 #[test]
 fn formats_are_told_apart_per_record() {
     let (Some(example), Some(scenario)) = (
-        shared("motion_data_one_example.tfrecord"),
-        shared("motion_data_one_scenario.tfrecord"),
+        shared_file("motion_data_one_example.tfrecord"),
+        shared_file("motion_data_one_scenario.tfrecord"),
     ) else {
         return;
     };

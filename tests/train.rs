@@ -2,29 +2,17 @@
 //! and resumed run ends with the same weights as an uninterrupted one, bad configs and empty data
 //! are clear errors.
 
+mod common;
+
+use common::{first_file, synth_dataset};
 use recoat::config::{DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection};
 use recoat::model::{DeviceKind, LossConfig, ReCoAtConfig};
-use recoat::synth::{SynthConfig, write_dataset};
 use recoat::train::{resume, train};
 use recoat::womd::AgentType;
 use std::path::{Path, PathBuf};
 
 /// Burn's RNG is process-wide: runs that must be reproducible take turns.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn synth(dir: &Path, scenarios: usize, seed: u64) -> PathBuf {
-    write_dataset(
-        dir,
-        &SynthConfig {
-            scenarios,
-            seed,
-            shards: 1,
-        },
-        None,
-    )
-    .unwrap();
-    dir.to_owned()
-}
 
 fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
     TrainConfig {
@@ -76,7 +64,7 @@ fn step_losses(out: &Path) -> Vec<f64> {
 fn tiny_model_loss_falls() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let data = synth(&dir.path().join("data"), 12, 11);
+    let data = synth_dataset(&dir.path().join("data"), 12, 11, 1);
     let mut c = config(&data, &dir.path().join("run"), 10);
     c.training.max_steps_per_epoch = Some(3);
     let summary = train(&c).unwrap();
@@ -103,7 +91,7 @@ fn tiny_model_loss_falls() {
 fn stopped_and_resumed_run_ends_with_the_same_weights() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let data = synth(&dir.path().join("data"), 16, 5);
+    let data = synth_dataset(&dir.path().join("data"), 16, 5, 1);
     let straight = config(&data, &dir.path().join("straight"), 2);
     train(&straight).unwrap();
 
@@ -194,13 +182,8 @@ fn empty_data_is_a_clear_error() {
     // Scenarios with no cyclist to predict are not found by accident: ask for cyclists in a set
     // whose tracks to predict were removed.
     let data = dir.path().join("data");
-    synth(&data, 2, 1);
-    let file = std::fs::read_dir(&data)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    synth_dataset(&data, 2, 1, 1);
+    let file = first_file(&data);
     let mut writer = recoat::womd::TfRecordWriter::new(Vec::new());
     for record in recoat::womd::ScenarioReader::open(&file).unwrap() {
         let mut s = record.unwrap().scenario;
@@ -218,13 +201,8 @@ fn empty_data_is_a_clear_error() {
 fn corrupt_records_are_counted_and_skipped_or_fatal_with_strict() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let data = synth(&dir.path().join("data"), 6, 9);
-    let file = std::fs::read_dir(&data)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let data = synth_dataset(&dir.path().join("data"), 6, 9, 1);
+    let file = first_file(&data);
     let mut bytes = std::fs::read(&file).unwrap();
     // Flip a byte inside the second record's payload.
     let first_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;

@@ -1,25 +1,16 @@
 //! WOMD reading on the real samples in `../shared/data/womd/` (skipped where absent) and on
 //! hand-made bytes.
 
+mod common;
+
+use common::shared_file;
 use prost::Message;
 use recoat::womd::{ScenarioReader, TfRecordWriter, inspect, proto};
-use std::path::{Path, PathBuf};
-
-fn real(name: &str) -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/womd")
-        .join(name);
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!("skipped: {} is absent", path.display());
-        None
-    }
-}
+use std::path::Path;
 
 #[test]
 fn real_scenario_counts_match_waymo() {
-    let Some(path) = real("motion_data_one_scenario.tfrecord") else {
+    let Some(path) = shared_file("motion_data_one_scenario.tfrecord") else {
         return;
     };
     let report = inspect(&[path]).unwrap();
@@ -45,7 +36,7 @@ fn real_scenario_counts_match_waymo() {
 #[test]
 fn unknown_top_level_field_is_skipped() {
     // This real file carries a field #3 that today's Scenario does not define.
-    let Some(path) = real("womd_scenario_input.tfrecord") else {
+    let Some(path) = shared_file("womd_scenario_input.tfrecord") else {
         return;
     };
     let record = ScenarioReader::open(&path)
@@ -65,7 +56,9 @@ fn real_scenarios_round_trip_through_the_view() {
         "motion_data_one_scenario.tfrecord",
         "gpudrive_womd_5scenarios_lossy.tfrecord",
     ] {
-        let Some(path) = real(name) else { return };
+        let Some(path) = shared_file(name) else {
+            return;
+        };
         for record in ScenarioReader::open(&path).unwrap() {
             let scenario = record.unwrap().scenario;
             let again = recoat::womd::Scenario::decode(&scenario.encode()).unwrap();
@@ -77,7 +70,7 @@ fn real_scenarios_round_trip_through_the_view() {
 #[test]
 fn tf_example_file_reads_as_a_scenario() {
     // The format's own checks are in tests/tf_example.rs.
-    let Some(path) = real("motion_data_one_example.tfrecord") else {
+    let Some(path) = shared_file("motion_data_one_example.tfrecord") else {
         return;
     };
     let records: Vec<_> = ScenarioReader::open(&path)
