@@ -1,12 +1,13 @@
 //! Helpers shared by the integration tests: running the binary, synthetic data sets, the shared
-//! WOMD samples, predictions files and a tiny trained model; in `metrics`, the hand-built
-//! scenarios of the metrics tests. Each file in `tests/` is a crate of its own and takes this in
-//! with `mod common;`.
+//! WOMD samples, predictions files and a tiny trained model; in the submodules, the hand-built
+//! scenarios of the metrics tests and the synthesiser's sample of the synth tests. Each file in
+//! `tests/` is a crate of its own and takes this in with `mod common;`.
 
 // Every test crate compiles all of this but uses only some of it; the rest would warn as dead.
 #![allow(dead_code)]
 
 pub mod metrics;
+pub mod synth_sample;
 
 use recoat::config::TrainConfig;
 use recoat::synth::{SynthConfig, write_dataset};
