@@ -669,5 +669,5 @@ fn devices_are_listed_and_missing_backends_fail_in_one_line() {
         "--devices",
         "cpu,tpu",
     ]));
-    assert!(bad.contains("device `tpu`: expected cpu"), "{bad}");
+    assert!(bad.contains("device `tpu`: expected auto, cpu"), "{bad}");
 }
