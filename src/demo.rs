@@ -128,7 +128,8 @@ struct DataSets {
 }
 
 pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
-    // Ctrl-C stops the demo (the run in progress saves its checkpoint first), not just one run.
+    // Ctrl-C (or SIGTERM, SIGHUP) stops the demo (the run in progress saves its checkpoint
+    // first), not just one run.
     let _listening = crate::interrupt::Listening::start();
     let started = Instant::now();
     let budget = options.minutes * 60.0;
@@ -310,9 +311,10 @@ fn train_run(
     }
     let started = Instant::now();
     let summary = train(&config).map_err(|e| fail("training")(e.to_string()))?;
-    if crate::interrupt::requested() {
+    if let Some(signal) = crate::interrupt::signal() {
         return Err(DemoError(format!(
-            "interrupted by Ctrl-C while training {name}; its checkpoint is in {}",
+            "interrupted by {} while training {name}; its checkpoint is in {}",
+            signal.name(),
             dir.display()
         )));
     }

@@ -338,7 +338,10 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("error: {}", one_line(&e));
             if e.is::<Interrupted>() {
-                ExitCode::from(recoat::interrupt::EXIT_INTERRUPTED)
+                let signal = recoat::interrupt::signal();
+                ExitCode::from(
+                    signal.map_or(recoat::interrupt::EXIT_INTERRUPTED, |s| s.exit_status()),
+                )
             } else {
                 ExitCode::FAILURE
             }
@@ -498,16 +501,18 @@ fn train(args: TrainArgs) -> Result<()> {
     }
     .context("training failed")?;
     println!("{summary}");
-    if recoat::interrupt::requested() {
+    if let Some(signal) = recoat::interrupt::signal() {
         let out = summary.out.display();
         bail!(Interrupted(format!(
-            "interrupted by Ctrl-C; the checkpoint is in {out}/last: continue with `recoat train --resume {out}`"
+            "interrupted by {}; the checkpoint is in {out}/last: continue with `recoat train --resume {out}`",
+            signal.name()
         )));
     }
     Ok(())
 }
 
-/// Work stopped by Ctrl-C: exits with the shell's 130, not 1.
+/// Work stopped by a signal: exits with the shell's status for it (130 for Ctrl-C, 143 for
+/// SIGTERM, 129 for SIGHUP), not 1.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 struct Interrupted(String);
