@@ -7,8 +7,8 @@ use super::records::{AgentPrediction, InteractionPrediction};
 use crate::data::{Example, build_examples};
 use crate::features::{FUTURE_POINTS, FUTURE_STRIDE};
 use crate::raster::{
-    GLYPH_PX, RASTER_BYTES, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text, file_stem,
-    rgb_to_pixmap, save_pixmap_png,
+    GLYPH_PX, RASTER_BYTES, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text,
+    encode_png, file_stem, rgb_to_pixmap,
 };
 use crate::womd::{AgentType, Scenario};
 use std::path::{Path, PathBuf};
@@ -269,7 +269,7 @@ pub fn draw_scenario(
             file_stem(&scenario.id),
             prediction.track_id
         ));
-        save_pixmap_png(&draw_prediction(example, prediction)?, &path)?;
+        save_picture(&draw_prediction(example, prediction)?, &path)?;
         written.push(path);
     }
     Ok(written)
@@ -294,7 +294,7 @@ pub fn draw_joint_scenario(
             let ids: Vec<String> = prediction.track_ids.iter().map(i32::to_string).collect();
             let stem = file_stem(&scenario.id);
             let path = dir.join(format!("{stem}_joint_{}.png", ids.join("_")));
-            save_pixmap_png(
+            save_picture(
                 &draw_joint_prediction(example, scenario, prediction)?,
                 &path,
             )?;
@@ -302,6 +302,16 @@ pub fn draw_joint_scenario(
         }
     }
     Ok(None)
+}
+
+/// Writes a picture as the other outputs are written ([`crate::files::write_atomically`]), so that
+/// a `predict --png` stopped by a signal or a crash leaves no half-written picture.
+fn save_picture(pixmap: &Pixmap, path: &Path) -> Result<(), PictureError> {
+    let bytes = encode_png(pixmap)?;
+    crate::files::write_atomically(path, &bytes).map_err(|source| PictureError::Io {
+        path: path.to_owned(),
+        source,
+    })
 }
 
 fn create_dir(dir: &Path) -> Result<(), PictureError> {
