@@ -164,6 +164,11 @@ struct TrainArgs {
     /// Stop after this many seconds of training, with a checkpoint (default: no limit).
     #[arg(long)]
     time_limit: Option<f64>,
+    /// Also save the `last/` checkpoint in mid-epoch after every N-th step (default: the
+    /// config's `training.checkpoint_every_steps`, else none; `last/` is saved anyway every
+    /// `training.checkpoint_every_minutes`, 30 by default, and at every epoch's end).
+    #[arg(long, value_name = "N")]
+    checkpoint_every_steps: Option<usize>,
     /// Make corrupt training records fatal instead of counting and skipping them.
     #[arg(long)]
     strict_data: bool,
@@ -484,6 +489,7 @@ fn train(args: TrainArgs) -> Result<()> {
         max_steps_per_epoch: args.max_steps_per_epoch,
         max_steps: args.max_steps,
         time_limit_s: args.time_limit,
+        checkpoint_every_steps: args.checkpoint_every_steps,
         strict_data: args.strict_data.then_some(true),
     };
     let summary = match (args.config, args.resume) {

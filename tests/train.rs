@@ -58,6 +58,8 @@ fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
             max_steps_per_epoch: Some(4),
             max_steps: None,
             time_limit_s: None,
+            checkpoint_every_minutes: 30.0,
+            checkpoint_every_steps: None,
             validation_classifier: Default::default(),
         },
     }

@@ -87,6 +87,14 @@ pub struct TrainingSection {
     /// Stop (with a checkpoint) after this many seconds of training.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_limit_s: Option<f64>,
+    /// Save `last/` in the middle of an epoch once this many minutes have passed since the last
+    /// save, besides the save at every epoch's end: the most a crash or a preemption loses.
+    #[serde(default = "default_checkpoint_every_minutes")]
+    pub checkpoint_every_minutes: f64,
+    /// Save `last/` also after every step whose count is a multiple of this (None: on the
+    /// minutes schedule alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every_steps: Option<usize>,
     /// The trajectory-type rules of the validation mAP that ranks `best/` (the paper's Table I
     /// was scored under the 2021 rules).
     #[serde(default)]
@@ -101,6 +109,9 @@ fn default_chunk() -> usize {
 }
 fn default_cache_budget_mib() -> usize {
     2048
+}
+fn default_checkpoint_every_minutes() -> f64 {
+    30.0
 }
 fn default_beta_1() -> f64 {
     0.9
@@ -138,6 +149,7 @@ pub struct Overrides {
     pub max_steps_per_epoch: Option<usize>,
     pub max_steps: Option<usize>,
     pub time_limit_s: Option<f64>,
+    pub checkpoint_every_steps: Option<usize>,
     pub strict_data: Option<bool>,
 }
 
@@ -167,6 +179,11 @@ impl Overrides {
                 "--time-limit",
                 self.time_limit_s.is_some(),
             ),
+            (
+                "training.checkpoint_every_steps",
+                "--checkpoint-every-steps",
+                self.checkpoint_every_steps.is_some(),
+            ),
         ]
         .into_iter()
         .find(|&(k, _, given)| k == key && given)
@@ -186,6 +203,7 @@ impl TrainConfig {
         t.max_steps_per_epoch = o.max_steps_per_epoch.or(t.max_steps_per_epoch);
         t.max_steps = o.max_steps.or(t.max_steps);
         t.time_limit_s = o.time_limit_s.or(t.time_limit_s);
+        t.checkpoint_every_steps = o.checkpoint_every_steps.or(t.checkpoint_every_steps);
         self.data.strict = o.strict_data.unwrap_or(self.data.strict);
         self
     }

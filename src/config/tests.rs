@@ -64,6 +64,11 @@ pub(crate) const BAD_VALUES: &[(&str, &str)] = &[
     ("training.max_steps", "0"),
     ("training.time_limit_s", "-1.0"),
     ("training.time_limit_s", "nan"),
+    ("training.checkpoint_every_minutes", "0.0"),
+    ("training.checkpoint_every_minutes", "-30.0"),
+    ("training.checkpoint_every_minutes", "nan"),
+    ("training.checkpoint_every_minutes", "inf"),
+    ("training.checkpoint_every_steps", "0"),
 ];
 
 /// The tiny config as a TOML table with `value` at the dotted `key`.
@@ -120,6 +125,10 @@ fn bad_overrides_are_refused_naming_the_flag() {
             set(|o| o.time_limit_s = Some(f64::INFINITY)),
         ),
         ("--out", set(|o| o.out = Some(PathBuf::new()))),
+        (
+            "--checkpoint-every-steps",
+            set(|o| o.checkpoint_every_steps = Some(0)),
+        ),
     ];
     let (_, text) = BUILT_IN_CONFIGS[3];
     for (flag, overrides) in cases {

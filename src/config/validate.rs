@@ -201,6 +201,13 @@ impl TrainConfig {
         if let Some(seconds) = t.time_limit_s {
             non_negative("training.time_limit_s", seconds)?;
         }
+        positive(
+            "training.checkpoint_every_minutes",
+            t.checkpoint_every_minutes,
+        )?;
+        if let Some(steps) = t.checkpoint_every_steps {
+            count("training.checkpoint_every_steps", steps, 1, usize::MAX)?;
+        }
         Ok(())
     }
 

@@ -22,7 +22,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -292,9 +292,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         replicas.describe()
     );
 
-    let save_last = |model: &ReCoAt, optimizer: &ModuleOptimizer, progress: &Progress| {
-        checkpoint::save(&t.out, checkpoint::LAST, model, Some(optimizer), progress)
-    };
+    let mut saver = LastSaver::new(t, steps_per_epoch);
     while progress.epoch < t.epochs && !progress.finished {
         let epoch = progress.epoch;
         let mut lr = schedule.lr(epoch, progress.global_step);
@@ -371,6 +369,11 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             if batch_index >= steps_per_epoch {
                 break;
             }
+            // Mid-epoch, on the configured schedule (the epoch's end saves anyway).
+            if let Some(why) = saver.due(progress.global_step) {
+                progress.elapsed_s = clock.now();
+                bar.suspend(|| saver.save(&model, &optimizer, &progress, &why))?;
+            }
         }
         let stats = stream.stats().clone();
         drop(stream);
@@ -382,7 +385,11 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         if stopped_early && !out_of_time {
             // Interrupted or out of steps: keep the place within the epoch for --resume.
             progress.elapsed_s = clock.now();
-            save_last(&model, &optimizer, &progress)?;
+            let why = match crate::interrupt::signal() {
+                Some(signal) => format!("stopped by {}", signal.name()),
+                None => "step limit".into(),
+            };
+            saver.save(&model, &optimizer, &progress, &why)?;
             return Ok(TrainSummary {
                 out: t.out.clone(),
                 epochs: logs,
@@ -404,13 +411,13 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             out_of_time,
             &clock,
         )?;
-        save_last(&model, &optimizer, &progress)?;
+        saver.save(&model, &optimizer, &progress, "end of epoch")?;
         append_log(&t.out, &log)?;
         eprintln!("{log}");
         logs.push(log);
     }
     progress.finished = true;
-    save_last(&model, &optimizer, &progress)?;
+    saver.save(&model, &optimizer, &progress, "finished")?;
     Ok(TrainSummary {
         out: t.out.clone(),
         epochs: logs,
@@ -547,6 +554,82 @@ pub fn type_average(report: &MetricsReport, agent_type: AgentType) -> MetricValu
         overlap_rate: mean(|v| v.overlap_rate),
         map: mean(|v| v.map),
         soft_map: mean(|v| v.soft_map),
+    }
+}
+
+/// Writes `last/` (through [`checkpoint::save`], atomically) and says so on stderr, with the
+/// time the save took; knows when the next mid-epoch save is due: every
+/// `training.checkpoint_every_minutes` since the last save, and at every multiple of
+/// `training.checkpoint_every_steps` steps.
+pub(super) struct LastSaver {
+    out: PathBuf,
+    minutes: f64,
+    every: Duration,
+    every_steps: Option<usize>,
+    steps_per_epoch: usize,
+    /// When `last/` was last written (or this session began).
+    saved: Instant,
+}
+
+impl LastSaver {
+    pub(super) fn new(t: &crate::config::TrainingSection, steps_per_epoch: usize) -> Self {
+        Self {
+            out: t.out.clone(),
+            minutes: t.checkpoint_every_minutes,
+            every: Duration::try_from_secs_f64(t.checkpoint_every_minutes * 60.0)
+                .unwrap_or(Duration::MAX),
+            every_steps: t.checkpoint_every_steps,
+            steps_per_epoch,
+            saved: Instant::now(),
+        }
+    }
+
+    /// Why a mid-epoch save is due after `global_step` steps, if one is.
+    pub(super) fn due(&self, global_step: usize) -> Option<String> {
+        if let Some(n) = self.every_steps
+            && global_step % n == 0
+        {
+            let every = match n {
+                1 => "every step".into(),
+                n => format!("every {n} steps"),
+            };
+            return Some(format!("scheduled, {every}"));
+        }
+        (self.saved.elapsed() >= self.every)
+            .then(|| format!("scheduled, every {} min", self.minutes))
+    }
+
+    fn save(
+        &mut self,
+        model: &ReCoAt,
+        optimizer: &ModuleOptimizer,
+        progress: &Progress,
+        why: &str,
+    ) -> Result<(), TrainError> {
+        let started = Instant::now();
+        checkpoint::save(
+            &self.out,
+            checkpoint::LAST,
+            model,
+            Some(optimizer),
+            progress,
+        )?;
+        self.saved = Instant::now();
+        let place = match progress.step_in_epoch {
+            _ if progress.finished => "the run's end".into(),
+            0 => format!("the start of epoch {}", progress.epoch),
+            step => format!(
+                "epoch {}, step {step} of {}",
+                progress.epoch, self.steps_per_epoch
+            ),
+        };
+        eprintln!(
+            "checkpoint: {} written in {:.2} s, step {} ({place}; {why})",
+            self.out.join(checkpoint::LAST).display(),
+            started.elapsed().as_secs_f64(),
+            progress.global_step,
+        );
+        Ok(())
     }
 }
 

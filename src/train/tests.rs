@@ -1,5 +1,6 @@
+use super::run::LastSaver;
 use crate::config::TrainConfig;
-use crate::config::tests::{BAD_VALUES, spoilt};
+use crate::config::tests::{BAD_VALUES, spoilt, tiny};
 
 /// A config built in code, not read from a file, is validated by training itself, before it
 /// writes anything.
@@ -19,4 +20,22 @@ fn every_bad_value_is_refused_naming_its_key_and_no_run_folder_is_written() {
         );
     }
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}
+
+#[test]
+fn a_mid_epoch_checkpoint_is_due_at_multiples_of_the_steps_and_after_the_minutes() {
+    let mut t = tiny().training;
+    assert_eq!(t.checkpoint_every_minutes, 30.0);
+    t.checkpoint_every_steps = Some(5);
+    let saver = LastSaver::new(&t, 100);
+    let due: Vec<usize> = (1..=20).filter(|&s| saver.due(s).is_some()).collect();
+    assert_eq!(due, [5, 10, 15, 20]);
+    assert_eq!(saver.due(5).as_deref(), Some("scheduled, every 5 steps"));
+    // 0.6 s.
+    t.checkpoint_every_steps = None;
+    t.checkpoint_every_minutes = 0.01;
+    let saver = LastSaver::new(&t, 100);
+    assert_eq!(saver.due(1), None);
+    std::thread::sleep(std::time::Duration::from_millis(650));
+    assert_eq!(saver.due(1).as_deref(), Some("scheduled, every 0.01 min"));
 }
