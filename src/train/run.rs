@@ -153,11 +153,21 @@ pub fn train(config: &TrainConfig) -> Result<TrainSummary, TrainError> {
 
 /// Continues the run in `dir` where its last checkpoint stopped; steps logged after that
 /// checkpoint (by a run that was killed) are dropped from the logs, since they are run again.
+/// A run killed before its first checkpoint starts again from its first step, with its config.
 pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainError> {
     checkpoint::recover(dir)?;
     let mut config = checkpoint::load_config(dir)?;
     let last = dir.join(checkpoint::LAST);
-    let progress = checkpoint::load_progress(&last)?;
+    let saved = last.exists();
+    let progress = if saved {
+        checkpoint::load_progress(&last)?
+    } else {
+        eprintln!(
+            "{}: no checkpoint yet; the run starts again from its first step",
+            last.display()
+        );
+        Progress::default()
+    };
     // A batch index means a different place in the epoch with another batch size.
     if let Some(batch_size) = overrides.batch_size
         && batch_size != config.training.batch_size
@@ -179,7 +189,7 @@ pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainEr
     })?;
     checkpoint::write_config(dir, &config)?;
     trim_logs(dir, &progress)?;
-    run(&config, Some(last))
+    run(&config, saved.then_some(last))
 }
 
 /// Keeps the step and epoch logs up to the checkpoint `progress` describes.
