@@ -165,6 +165,11 @@ struct TrainArgs {
     /// Stop after this many seconds of training, with a checkpoint (default: no limit).
     #[arg(long)]
     time_limit: Option<f64>,
+    /// Also save the `last/` checkpoint in mid-epoch after every N-th step (default: the
+    /// config's `training.checkpoint_every_steps`, else none; `last/` is saved anyway every
+    /// `training.checkpoint_every_minutes`, 30 by default, and at every epoch's end).
+    #[arg(long, value_name = "N")]
+    checkpoint_every_steps: Option<usize>,
     /// Make corrupt training records fatal instead of counting and skipping them.
     #[arg(long)]
     strict_data: bool,
@@ -340,7 +345,10 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("error: {}", one_line(&e));
             if e.is::<Interrupted>() {
-                ExitCode::from(recoat::interrupt::EXIT_INTERRUPTED)
+                let signal = recoat::interrupt::signal();
+                ExitCode::from(
+                    signal.map_or(recoat::interrupt::EXIT_INTERRUPTED, |s| s.exit_status()),
+                )
             } else {
                 ExitCode::FAILURE
             }
@@ -483,6 +491,7 @@ fn train(args: TrainArgs) -> Result<()> {
         max_steps_per_epoch: args.max_steps_per_epoch,
         max_steps: args.max_steps,
         time_limit_s: args.time_limit,
+        checkpoint_every_steps: args.checkpoint_every_steps,
         strict_data: args.strict_data.then_some(true),
     };
     let summary = match (args.config, args.resume) {
@@ -500,16 +509,18 @@ fn train(args: TrainArgs) -> Result<()> {
     }
     .context("training failed")?;
     println!("{summary}");
-    if recoat::interrupt::requested() {
+    if let Some(signal) = recoat::interrupt::signal() {
         let out = summary.out.display();
         bail!(Interrupted(format!(
-            "interrupted by Ctrl-C; the checkpoint is in {out}/last: continue with `recoat train --resume {out}`"
+            "interrupted by {}; the checkpoint is in {out}/last: continue with `recoat train --resume {out}`",
+            signal.name()
         )));
     }
     Ok(())
 }
 
-/// Work stopped by Ctrl-C: exits with the shell's 130, not 1.
+/// Work stopped by a signal: exits with the shell's status for it (130 for Ctrl-C, 143 for
+/// SIGTERM, 129 for SIGHUP), not 1.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 struct Interrupted(String);
