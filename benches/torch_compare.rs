@@ -1,0 +1,162 @@
+//! recoat's side of `scripts/compare-torch.sh`: the paper's network (the `[model]`, `[loss]` and
+//! `[optimizer]` of `configs/vehicle.toml`) on flex, the CPU backend, timed the way
+//! `scripts/torch_reference.py` times its PyTorch twin, so that the two sets of lines compare
+//! one for one.
+//!
+//! `benches/model.rs` has the paper's network at batch 8 only, with Adam and no knob for other
+//! batch sizes; this adds batch 32 and takes the optimiser training uses (Nadam, the config's
+//! betas, epsilon and learning rate), as the PyTorch side does with `torch.optim.NAdam`. Not
+//! criterion: a training step of the paper's ResNet50 at batch 32 takes many seconds on a small
+//! CPU, and a median of a few runs after a warm-up is what both sides can report alike.
+//!
+//! `cargo bench --bench torch_compare` (from the workspace root). Environment:
+//! - `RECOAT_COMPARE_CONFIG`: the training config (default `configs/vehicle.toml`);
+//! - `RECOAT_COMPARE_BATCHES`: comma-separated batch sizes (default `8,32`);
+//! - `RECOAT_COMPARE_RUNS`: timed runs per figure (default 5), after
+//!   `RECOAT_COMPARE_WARMUP` untimed ones (default 1).
+//!
+//! Prints `params side=recoat ...` and one `result side=recoat what=forward|train_step
+//! batch=N median_ms=... min_ms=... max_ms=... runs=N threads=N` line per figure.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use burn::optim::GradientsParams;
+use burn::prelude::*;
+use burn::tensor::Distribution;
+
+use recoat::config::TrainConfig;
+use recoat::features::{
+    FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
+};
+use recoat::model::{DeviceKind, LossTarget, ModelInput, autodiff_device, device, recoat_loss};
+use recoat::train::nadam::NadamConfig;
+
+/// Uniform in `[low, high)`.
+fn uniform<const D: usize>(shape: [usize; D], low: f64, high: f64, device: &Device) -> Tensor<D> {
+    Tensor::random(shape, Distribution::Uniform(low, high), device)
+}
+
+/// The inputs of `benches/model.rs`'s `batch()`: the same shapes and ranges (metres, m/s), every
+/// neighbour, path and step present.
+fn batch(size: usize, device: &Device) -> (ModelInput, LossTarget) {
+    let input = ModelInput {
+        images: uniform([size, 3, 240, 240], 0.0, 1.0, device),
+        history: uniform([size, HISTORY_STEPS, STATE_DIM], -10.0, 10.0, device),
+        history_mask: Tensor::ones([size, HISTORY_STEPS], device),
+        neighbors: uniform(
+            [size, MAX_NEIGHBORS, HISTORY_STEPS, STATE_DIM],
+            -30.0,
+            30.0,
+            device,
+        ),
+        neighbor_mask: Tensor::ones([size, MAX_NEIGHBORS], device),
+        paths: uniform([size, MAX_PATHS, PATH_POINTS, 2], -80.0, 80.0, device),
+        path_mask: Tensor::ones([size, MAX_PATHS], device),
+    };
+    let target = LossTarget {
+        future: uniform([size, FUTURE_POINTS, 2], -50.0, 50.0, device),
+        future_mask: Tensor::ones([size, FUTURE_POINTS], device),
+        speed: uniform([size], 0.0, 15.0, device),
+    };
+    (input, target)
+}
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .map(|v| {
+            v.parse()
+                .unwrap_or_else(|_| panic!("{name}={v}: not a number"))
+        })
+        .unwrap_or(default)
+}
+
+/// Runs `f` `warmup` times untimed, then `runs` times; prints the median, min and max.
+fn measure(what: &str, size: usize, warmup: usize, runs: usize, mut f: impl FnMut()) {
+    for _ in 0..warmup {
+        f();
+    }
+    let mut times: Vec<f64> = (0..runs)
+        .map(|_| {
+            let started = Instant::now();
+            f();
+            started.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    let median = if runs % 2 == 1 {
+        times[runs / 2]
+    } else {
+        (times[runs / 2 - 1] + times[runs / 2]) / 2.0
+    };
+    let threads = rayon::current_num_threads();
+    println!(
+        "result side=recoat what={what} batch={size} median_ms={median:.1} min_ms={:.1} \
+         max_ms={:.1} runs={runs} threads={threads}",
+        times[0],
+        times[runs - 1]
+    );
+}
+
+fn main() {
+    let config_path = std::env::var_os("RECOAT_COMPARE_CONFIG")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../configs/vehicle.toml"
+            ))
+        });
+    let config = TrainConfig::load(&config_path).expect("a training config");
+    let batches: Vec<usize> = std::env::var("RECOAT_COMPARE_BATCHES")
+        .unwrap_or_else(|_| "8,32".into())
+        .split(',')
+        .map(|s| s.trim().parse().expect("a batch size"))
+        .collect();
+    let runs: usize = env_or("RECOAT_COMPARE_RUNS", 5).max(1);
+    let warmup: usize = env_or("RECOAT_COMPARE_WARMUP", 1);
+
+    let inference = device(DeviceKind::Cpu).unwrap();
+    let training = autodiff_device(DeviceKind::Cpu).unwrap();
+    let model_config = &config.model;
+    // Param values only: batch-norm running statistics are not parameters, in Burn as in
+    // PyTorch, where they are buffers.
+    println!(
+        "params side=recoat trainable={} config={}",
+        model_config.init(&inference).num_params(),
+        config_path.display()
+    );
+    let optimizer_config = &config.optimizer;
+    let nadam = NadamConfig::new()
+        .with_beta_1(optimizer_config.beta_1)
+        .with_beta_2(optimizer_config.beta_2)
+        .with_epsilon(optimizer_config.epsilon);
+    let lr = optimizer_config.learning_rate;
+
+    for &size in &batches {
+        // Inference: a plain (non-autodiff) device, on which Burn's dropout is off and batch norm
+        // reads its running statistics, as in PyTorch's eval mode under no_grad.
+        let model = model_config.init(&inference);
+        let (input, _) = batch(size, &inference);
+        measure("forward", size, warmup, runs, || {
+            let output = model.forward(input.clone());
+            output.probabilities.into_data();
+        });
+        drop(model);
+
+        // Training step: forward with dropout and batch statistics, loss, backward, Nadam.
+        let mut model = Some(model_config.init(&training));
+        let mut optimizer = nadam.init();
+        let (input, target) = batch(size, &training);
+        measure("train_step", size, warmup, runs, || {
+            let current = model.take().unwrap();
+            let output = current.forward(input.clone());
+            let loss = recoat_loss(&output, &target, &config.loss).total;
+            let grads = GradientsParams::from_grads(loss.backward(), &current);
+            let updated = optimizer.step(lr, current, grads);
+            training.sync().unwrap();
+            model = Some(updated);
+        });
+    }
+}
