@@ -12,10 +12,10 @@
 //! `cargo bench --bench torch_compare` (from the workspace root). Environment:
 //! - `RECOAT_COMPARE_CONFIG`: the training config (default `configs/vehicle.toml`);
 //! - `RECOAT_COMPARE_BATCHES`: comma-separated batch sizes (default `8,32`);
-//! - `RECOAT_COMPARE_RUNS`: timed runs per figure (default 5), after
+//! - `RECOAT_COMPARE_RUNS`: timed runs per figure (default 3), after
 //!   `RECOAT_COMPARE_WARMUP` untimed ones (default 1).
 //!
-//! Prints `params side=recoat ...` and one `result side=recoat what=forward|train_step
+//! Prints `params side=recoat num_params=N ...` and one `result side=recoat what=forward|train_step
 //! batch=N median_ms=... min_ms=... max_ms=... runs=N threads=N` line per figure.
 
 use std::path::PathBuf;
@@ -30,6 +30,7 @@ use recoat::features::{
     FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
 };
 use recoat::model::{DeviceKind, LossTarget, ModelInput, autodiff_device, device, recoat_loss};
+use recoat::raster::RASTER_SIZE;
 use recoat::train::nadam::NadamConfig;
 
 /// Uniform in `[low, high)`.
@@ -38,10 +39,11 @@ fn uniform<const D: usize>(shape: [usize; D], low: f64, high: f64, device: &Devi
 }
 
 /// The inputs of `benches/model.rs`'s `batch()`: the same shapes and ranges (metres, m/s), every
-/// neighbour, path and step present.
-fn batch(size: usize, device: &Device) -> (ModelInput, LossTarget) {
+/// neighbour, path and step present; the raster `image_side` pixels wide (240 for the paper's
+/// network, less for a config whose stem reads a pooled raster).
+fn batch(size: usize, image_side: usize, device: &Device) -> (ModelInput, LossTarget) {
     let input = ModelInput {
-        images: uniform([size, 3, 240, 240], 0.0, 1.0, device),
+        images: uniform([size, 3, image_side, image_side], 0.0, 1.0, device),
         history: uniform([size, HISTORY_STEPS, STATE_DIM], -10.0, 10.0, device),
         history_mask: Tensor::ones([size, HISTORY_STEPS], device),
         neighbors: uniform(
@@ -114,16 +116,17 @@ fn main() {
         .split(',')
         .map(|s| s.trim().parse().expect("a batch size"))
         .collect();
-    let runs: usize = env_or("RECOAT_COMPARE_RUNS", 5).max(1);
+    let runs: usize = env_or("RECOAT_COMPARE_RUNS", 3).max(1);
     let warmup: usize = env_or("RECOAT_COMPARE_WARMUP", 1);
 
     let inference = device(DeviceKind::Cpu).unwrap();
     let training = autodiff_device(DeviceKind::Cpu).unwrap();
     let model_config = &config.model;
-    // Param values only: batch-norm running statistics are not parameters, in Burn as in
-    // PyTorch, where they are buffers.
+    // Burn's `num_params` (what `recoat model` and the submission metadata report) counts the
+    // batch norms' running means and variances too, which PyTorch keeps as buffers: the PyTorch
+    // side prints both counts.
     println!(
-        "params side=recoat trainable={} config={}",
+        "params side=recoat num_params={} config={}",
         model_config.init(&inference).num_params(),
         config_path.display()
     );
@@ -133,12 +136,13 @@ fn main() {
         .with_beta_2(optimizer_config.beta_2)
         .with_epsilon(optimizer_config.epsilon);
     let lr = optimizer_config.learning_rate;
+    let image_side = RASTER_SIZE as usize / model_config.image_pool().unwrap_or(1);
 
     for &size in &batches {
         // Inference: a plain (non-autodiff) device, on which Burn's dropout is off and batch norm
         // reads its running statistics, as in PyTorch's eval mode under no_grad.
         let model = model_config.init(&inference);
-        let (input, _) = batch(size, &inference);
+        let (input, _) = batch(size, image_side, &inference);
         measure("forward", size, warmup, runs, || {
             let output = model.forward(input.clone());
             output.probabilities.into_data();
@@ -148,7 +152,7 @@ fn main() {
         // Training step: forward with dropout and batch statistics, loss, backward, Nadam.
         let mut model = Some(model_config.init(&training));
         let mut optimizer = nadam.init();
-        let (input, target) = batch(size, &training);
+        let (input, target) = batch(size, image_side, &training);
         measure("train_step", size, warmup, runs, || {
             let current = model.take().unwrap();
             let output = current.forward(input.clone());

@@ -11,7 +11,9 @@ the same shapes, uniform random values in the same ranges, every neighbour, path
 It measures, with `torch.set_num_threads(N)` (N: every core this process may use, as recoat's flex
 backend's rayon pool does), the inference forward (eval mode under `torch.no_grad()`) and one
 training step (forward, loss, backward, Nadam step) at each batch size: the median of several
-timed runs after untimed warm-up runs. It prints lines in the format of
+timed runs after untimed warm-up runs. PyTorch's OpenMP threads follow the environment: on a
+busy machine OMP_WAIT_POLICY=PASSIVE (idle threads sleep instead of spinning) makes it faster,
+which compare-torch.sh measures too. It prints lines in the format of
 `benches/torch_compare.rs` (recoat's side), which `scripts/compare-torch.sh` puts side by side:
 
     params side=torch trainable=N with_bn_running_stats=N
@@ -510,7 +512,7 @@ def layer_table(model, cfg):
         print(f"layer side=torch {name:{width}}  {burn_style(module):>12}")
 
 
-def measure(what, size, warmup, runs, threads, step):
+def measure(label, what, size, warmup, runs, threads, step):
     for _ in range(warmup):
         step()
     times = []
@@ -519,7 +521,7 @@ def measure(what, size, warmup, runs, threads, step):
         step()
         times.append((time.perf_counter() - started) * 1e3)
     print(
-        f"result side=torch what={what} batch={size} median_ms={statistics.median(times):.1f} "
+        f"result side={label} what={what} batch={size} median_ms={statistics.median(times):.1f} "
         f"min_ms={min(times):.1f} max_ms={max(times):.1f} runs={runs} threads={threads}",
         flush=True,
     )
@@ -540,6 +542,7 @@ def main():
     )
     parser.add_argument("--layers", action="store_true", help="print the per-layer parameter table")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--label", default="torch", help="the side= of the printed lines")
     args = parser.parse_args()
 
     with open(args.config, "rb") as f:
@@ -551,8 +554,8 @@ def main():
 
     model = ReCoAt(model_cfg)
     print(
-        f"params side=torch trainable={trainable(model)} with_bn_running_stats={burn_style(model)} "
-        f"torch={torch.__version__} config={args.config}",
+        f"params side={args.label} trainable={trainable(model)} "
+        f"with_bn_running_stats={burn_style(model)} torch={torch.__version__} config={args.config}",
         flush=True,
     )
     if args.layers:
@@ -568,7 +571,7 @@ def main():
             with torch.no_grad():
                 model(inputs)
 
-        measure("forward", size, args.warmup, args.runs, args.threads, forward)
+        measure(args.label, "forward", size, args.warmup, args.runs, args.threads, forward)
 
         # Training step: train mode (dropout, batch statistics), loss, backward, Nadam with the
         # config's learning rate, betas and epsilon (Keras's 1e-7, recoat's default too) and
@@ -588,7 +591,9 @@ def main():
             recoat_loss(trajectories, logits, target, loss_cfg).backward()
             optimizer.step()
 
-        measure("train_step", size, args.warmup, args.runs, args.threads, train_step)
+        measure(
+            args.label, "train_step", size, args.warmup, args.runs, args.threads, train_step
+        )
         del model, optimizer
 
 
