@@ -28,9 +28,10 @@
 #
 # Both sides use every core this process may use: flex through rayon's default pool, PyTorch
 # through torch.set_num_threads. PyTorch runs twice: with OMP_WAIT_POLICY unset, as a user gets
-# it, and with OMP_WAIT_POLICY=PASSIVE: on a machine that other processes keep busy, OpenMP's
-# idle threads spinning for work take the cores from the threads that have some, and PyTorch's
-# time doubles (rayon's idle threads go to sleep sooner). The sides alternate per batch size
+# it, and with OMP_WAIT_POLICY=PASSIVE (idle OpenMP threads sleep at once instead of spinning):
+# on a 2-core machine that other processes keep busy, that alone made PyTorch's batch-8 figures
+# two to three times faster, presumably because spinning threads compete for the cores with the
+# threads that have work. The sides alternate per batch size
 # (recoat, PyTorch, PyTorch passive), so that the figures compared were taken minutes apart;
 # the load average is printed with each, since another process slows every side down. Nothing
 # in `cargo test` uses this.
