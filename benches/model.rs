@@ -7,49 +7,13 @@
 
 use std::time::Duration;
 
+mod inputs;
+use inputs::batch;
+
 use burn::optim::{AdamConfig, GradientsParams};
-use burn::prelude::*;
-use burn::tensor::Distribution;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 
-use recoat::features::{
-    FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
-};
-use recoat::model::{
-    DeviceKind, LossConfig, LossTarget, ModelInput, ReCoAtConfig, autodiff_device, device,
-    recoat_loss,
-};
-
-/// Uniform in `[low, high)`.
-fn uniform<const D: usize>(shape: [usize; D], low: f64, high: f64, device: &Device) -> Tensor<D> {
-    Tensor::random(shape, Distribution::Uniform(low, high), device)
-}
-
-/// Random inputs in realistic ranges (metres, m/s) with every neighbour, path and step present.
-/// The ranges matter: positions a few centimetres apart give attention weights whose
-/// subnormal products slow the CPU down.
-fn batch(size: usize, device: &Device) -> (ModelInput, LossTarget) {
-    let input = ModelInput {
-        images: uniform([size, 3, 240, 240], 0.0, 1.0, device),
-        history: uniform([size, HISTORY_STEPS, STATE_DIM], -10.0, 10.0, device),
-        history_mask: Tensor::ones([size, HISTORY_STEPS], device),
-        neighbors: uniform(
-            [size, MAX_NEIGHBORS, HISTORY_STEPS, STATE_DIM],
-            -30.0,
-            30.0,
-            device,
-        ),
-        neighbor_mask: Tensor::ones([size, MAX_NEIGHBORS], device),
-        paths: uniform([size, MAX_PATHS, PATH_POINTS, 2], -80.0, 80.0, device),
-        path_mask: Tensor::ones([size, MAX_PATHS], device),
-    };
-    let target = LossTarget {
-        future: uniform([size, FUTURE_POINTS, 2], -50.0, 50.0, device),
-        future_mask: Tensor::ones([size, FUTURE_POINTS], device),
-        speed: uniform([size], 0.0, 15.0, device),
-    };
-    (input, target)
-}
+use recoat::model::{DeviceKind, LossConfig, ReCoAtConfig, autodiff_device, device, recoat_loss};
 
 fn backends() -> Vec<DeviceKind> {
     let mut kinds = vec![DeviceKind::Cpu];
@@ -72,7 +36,7 @@ fn bench_model(c: &mut Criterion, name: &str, config: &ReCoAtConfig, batch_sizes
 
             let inference = device(kind).unwrap();
             let model = config.init(&inference);
-            let (input, _) = batch(size, &inference);
+            let (input, _) = batch(size, 240, &inference);
             group.bench_function(BenchmarkId::new("forward", &label), |b| {
                 b.iter(|| {
                     let output = model.forward(input.clone());
@@ -83,7 +47,7 @@ fn bench_model(c: &mut Criterion, name: &str, config: &ReCoAtConfig, batch_sizes
             let training = autodiff_device(kind).unwrap();
             let mut model = Some(config.init(&training));
             let mut optimizer = AdamConfig::new().init();
-            let (input, target) = batch(size, &training);
+            let (input, target) = batch(size, 240, &training);
             let loss_config = LossConfig::new();
             group.bench_function(BenchmarkId::new("train step", &label), |b| {
                 b.iter(|| {

@@ -21,48 +21,16 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+mod inputs;
+use inputs::batch;
+
 use burn::optim::GradientsParams;
 use burn::prelude::*;
-use burn::tensor::Distribution;
 
 use recoat::config::TrainConfig;
-use recoat::features::{
-    FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
-};
-use recoat::model::{DeviceKind, LossTarget, ModelInput, autodiff_device, device, recoat_loss};
+use recoat::model::{DeviceKind, autodiff_device, device, recoat_loss};
 use recoat::raster::RASTER_SIZE;
 use recoat::train::nadam::NadamConfig;
-
-/// Uniform in `[low, high)`.
-fn uniform<const D: usize>(shape: [usize; D], low: f64, high: f64, device: &Device) -> Tensor<D> {
-    Tensor::random(shape, Distribution::Uniform(low, high), device)
-}
-
-/// The inputs of `benches/model.rs`'s `batch()`: the same shapes and ranges (metres, m/s), every
-/// neighbour, path and step present; the raster `image_side` pixels wide (240 for the paper's
-/// network, less for a config whose stem reads a pooled raster).
-fn batch(size: usize, image_side: usize, device: &Device) -> (ModelInput, LossTarget) {
-    let input = ModelInput {
-        images: uniform([size, 3, image_side, image_side], 0.0, 1.0, device),
-        history: uniform([size, HISTORY_STEPS, STATE_DIM], -10.0, 10.0, device),
-        history_mask: Tensor::ones([size, HISTORY_STEPS], device),
-        neighbors: uniform(
-            [size, MAX_NEIGHBORS, HISTORY_STEPS, STATE_DIM],
-            -30.0,
-            30.0,
-            device,
-        ),
-        neighbor_mask: Tensor::ones([size, MAX_NEIGHBORS], device),
-        paths: uniform([size, MAX_PATHS, PATH_POINTS, 2], -80.0, 80.0, device),
-        path_mask: Tensor::ones([size, MAX_PATHS], device),
-    };
-    let target = LossTarget {
-        future: uniform([size, FUTURE_POINTS, 2], -50.0, 50.0, device),
-        future_mask: Tensor::ones([size, FUTURE_POINTS], device),
-        speed: uniform([size], 0.0, 15.0, device),
-    };
-    (input, target)
-}
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name)
