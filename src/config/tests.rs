@@ -213,16 +213,7 @@ fn missing_data_gives_the_way_to_get_it() {
         err.contains(&format!("recoat synth --out {}", synth.display())),
         "{err}"
     );
-    crate::synth::write_dataset(
-        &synth,
-        &crate::synth::SynthConfig {
-            scenarios: 1,
-            seed: 1,
-            shards: 1,
-        },
-        None,
-    )
-    .unwrap();
+    crate::synth::write_test_dataset(&synth, 1, 1, 1);
     assert!(config.check_inputs().is_ok());
     config.data.validation = vec![dir.path().join("data/womd/validation")];
     let err = config.check_inputs().unwrap_err().to_string();

@@ -245,21 +245,12 @@ impl<'a> Iterator for EpochBatches<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::{SynthConfig, write_dataset};
+    use crate::synth::write_test_dataset;
     use crate::womd::AgentType;
     use std::collections::BTreeSet;
 
     fn config(dir: &std::path::Path, budget: usize) -> DataConfig {
-        write_dataset(
-            dir,
-            &SynthConfig {
-                scenarios: 6,
-                seed: 21,
-                shards: 2,
-            },
-            None,
-        )
-        .unwrap();
+        write_test_dataset(dir, 6, 21, 2);
         DataConfig {
             inputs: vec![dir.to_owned()],
             agent_type: AgentType::Vehicle,

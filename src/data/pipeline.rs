@@ -282,16 +282,7 @@ mod tests {
     fn a_panicking_worker_ends_the_epoch_with_an_error_naming_file_and_record() {
         let dir = tempfile::tempdir().unwrap();
         let synth = dir.path().join("synth");
-        crate::synth::write_dataset(
-            &synth,
-            &crate::synth::SynthConfig {
-                scenarios: 3,
-                seed: 2,
-                shards: 1,
-            },
-            None,
-        )
-        .unwrap();
+        crate::synth::write_test_dataset(&synth, 3, 2, 1);
         // The same scenarios, the second renamed to the one that panics.
         let source = crate::womd::expand_inputs(&[synth]).unwrap().remove(0);
         let path = dir.path().join("faulty.tfrecord");

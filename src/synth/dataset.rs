@@ -66,6 +66,18 @@ pub fn shard_path(out_dir: &Path, shard: usize, shards: usize) -> PathBuf {
 /// no partial output is left behind. Creates out_dir if needed. Same config => byte-identical
 /// files. Generation is parallel (rayon) but output order is deterministic. `progress`
 /// advances by one per scenario.
+/// A small synthetic data set for the crate's unit tests: `scenarios` scenarios of `seed` in
+/// `shards` files under `dir`.
+#[cfg(test)]
+pub(crate) fn write_test_dataset(dir: &Path, scenarios: usize, seed: u64, shards: usize) {
+    let config = SynthConfig {
+        scenarios,
+        seed,
+        shards,
+    };
+    write_dataset(dir, &config, None).expect("a synthetic data set is written");
+}
+
 pub fn write_dataset(
     out_dir: &Path,
     config: &SynthConfig,

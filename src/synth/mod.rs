@@ -56,6 +56,8 @@ mod signals;
 mod sim;
 mod traffic;
 
+#[cfg(test)]
+pub(crate) use dataset::write_test_dataset;
 pub use dataset::{SynthConfig, SynthError, shard_path, write_dataset};
 pub use geometry::boxes_overlap;
 
