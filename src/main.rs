@@ -303,6 +303,21 @@ struct EvalArgs {
     /// an INTERACTION_PREDICTION submission or joint JSONL without it [default: off].
     #[arg(long)]
     joint: bool,
+    /// Report a 95 % interval for every metric from N resamples of the scenarios (with
+    /// replacement; 1000 is a good choice) [default: no intervals; 1000 with --compare].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..), conflicts_with_all = ["merge", "partial"])]
+    bootstrap: Option<u32>,
+    /// Seed of the resamples.
+    #[arg(long, default_value_t = 0, value_name = "S")]
+    seed: u64,
+    /// Compare two predictions files for the same scenarios: A - B per metric, with paired
+    /// intervals and a verdict (beats / level / behind) [default: none].
+    #[arg(long, num_args = 2, value_names = ["A", "B"], conflicts_with_all = ["submission", "predictions", "merge", "partial"])]
+    compare: Vec<PathBuf>,
+    /// Also print what makes mAP per breakdown: true and false positives by score rank,
+    /// matching modes per object, distance between modes, calibration [default: off].
+    #[arg(long, conflicts_with_all = ["merge", "partial"])]
+    diagnose: bool,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -607,39 +622,54 @@ fn predict(args: PredictArgs) -> Result<()> {
 }
 
 fn eval(args: EvalArgs) -> Result<()> {
-    use recoat::predict::eval::PredictionSource;
-    let classifier = match args.classifier {
-        ClassifierArg::Current => Classifier::Current,
-        ClassifierArg::V2021 => Classifier::V2021,
+    use recoat::predict::eval::{EvalOptions, PredictionSource, Scored};
+    let options = EvalOptions {
+        classifier: match args.classifier {
+            ClassifierArg::Current => Classifier::Current,
+            ClassifierArg::V2021 => Classifier::V2021,
+        },
+        by_scenario: args.bootstrap.is_some() || !args.compare.is_empty(),
+        diagnose: args.diagnose,
     };
     if !args.merge.is_empty() {
         let report = recoat::predict::partial::merge_partial_files(&args.merge)?;
         return print_report(&report, args.json);
     }
-    let (source, scored) = match args.submission {
-        Some(s) => (PredictionSource::Submission(s.clone()), s),
-        None => (
+    let sources: Vec<(PredictionSource, PathBuf)> = match (args.submission, &args.compare[..]) {
+        (Some(s), _) => vec![(PredictionSource::Submission(s.clone()), s)],
+        (None, []) => vec![(
             PredictionSource::Jsonl(args.predictions.clone()),
             args.predictions,
-        ),
+        )],
+        (None, compared) => compared
+            .iter()
+            .map(|p| (PredictionSource::Jsonl(p.clone()), p.clone()))
+            .collect(),
     };
+    let scored = &sources[0].1;
     let (scenarios, recorded_in) = match args.scenarios.is_empty() {
         true => {
-            let manifest = PredictManifest::read_beside(&scored)?;
-            let path = PredictManifest::path_beside(&scored);
+            let manifest = PredictManifest::read_beside(scored)?;
+            let path = PredictManifest::path_beside(scored);
             (manifest.scenario_files, Some(path))
         }
         false => (args.scenarios, None),
     };
     let from = recorded_in.map_or(String::new(), |p| format!(" (listed in {})", shown(&p)));
+    let names: Vec<String> = sources.iter().map(|(_, p)| shown(p)).collect();
     eprintln!(
         "scoring {} against {}{from}",
-        shown(&scored),
+        names.join(" and "),
         shown_list(&scenarios)
     );
     if let (Some(shard), Some(out)) = (args.shard, &args.partial) {
-        let partial =
-            recoat::predict::partial::write_partial(&scenarios, &source, classifier, shard, out)?;
+        let partial = recoat::predict::partial::write_partial(
+            &scenarios,
+            &sources[0].0,
+            options.classifier,
+            shard,
+            out,
+        )?;
         println!(
             "{}: shard {shard}, {} scenarios",
             out.display(),
@@ -647,12 +677,69 @@ fn eval(args: EvalArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let evaluate = if args.joint {
-        recoat::predict::eval::evaluate_joint
+    let score = if args.joint {
+        recoat::predict::eval::score_joint
     } else {
-        recoat::predict::eval::evaluate
+        recoat::predict::eval::score
     };
-    print_report(&evaluate(&scenarios, &source, classifier)?, args.json)
+    let scores = sources
+        .iter()
+        .map(|(source, _)| score(&scenarios, source, &options))
+        .collect::<Result<Vec<Scored>, _>>()?;
+    let settings = recoat::metrics::BootstrapSettings {
+        resamples: args.bootstrap.unwrap_or(1000) as usize,
+        seed: args.seed,
+    };
+    let diagnoses: Vec<_> = scores.iter().filter_map(|s| s.diagnosis.clone()).collect();
+    let mut json = match &scores[..] {
+        [a, b] => {
+            let (a_metrics, b_metrics) = (a.by_scenario.as_ref(), b.by_scenario.as_ref());
+            let comparison = a_metrics
+                .zip(b_metrics)
+                .context("no per-scenario metrics to compare")?;
+            let comparison = comparison.0.compare(comparison.1, settings)?;
+            if !args.json {
+                println!("A: {}\nB: {}", names[0], names[1]);
+                print!("{}", comparison.to_table());
+            }
+            let mut json = serde_json::to_value(&comparison)?;
+            json["a_predictions"] = names[0].clone().into();
+            json["b_predictions"] = names[1].clone().into();
+            json
+        }
+        [one] => match (&one.by_scenario, args.bootstrap) {
+            (Some(by_scenario), Some(_)) => {
+                let report = by_scenario.bootstrap(settings);
+                if !args.json {
+                    print!("{}", report.to_table());
+                }
+                serde_json::to_value(&report)?
+            }
+            _ if !args.diagnose => return print_report(&one.report, args.json),
+            _ => {
+                if !args.json {
+                    print!("{}", one.report.to_table());
+                }
+                serde_json::to_value(&one.report)?
+            }
+        },
+        _ => bail!("give one predictions source, or two to compare"),
+    };
+    if args.diagnose {
+        if !args.json {
+            for (name, diagnosis) in names.iter().zip(&diagnoses) {
+                println!("\nwhat makes mAP, {name}:\n{}", diagnosis.to_text());
+            }
+        }
+        json["diagnosis"] = match &diagnoses[..] {
+            [one] => serde_json::to_value(one)?,
+            many => serde_json::to_value(many)?,
+        };
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&json)?);
+    }
+    Ok(())
 }
 
 fn print_report(report: &recoat::metrics::MetricsReport, json: bool) -> Result<()> {

@@ -15,11 +15,34 @@ use crate::womd::{AgentType, Scenario};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+/// One scenario's predictions, of either kind.
+#[derive(Debug, Clone, Copy)]
+pub enum Predictions<'a> {
+    Marginal(&'a ScenarioPrediction),
+    /// Of the interacting pair, scored as one group.
+    Joint(&'a JointPrediction),
+}
+
+impl<'a> Predictions<'a> {
+    /// The groups to score, once the config, the scenario and the predictions are valid.
+    pub(super) fn groups(
+        self,
+        config: &MetricsConfig,
+        scenario: &'a Scenario,
+    ) -> Result<Vec<Group<'a>>, MetricsError> {
+        config.validate()?;
+        match self {
+            Self::Marginal(prediction) => validate(scenario, prediction),
+            Self::Joint(prediction) => Ok(vec![validate_joint(scenario, prediction)?]),
+        }
+    }
+}
+
 /// A running mean: total / count, or 0 when nothing was added (`Accumulator::Mean`).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Mean {
-    total: f64,
-    count: u64,
+pub(super) struct Mean {
+    pub total: f64,
+    pub count: u64,
 }
 
 impl Mean {
@@ -35,7 +58,7 @@ impl Mean {
         self.count += other.count;
     }
 
-    fn value(&self) -> f64 {
+    pub(super) fn value(&self) -> f64 {
         if self.count == 0 {
             0.0
         } else {
@@ -46,19 +69,19 @@ impl Mean {
 
 /// The mAP samples of one trajectory-type bucket, hard and soft.
 #[derive(Debug, Clone, Default, PartialEq)]
-struct Bucket {
-    samples: PrecisionSamples,
-    soft_samples: PrecisionSamples,
+pub(super) struct Bucket {
+    pub samples: PrecisionSamples,
+    pub soft_samples: PrecisionSamples,
 }
 
 /// Everything accumulated for one (object type, measurement step).
 #[derive(Debug, Clone, Default, PartialEq)]
-struct Bundle {
-    min_ade: Mean,
-    min_fde: Mean,
-    miss_rate: Mean,
-    overlap_rate: Mean,
-    buckets: [Bucket; TrajectoryType::ALL.len()],
+pub(super) struct Bundle {
+    pub min_ade: Mean,
+    pub min_fde: Mean,
+    pub miss_rate: Mean,
+    pub overlap_rate: Mean,
+    pub buckets: [Bucket; TrajectoryType::ALL.len()],
 }
 
 impl Bundle {
@@ -75,29 +98,51 @@ impl Bundle {
 
     /// The bundle's values; mAP is the mean AP over the buckets that hold samples.
     fn values(&self) -> MetricValues {
-        let mean_ap = |samples: fn(&Bucket) -> &PrecisionSamples| {
-            let aps: Vec<f64> = self
-                .buckets
-                .iter()
-                .map(samples)
-                .filter(|s| !s.is_empty())
-                .map(PrecisionSamples::average_precision)
-                .collect();
-            if aps.is_empty() {
-                0.0
-            } else {
-                aps.iter().sum::<f64>() / aps.len() as f64
-            }
+        let map = |samples: fn(&Bucket) -> &PrecisionSamples| {
+            mean_average_precision(
+                self.buckets
+                    .iter()
+                    .map(samples)
+                    .map(|s| (!s.is_empty()).then(|| s.average_precision())),
+            )
         };
         MetricValues {
             min_ade: self.min_ade.value(),
             min_fde: self.min_fde.value(),
             miss_rate: self.miss_rate.value(),
             overlap_rate: self.overlap_rate.value(),
-            map: mean_ap(|b| &b.samples),
-            soft_map: mean_ap(|b| &b.soft_samples),
+            map: map(|b| &b.samples),
+            soft_map: map(|b| &b.soft_samples),
         }
     }
+}
+
+/// mAP: the mean AP over the buckets that hold samples (`None` for the others), 0 if none does.
+pub(super) fn mean_average_precision(aps: impl Iterator<Item = Option<f64>>) -> f64 {
+    let aps: Vec<f64> = aps.flatten().collect();
+    if aps.is_empty() {
+        0.0
+    } else {
+        aps.iter().sum::<f64>() / aps.len() as f64
+    }
+}
+
+/// The report with one breakdown per scored type and configured step: `values` gives a
+/// breakdown's values, `None` where no object of that type was predicted (then all -1).
+pub(super) fn report_of(
+    config: &MetricsConfig,
+    mut values: impl FnMut(AgentType, usize) -> Option<MetricValues>,
+) -> MetricsReport {
+    let mut breakdown = BTreeMap::new();
+    for agent_type in AgentType::SCORED {
+        for (index, step) in config.steps.iter().enumerate() {
+            breakdown.insert(
+                MetricsReport::breakdown_name(agent_type, step.measurement_step),
+                values(agent_type, index).unwrap_or(MetricValues::ABSENT),
+            );
+        }
+    }
+    MetricsReport::new(breakdown)
 }
 
 /// Accumulates the metrics over scenarios, one [`add`](Self::add) at a time.
@@ -107,10 +152,10 @@ impl Bundle {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(into = "AccumulatorState", try_from = "AccumulatorState")]
 pub struct MetricsAccumulator {
-    config: MetricsConfig,
+    pub(super) config: MetricsConfig,
     /// Per object type, one bundle per configured step. A type appears as soon as one object of
     /// that type was predicted (spec §4).
-    bundles: BTreeMap<AgentType, Vec<Bundle>>,
+    pub(super) bundles: BTreeMap<AgentType, Vec<Bundle>>,
     /// Ground-truth states flagged valid but with a non-finite field, read as invalid.
     non_finite_ground_truth: u64,
 }
@@ -133,10 +178,7 @@ impl MetricsAccumulator {
         scenario: &Scenario,
         prediction: &ScenarioPrediction,
     ) -> Result<(), MetricsError> {
-        self.config.validate()?;
-        let groups = validate(scenario, prediction)?;
-        self.add_groups(scenario, &groups);
-        Ok(())
+        self.add_predictions(scenario, Predictions::Marginal(prediction))
     }
 
     /// Adds one interaction scenario's joint prediction, scored as one group (its pair); on
@@ -147,9 +189,17 @@ impl MetricsAccumulator {
         scenario: &Scenario,
         prediction: &JointPrediction,
     ) -> Result<(), MetricsError> {
-        self.config.validate()?;
-        let group = validate_joint(scenario, prediction)?;
-        self.add_groups(scenario, &[group]);
+        self.add_predictions(scenario, Predictions::Joint(prediction))
+    }
+
+    /// [`add`](Self::add) or [`add_joint`](Self::add_joint), by the kind of predictions.
+    pub fn add_predictions(
+        &mut self,
+        scenario: &Scenario,
+        predictions: Predictions,
+    ) -> Result<(), MetricsError> {
+        let groups = predictions.groups(&self.config, scenario)?;
+        self.add_groups(scenario, &groups);
         Ok(())
     }
 
@@ -213,19 +263,12 @@ impl MetricsAccumulator {
     /// The report: one breakdown per scored type and step (all present, -1 where no object of
     /// that type was predicted) and their average.
     pub fn finish(&self) -> MetricsReport {
-        let mut breakdown = BTreeMap::new();
-        for agent_type in AgentType::SCORED {
-            for (index, step) in self.config.steps.iter().enumerate() {
-                let values = self.bundles.get(&agent_type).map(|b| b[index].values());
-                breakdown.insert(
-                    MetricsReport::breakdown_name(agent_type, step.measurement_step),
-                    values.unwrap_or(MetricValues::ABSENT),
-                );
-            }
-        }
+        let report = report_of(&self.config, |agent_type, index| {
+            self.bundles.get(&agent_type).map(|b| b[index].values())
+        });
         MetricsReport {
             non_finite_ground_truth: self.non_finite_ground_truth,
-            ..MetricsReport::new(breakdown)
+            ..report
         }
     }
 }

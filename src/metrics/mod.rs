@@ -14,12 +14,16 @@
 //! - `joint`: joint predictions of an interacting pair, scored as one group.
 //! - `classify`, `geometry`, `precision`: trajectory types, box overlap, VOC AP.
 //! - `accumulator`, `report`: streaming aggregation and the report.
+//! - `bootstrap`: intervals by resampling scenarios, and paired comparisons.
+//! - `diagnosis`: what makes mAP: ranks, matches per object, mode spread, calibration.
 //!
 //! [`Scenario`]: crate::womd::Scenario
 
 mod accumulator;
+mod bootstrap;
 mod classify;
 mod config;
+mod diagnosis;
 mod geometry;
 mod ground_truth;
 mod joint;
@@ -28,13 +32,18 @@ mod precision;
 mod prediction;
 mod report;
 
-pub use accumulator::MetricsAccumulator;
+pub use accumulator::{MetricsAccumulator, Predictions};
+pub use bootstrap::{
+    BootstrapReport, BootstrapSettings, Comparison, MetricDifference, MetricDifferences,
+    MetricIntervals, ScenarioMetrics, Verdict,
+};
 pub use classify::{TrajectoryType, classify_track};
 pub use config::{Classifier, MetricsConfig, PREDICTION_POINTS, StepConfig};
+pub use diagnosis::{CalibrationBin, DiagnosisAccumulator, DiagnosisReport, StepDiagnosis};
 pub use joint::{JointPrediction, JointTrajectory, interacting_pair};
 pub(crate) use object::predicted_box;
 pub use prediction::{MAX_TRAJECTORIES, ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
-pub use report::{MetricValues, MetricsReport};
+pub use report::{MetricValues, MetricsReport, PerMetric};
 
 /// Why a scenario's predictions cannot be scored. Scenario-level errors name the scenario, and
 /// object-level ones the object too.
@@ -77,6 +86,8 @@ pub enum MetricsError {
         missing: Vec<i32>,
         extra: Vec<i32>,
     },
+    #[error("cannot resample: {0}")]
+    Resampling(String),
     #[error(
         "scenario {scenario_id}: not an interaction scenario (objects_of_interest {objects_of_interest:?} is not a pair of its tracks)"
     )]

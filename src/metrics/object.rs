@@ -98,7 +98,7 @@ pub(crate) fn evaluate(
 }
 
 /// The group's type bucket: the highest-priority member type (`GetObjectTypePriority`).
-fn group_agent_type(group: &Group) -> AgentType {
+pub(super) fn group_agent_type(group: &Group) -> AgentType {
     let priority = |t: AgentType| match t {
         AgentType::Unset => 0,
         AgentType::Other => 1,
@@ -115,7 +115,10 @@ fn group_agent_type(group: &Group) -> AgentType {
 }
 
 /// The group's mAP class: the highest-priority class among its classified members.
-fn group_trajectory_type(config: &MetricsConfig, group: &Group) -> Option<TrajectoryType> {
+pub(super) fn group_trajectory_type(
+    config: &MetricsConfig,
+    group: &Group,
+) -> Option<TrajectoryType> {
     group
         .tracks
         .iter()
@@ -191,7 +194,7 @@ fn member_matches(
 /// A joint mode matches when every member does; undefined if any member is, even after a
 /// member that misses (`IsTruePositive` measures every member before it thresholds any; checked
 /// against the op's joint mode).
-fn mode_matches(
+pub(super) fn mode_matches(
     config: &MetricsConfig,
     step: &StepConfig,
     tracks: &[&Track],

@@ -115,52 +115,59 @@ impl PrecisionSamples {
         samples
     }
 
-    /// All-point interpolated VOC AP with the official arithmetic: precision and recall in f32,
-    /// walked from the lowest confidence up, adding `precision × Δrecall` (an f32 product) to a
-    /// double whenever the precision rises. 0 without samples.
-    ///
-    /// Walking backwards needs no stored curve: the cumulative true-positive count at sample i
-    /// is the total minus the true positives after it.
+    /// All-point interpolated VOC AP with the official arithmetic ([`voc_average_precision`]).
     pub fn average_precision(&self) -> f64 {
-        let total_true_positives: u64 = self.by_confidence.values().map(|c| c.true_positives).sum();
-        let total_samples: u64 = self
+        let counts: Vec<(u64, u64)> = self
             .by_confidence
             .values()
-            .map(|c| c.true_positives + c.false_positives)
-            .sum();
-        if total_samples == 0 {
-            return 0.0;
-        }
-        let num_trajectories = self.num_trajectories as f32;
-        // (precision, recall) of the sample at 1-based rank `rank` with `true_positives` so far.
-        let point = |true_positives: u64, rank: u64| {
-            let positives = true_positives as f32;
-            (positives / rank as f32, positives / num_trajectories)
-        };
-        let (mut true_positives, mut rank) = (total_true_positives, total_samples);
-        let mut highest = point(true_positives, rank);
-        let mut area = 0.0f64;
-        let mut visit = |current: (f32, f32)| {
-            if current.0 > highest.0 {
-                area += f64::from(highest.0 * (highest.1 - current.1));
-                highest = current;
-            }
-        };
-        // Ascending confidence; within one confidence the true positives come last in the
-        // official order, so first when walking backwards.
-        for counts in self.by_confidence.values() {
-            for _ in 0..counts.true_positives {
-                visit(point(true_positives, rank));
-                true_positives -= 1;
-                rank -= 1;
-            }
-            for _ in 0..counts.false_positives {
-                visit(point(true_positives, rank));
-                rank -= 1;
-            }
-        }
-        area + f64::from(highest.1 * highest.0)
+            .map(|c| (c.true_positives, c.false_positives))
+            .collect();
+        voc_average_precision(&counts, self.num_trajectories)
     }
+}
+
+/// All-point interpolated VOC AP with the official arithmetic: precision and recall in f32,
+/// walked from the lowest confidence up, adding `precision × Δrecall` (an f32 product) to a
+/// double whenever the precision rises. `counts` holds (true positives, false positives) per
+/// distinct confidence, ascending; 0 without samples.
+///
+/// Walking backwards needs no stored curve: the cumulative true-positive count at sample i
+/// is the total minus the true positives after it.
+pub(crate) fn voc_average_precision(counts: &[(u64, u64)], num_trajectories: u64) -> f64 {
+    let total_true_positives: u64 = counts.iter().map(|c| c.0).sum();
+    let total_samples: u64 = counts.iter().map(|c| c.0 + c.1).sum();
+    if total_samples == 0 {
+        return 0.0;
+    }
+    let num_trajectories = num_trajectories as f32;
+    // (precision, recall) of the sample at 1-based rank `rank` with `true_positives` so far.
+    let point = |true_positives: u64, rank: u64| {
+        let positives = true_positives as f32;
+        (positives / rank as f32, positives / num_trajectories)
+    };
+    let (mut true_positives, mut rank) = (total_true_positives, total_samples);
+    let mut highest = point(true_positives, rank);
+    let mut area = 0.0f64;
+    let mut visit = |current: (f32, f32)| {
+        if current.0 > highest.0 {
+            area += f64::from(highest.0 * (highest.1 - current.1));
+            highest = current;
+        }
+    };
+    // Ascending confidence; within one confidence the true positives come last in the
+    // official order, so first when walking backwards.
+    for &(confidence_true_positives, confidence_false_positives) in counts {
+        for _ in 0..confidence_true_positives {
+            visit(point(true_positives, rank));
+            true_positives -= 1;
+            rank -= 1;
+        }
+        for _ in 0..confidence_false_positives {
+            visit(point(true_positives, rank));
+            rank -= 1;
+        }
+    }
+    area + f64::from(highest.1 * highest.0)
 }
 
 #[cfg(test)]

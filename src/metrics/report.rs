@@ -5,17 +5,46 @@ use crate::womd::AgentType;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
+/// One value of some type per metric, in the report's column order.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PerMetric<T> {
+    pub min_ade: T,
+    pub min_fde: T,
+    pub miss_rate: T,
+    pub overlap_rate: T,
+    pub map: T,
+    pub soft_map: T,
+}
+
+impl<T: Copy> PerMetric<T> {
+    pub fn fields(&self) -> [T; 6] {
+        [
+            self.min_ade,
+            self.min_fde,
+            self.miss_rate,
+            self.overlap_rate,
+            self.map,
+            self.soft_map,
+        ]
+    }
+
+    pub(crate) fn from_fields(
+        [min_ade, min_fde, miss_rate, overlap_rate, map, soft_map]: [T; 6],
+    ) -> Self {
+        Self {
+            min_ade,
+            min_fde,
+            miss_rate,
+            overlap_rate,
+            map,
+            soft_map,
+        }
+    }
+}
+
 /// The metrics of one breakdown (or their average). Means are 0 when nothing was measured;
 /// every value is -1 for a breakdown whose type was never predicted.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct MetricValues {
-    pub min_ade: f64,
-    pub min_fde: f64,
-    pub miss_rate: f64,
-    pub overlap_rate: f64,
-    pub map: f64,
-    pub soft_map: f64,
-}
+pub type MetricValues = PerMetric<f64>;
 
 impl MetricValues {
     /// The op's -1 for a breakdown without a bundle (spec §4).
@@ -28,26 +57,13 @@ impl MetricValues {
         soft_map: -1.0,
     };
 
-    fn fields(&self) -> [f64; 6] {
-        [
-            self.min_ade,
-            self.min_fde,
-            self.miss_rate,
-            self.overlap_rate,
-            self.map,
-            self.soft_map,
-        ]
-    }
-
-    fn from_fields([min_ade, min_fde, miss_rate, overlap_rate, map, soft_map]: [f64; 6]) -> Self {
-        Self {
-            min_ade,
-            min_fde,
-            miss_rate,
-            overlap_rate,
-            map,
-            soft_map,
-        }
+    /// The values to 4 decimals, `-` for an absent breakdown.
+    pub(crate) fn cells(&self) -> [String; 6] {
+        let absent = *self == MetricValues::ABSENT;
+        self.fields().map(|value| match absent {
+            true => "-".to_string(),
+            false => format!("{value:.4}"),
+        })
     }
 }
 
@@ -101,35 +117,12 @@ impl MetricsReport {
     /// An aligned text table, breakdowns in the official order (by type, then step), then the
     /// average; absent breakdowns show `-`.
     pub fn to_table(&self) -> String {
-        let mut names: Vec<&String> = self.breakdown.keys().collect();
-        names.sort_by_key(|name| official_order(name));
-        let width = names
-            .iter()
-            .map(|n| n.len())
-            .max()
-            .unwrap_or(0)
-            .max("average".len());
-        let mut table = format!("{:<width$}", "breakdown");
-        for column in COLUMNS {
-            let _ = write!(table, "  {column:>12}");
-        }
-        table.push('\n');
-        let rows = names
-            .iter()
-            .map(|n| (n.as_str(), &self.breakdown[*n]))
-            .chain([("average", &self.average)]);
-        for (name, values) in rows {
-            let _ = write!(table, "{name:<width$}");
-            let absent = *values == MetricValues::ABSENT;
-            for value in values.fields() {
-                if absent {
-                    let _ = write!(table, "  {:>12}", "-");
-                } else {
-                    let _ = write!(table, "  {value:>12.4}");
-                }
-            }
-            table.push('\n');
-        }
+        let rows: Vec<(String, [String; 6])> = self
+            .ordered()
+            .into_iter()
+            .map(|(name, values)| (name.to_string(), values.cells()))
+            .collect();
+        let mut table = metric_table(&rows);
         if self.non_finite_ground_truth > 0 {
             let _ = writeln!(
                 table,
@@ -139,11 +132,52 @@ impl MetricsReport {
         }
         table
     }
+
+    /// The breakdowns in the official order, then the average.
+    pub(crate) fn ordered(&self) -> Vec<(&str, &MetricValues)> {
+        let mut names: Vec<&String> = self.breakdown.keys().collect();
+        names.sort_by_key(|name| official_order(name));
+        names
+            .into_iter()
+            .map(|n| (n.as_str(), &self.breakdown[n]))
+            .chain([("average", &self.average)])
+            .collect()
+    }
+}
+
+/// Rows of a name and one cell per metric, aligned under the metric columns (12 characters
+/// wide, more if a cell needs it).
+pub(crate) fn metric_table(rows: &[(String, [String; 6])]) -> String {
+    let width = rows
+        .iter()
+        .map(|(n, _)| n.len())
+        .max()
+        .unwrap_or(0)
+        .max("average".len());
+    let cell = rows
+        .iter()
+        .flat_map(|(_, cells)| cells.iter().map(String::len))
+        .max()
+        .unwrap_or(0)
+        .max(12);
+    let mut table = format!("{:<width$}", "breakdown");
+    for column in COLUMNS {
+        let _ = write!(table, "  {column:>cell$}");
+    }
+    table.push('\n');
+    for (name, cells) in rows {
+        let _ = write!(table, "{name:<width$}");
+        for value in cells {
+            let _ = write!(table, "  {value:>cell$}");
+        }
+        table.push('\n');
+    }
+    table
 }
 
 /// Sort key for `{TYPE}_{step}`: scored types in their official order, then the step number;
 /// names that do not parse go last, alphabetically.
-fn official_order(name: &str) -> (usize, usize, &str) {
+pub(crate) fn official_order(name: &str) -> (usize, usize, &str) {
     let parsed = name.rsplit_once('_').and_then(|(type_name, step)| {
         let rank = AgentType::SCORED
             .iter()

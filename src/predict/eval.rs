@@ -13,12 +13,11 @@ use super::submission::{
     SubmissionError, SubmissionMetadata, build_submission, read_submission, submission_predictions,
 };
 use crate::metrics::{
-    Classifier, JointPrediction, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
-    interacting_pair,
+    Classifier, DiagnosisAccumulator, DiagnosisReport, MetricsAccumulator, MetricsConfig,
+    MetricsError, MetricsReport, Predictions, ScenarioMetrics, interacting_pair,
 };
 use crate::womd::proto::MotionChallengeSubmission;
-use crate::womd::{WomdError, read_scenarios};
-use std::collections::BTreeMap;
+use crate::womd::{Scenario, WomdError, read_scenarios};
 use std::path::{Path, PathBuf};
 
 pub enum PredictionSource {
@@ -55,6 +54,16 @@ pub enum EvalError {
     NoScenarios,
 }
 
+/// What an evaluation keeps beside the report.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EvalOptions {
+    pub classifier: Classifier,
+    /// Keep each scenario's metrics, to resample them ([`ScenarioMetrics`]).
+    pub by_scenario: bool,
+    /// Count what makes mAP ([`DiagnosisReport`]).
+    pub diagnose: bool,
+}
+
 /// What scoring the scenarios of a shard (or all of them) found.
 pub struct Evaluation {
     pub metrics: MetricsAccumulator,
@@ -63,6 +72,77 @@ pub struct Evaluation {
     /// Predictions for scenarios not among them: an error for a whole data set, the other
     /// shards' scenarios for a shard.
     pub unmatched: Vec<String>,
+    /// Each scored scenario's own metrics, where the options asked for them.
+    pub by_scenario: Option<Vec<(String, MetricsAccumulator)>>,
+    pub diagnosis: Option<DiagnosisAccumulator>,
+}
+
+/// A whole data set's scores.
+pub struct Scored {
+    pub report: MetricsReport,
+    pub by_scenario: Option<ScenarioMetrics>,
+    pub diagnosis: Option<DiagnosisReport>,
+}
+
+impl Evaluation {
+    fn scored(self) -> Result<Scored, EvalError> {
+        Ok(Scored {
+            report: self.metrics.finish(),
+            by_scenario: self
+                .by_scenario
+                .map(|scenarios| ScenarioMetrics::new(&self.metrics, scenarios))
+                .transpose()?,
+            diagnosis: self.diagnosis.map(|d| d.finish()),
+        })
+    }
+}
+
+/// Where scored scenarios go: the accumulator, and what the options ask for beside it.
+struct Sink {
+    config: MetricsConfig,
+    metrics: MetricsAccumulator,
+    by_scenario: Option<Vec<(String, MetricsAccumulator)>>,
+    diagnosis: Option<DiagnosisAccumulator>,
+}
+
+impl Sink {
+    fn new(options: &EvalOptions) -> Self {
+        let config = MetricsConfig {
+            classifier: options.classifier,
+            ..Default::default()
+        };
+        Self {
+            metrics: MetricsAccumulator::new(config.clone()),
+            by_scenario: options.by_scenario.then(Vec::new),
+            diagnosis: options
+                .diagnose
+                .then(|| DiagnosisAccumulator::new(config.clone())),
+            config,
+        }
+    }
+
+    fn add(&mut self, scenario: &Scenario, predictions: Predictions) -> Result<(), MetricsError> {
+        self.metrics.add_predictions(scenario, predictions)?;
+        if let Some(by_scenario) = &mut self.by_scenario {
+            let mut own = MetricsAccumulator::new(self.config.clone());
+            own.add_predictions(scenario, predictions)?;
+            by_scenario.push((scenario.id.clone(), own));
+        }
+        if let Some(diagnosis) = &mut self.diagnosis {
+            diagnosis.add(scenario, predictions)?;
+        }
+        Ok(())
+    }
+
+    fn into_evaluation(self, scenarios: Vec<String>, unmatched: Vec<String>) -> Evaluation {
+        Evaluation {
+            metrics: self.metrics,
+            scenarios,
+            unmatched,
+            by_scenario: self.by_scenario,
+            diagnosis: self.diagnosis,
+        }
+    }
 }
 
 /// Scores every scenario; any missing, extra or malformed prediction is an error, never a partial
@@ -73,10 +153,23 @@ pub fn evaluate(
     source: &PredictionSource,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
-    let Some(loaded) = load_marginal(source)? else {
-        return evaluate_joint(scenario_inputs, source, classifier);
+    let options = EvalOptions {
+        classifier,
+        ..Default::default()
     };
-    let evaluation = accumulate_loaded(scenario_inputs, loaded, classifier, None)?;
+    Ok(score(scenario_inputs, source, &options)?.report)
+}
+
+/// [`evaluate`], keeping what `options` asks for.
+pub fn score(
+    scenario_inputs: &[PathBuf],
+    source: &PredictionSource,
+    options: &EvalOptions,
+) -> Result<Scored, EvalError> {
+    let Some(loaded) = load_marginal(source)? else {
+        return score_joint(scenario_inputs, source, options);
+    };
+    let evaluation = accumulate_loaded(scenario_inputs, loaded, options, None)?;
     if !evaluation.unmatched.is_empty() {
         return Err(EvalError::Invalid {
             path: source.path().to_owned(),
@@ -87,7 +180,7 @@ pub fn evaluate(
                 .collect(),
         });
     }
-    Ok(evaluation.metrics.finish())
+    evaluation.scored()
 }
 
 /// Scores the scenarios of `shard` (all without one) after the validator's checks; a scenario
@@ -100,7 +193,11 @@ pub fn accumulate(
 ) -> Result<Evaluation, EvalError> {
     let loaded =
         load_marginal(source)?.ok_or_else(|| EvalError::JointShard(source.path().into()))?;
-    accumulate_loaded(scenario_inputs, loaded, classifier, shard)
+    let options = EvalOptions {
+        classifier,
+        ..Default::default()
+    };
+    accumulate_loaded(scenario_inputs, loaded, &options, shard)
 }
 
 /// Marginal predictions as the submission they are (or would make), and what they are called
@@ -137,19 +234,19 @@ fn load_marginal(source: &PredictionSource) -> Result<Option<Loaded<'_>>, EvalEr
 fn accumulate_loaded(
     scenario_inputs: &[PathBuf],
     loaded: Loaded<'_>,
-    classifier: Classifier,
+    options: &EvalOptions,
     shard: Option<Shard>,
 ) -> Result<Evaluation, EvalError> {
     let mut predictions = submission_predictions(loaded.path, &loaded.submission)?;
     let mut check = SubmissionCheck::new(&loaded.submission, loaded.noun);
-    let mut metrics = metrics(classifier);
+    let mut sink = Sink::new(options);
     let mut scenarios = Vec::new();
     for record in read_shard(scenario_inputs, shard)? {
         let scenario = record?.scenario;
         if check.scenario(&scenario)
             && let Some(prediction) = predictions.remove(&scenario.id)
         {
-            metrics.add(&scenario, &prediction)?;
+            sink.add(&scenario, Predictions::Marginal(&prediction))?;
         }
         scenarios.push(scenario.id);
     }
@@ -164,11 +261,7 @@ fn accumulate_loaded(
             problems,
         });
     }
-    Ok(Evaluation {
-        metrics,
-        scenarios,
-        unmatched: unchecked,
-    })
+    Ok(sink.into_evaluation(scenarios, unchecked))
 }
 
 /// Scores joint predictions of the interaction scenarios (those whose objects of interest are a
@@ -179,43 +272,42 @@ pub fn evaluate_joint(
     source: &PredictionSource,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
-    let (path, predictions) = match source {
+    let options = EvalOptions {
+        classifier,
+        ..Default::default()
+    };
+    Ok(score_joint(scenario_inputs, source, &options)?.report)
+}
+
+/// [`evaluate_joint`], keeping what `options` asks for.
+pub fn score_joint(
+    scenario_inputs: &[PathBuf],
+    source: &PredictionSource,
+    options: &EvalOptions,
+) -> Result<Scored, EvalError> {
+    let (path, mut predictions) = match source {
         PredictionSource::Jsonl(path) => (path, read_joint_jsonl(path)?),
         PredictionSource::Submission(path) => {
             let submission = read_submission(path)?;
             (path, joint_submission_predictions(path, &submission)?)
         }
     };
-    score_joint(scenario_inputs, path, predictions, classifier)
-}
-
-fn metrics(classifier: Classifier) -> MetricsAccumulator {
-    MetricsAccumulator::new(MetricsConfig {
-        classifier,
-        ..Default::default()
-    })
-}
-
-fn score_joint(
-    scenario_inputs: &[PathBuf],
-    path: &Path,
-    mut predictions: BTreeMap<String, JointPrediction>,
-    classifier: Classifier,
-) -> Result<MetricsReport, EvalError> {
-    let mut metrics = metrics(classifier);
+    let mut sink = Sink::new(options);
     let mut missing = Vec::new();
-    let mut scenarios = 0;
+    let mut scenarios = Vec::new();
     for record in read_scenarios(scenario_inputs)? {
         let scenario = record?.scenario;
-        scenarios += 1;
         // A joint prediction for a scenario without a pair is `add_joint`'s error.
         match predictions.remove(&scenario.id) {
-            Some(prediction) => metrics.add_joint(&scenario, &prediction)?,
+            Some(prediction) => {
+                sink.add(&scenario, Predictions::Joint(&prediction))?;
+                scenarios.push(scenario.id);
+            }
             None if interacting_pair(&scenario).is_some() => missing.push(scenario.id),
-            None => {}
+            None => scenarios.push(scenario.id),
         }
     }
-    if scenarios == 0 {
+    if scenarios.is_empty() && missing.is_empty() {
         return Err(EvalError::NoScenarios);
     }
     let mut problems = Vec::new();
@@ -235,7 +327,7 @@ fn score_joint(
             problems,
         });
     }
-    Ok(metrics.finish())
+    sink.into_evaluation(scenarios, Vec::new()).scored()
 }
 
 /// Up to ten ids and a count of the rest.

@@ -85,6 +85,7 @@ pub fn write_partial(
         metrics,
         scenarios,
         unmatched,
+        ..
     } = accumulate(scenario_inputs, source, classifier, Some(shard))?;
     let partial = PartialEvaluation {
         format: FORMAT.into(),
