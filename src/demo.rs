@@ -11,15 +11,18 @@
 //! time, training curves, pictures and the commands that repeat each step.
 
 use crate::config::TrainConfig;
-use crate::metrics::{Classifier, MetricValues, MetricsReport};
+use crate::metrics::{
+    BootstrapSettings, Classifier, Comparison, MetricDifference, MetricDifferences, MetricValues,
+    MetricsReport, ScenarioMetrics,
+};
 use crate::plot::{Series, line_chart};
 use crate::predict::baseline::Baseline;
-use crate::predict::eval::{PredictionSource, evaluate};
+use crate::predict::eval::{EvalOptions, PredictionSource, score as score_predictions};
 use crate::predict::submission::SubmissionMetadata;
 use crate::predict::{PredictOptions, run as predict};
 use crate::raster::save_pixmap_png;
 use crate::synth::{SynthConfig, write_dataset};
-use crate::train::{EpochLog, TrainSummary, train, type_average};
+use crate::train::{EpochLog, TrainSummary, train};
 use crate::womd::AgentType;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -79,6 +82,13 @@ struct Method {
     blank_rasters: bool,
 }
 
+impl Method {
+    /// The method's name in file names.
+    fn slug(&self) -> String {
+        self.name.replace(", ", "-").replace(' ', "-")
+    }
+}
+
 const METHODS: [Method; 4] = [
     Method {
         name: "recoat",
@@ -115,6 +125,8 @@ struct Run {
 struct Scored {
     method: &'static Method,
     test: MetricsReport,
+    /// The test set's metrics by scenario, for the paired comparisons of the verdicts.
+    test_by_scenario: ScenarioMetrics,
     /// On the validation set, for the constant-velocity line of the validation charts.
     validation: Option<MetricsReport>,
 }
@@ -181,22 +193,27 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
             .map(|r| r.dir.clone())
             .collect();
         let png = (method.name == "recoat").then(|| pictures.clone());
-        let test = score(out, &sets.test, method, &models, png, "test", &mut commands)?;
+        let (test, test_by_scenario) =
+            score(out, &sets.test, method, &models, png, "test", &mut commands)?;
         let validation = match method.variant {
-            None => Some(score(
-                out,
-                &sets.validation,
-                method,
-                &models,
-                None,
-                "validation",
-                &mut Vec::new(),
-            )?),
+            None => Some(
+                score(
+                    out,
+                    &sets.validation,
+                    method,
+                    &models,
+                    None,
+                    "validation",
+                    &mut Vec::new(),
+                )?
+                .0,
+            ),
             Some(_) => None,
         };
         scores.push(Scored {
             method,
             test,
+            test_by_scenario,
             validation,
         });
     }
@@ -204,8 +221,10 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
     let mut charts = write_validation_charts(out, &runs, &scores)?;
     charts.extend(write_loss_curves(out, &runs)?);
     let rasters = pick_pictures(out, &pictures);
+    let comparisons = compare_on_test(out, &sets.test, &scores, &mut commands)?;
     let report = Report {
         scores: &scores,
+        comparisons: &comparisons,
         runs: &runs,
         charts: &charts,
         pictures: &rasters,
@@ -328,7 +347,53 @@ fn train_run(
     })
 }
 
-/// Predicts `scenarios` with the method, writes its predictions and eval JSON, and scores it.
+/// The paired resamples of the verdicts.
+const VERDICT_RESAMPLES: BootstrapSettings = BootstrapSettings {
+    resamples: 1000,
+    seed: 0,
+};
+
+/// ReCoAt against LSTM-only and against constant velocity on the test set, paired by scenario.
+fn compare_on_test(
+    out: &Path,
+    test: &Path,
+    scores: &[Scored],
+    commands: &mut Vec<String>,
+) -> Result<[Comparison; 2], DemoError> {
+    let by_name = |name: &str| {
+        scores
+            .iter()
+            .find(|s| s.method.name == name)
+            .ok_or_else(|| fail("comparison")(format!("{name} was not scored")))
+    };
+    let recoat = by_name("recoat")?;
+    let compare = |other: &str| -> Result<Comparison, DemoError> {
+        let other = by_name(other)?;
+        let comparison = recoat
+            .test_by_scenario
+            .compare(&other.test_by_scenario, VERDICT_RESAMPLES)
+            .map_err(|e| fail("comparison")(e.to_string()))?;
+        let slug = other.method.slug();
+        let json = serde_json::to_string_pretty(&comparison).expect("a comparison serialises");
+        std::fs::write(out.join(format!("compare-recoat-{slug}-test.json")), json)
+            .map_err(|e| fail("comparison")(e.to_string()))?;
+        Ok(comparison)
+    };
+    let comparisons = [compare("lstm-only")?, compare("constant-velocity")?];
+    for other in ["lstm-only", "constant-velocity"] {
+        commands.push(format!(
+            "recoat eval --scenarios {} --compare {} {}",
+            test.display(),
+            out.join("predictions-recoat-test.jsonl").display(),
+            out.join(format!("predictions-{other}-test.jsonl"))
+                .display()
+        ));
+    }
+    Ok(comparisons)
+}
+
+/// Predicts `scenarios` with the method, writes its predictions and eval JSON, and scores it
+/// (and each scenario apart, for the paired comparisons).
 fn score(
     out: &Path,
     scenarios: &Path,
@@ -337,8 +402,8 @@ fn score(
     png: Option<PathBuf>,
     set: &str,
     commands: &mut Vec<String>,
-) -> Result<MetricsReport, DemoError> {
-    let slug = method.name.replace(", ", "-").replace(' ', "-");
+) -> Result<(MetricsReport, ScenarioMetrics), DemoError> {
+    let slug = method.slug();
     let jsonl = out.join(format!("predictions-{slug}-{set}.jsonl"));
     let options = PredictOptions {
         inputs: vec![scenarios.to_owned()],
@@ -356,12 +421,20 @@ fn score(
         metadata: SubmissionMetadata::default(),
     };
     predict(&options).map_err(|e| fail("prediction")(e.to_string()))?;
-    let report = evaluate(
+    let options = EvalOptions {
+        by_scenario: true,
+        ..EvalOptions::report_only(Classifier::Current)
+    };
+    let scored = score_predictions(
         &[scenarios.to_owned()],
         &PredictionSource::Jsonl(jsonl.clone()),
-        Classifier::Current,
+        &options,
     )
     .map_err(|e| fail("evaluation")(e.to_string()))?;
+    let report = scored.report;
+    let by_scenario = scored
+        .by_scenario
+        .ok_or_else(|| fail("evaluation")("no metrics by scenario".to_string()))?;
     let json = out.join(format!("eval-{slug}-{set}.json"));
     let text = serde_json::to_string_pretty(&report).expect("a report serialises");
     std::fs::write(&json, text).map_err(|e| fail("evaluation")(e.to_string()))?;
@@ -386,7 +459,7 @@ fn score(
         scenarios.display(),
         jsonl.display()
     ));
-    Ok(report)
+    Ok((report, by_scenario))
 }
 
 /// ReCoAt, LSTM-only and constant velocity in the charts.
@@ -425,7 +498,7 @@ fn write_validation_charts(
             .flat_map(|(_, points)| points.iter().map(|p| p.0))
             .fold(0.0, f64::max);
         let flat = baseline.map(|b| {
-            let map = type_average(b, agent_type).map;
+            let map = b.type_average(agent_type).map;
             vec![(0.0, map), (end, map)]
         });
         let mut series: Vec<Series> = curves
@@ -545,6 +618,8 @@ const TABLE_HEAD: &str = "| method | minADE | minFDE | miss rate | overlap rate 
 
 struct Report<'a> {
     scores: &'a [Scored],
+    /// ReCoAt - LSTM-only and ReCoAt - constant velocity.
+    comparisons: &'a [Comparison; 2],
     runs: &'a [Run],
     charts: &'a [PathBuf],
     pictures: &'a [PathBuf],
@@ -554,9 +629,24 @@ struct Report<'a> {
     train_scenarios: usize,
 }
 
-/// "beats" or "does NOT beat", for the verdicts.
-fn beats(better: bool) -> &'static str {
-    if better { "beats" } else { "does NOT beat" }
+/// One side of a verdict: how ReCoAt fares against `other` on one metric of one row of the
+/// paired comparison, with the difference and its interval.
+fn against(
+    comparison: &Comparison,
+    row: &str,
+    metric: fn(&MetricDifferences) -> MetricDifference,
+    other: &str,
+) -> String {
+    match comparison.difference.get(row).map(metric) {
+        Some(d) => format!(
+            "{} {other} ({:+.3}, 95 % interval {:+.3}..{:+.3})",
+            d.verdict.describe(),
+            d.value,
+            d.interval[0],
+            d.interval[1]
+        ),
+        None => format!("cannot be compared with {other}"),
+    }
 }
 
 impl Report<'_> {
@@ -582,7 +672,7 @@ impl Report<'_> {
             let _ = writeln!(md, "### {}\n", agent_type.name());
             md += TABLE_HEAD;
             for s in self.scores {
-                md += &row(s.method.name, &type_average(&s.test, agent_type));
+                md += &row(s.method.name, &s.test.type_average(agent_type));
             }
             md += "\n";
         }
@@ -615,7 +705,8 @@ impl Report<'_> {
         Ok(path)
     }
 
-    /// The paper's claims, checked one by one on the test numbers.
+    /// The paper's claims, checked one by one on the test numbers: ReCoAt beats, is level with
+    /// (the 95 % interval of the paired difference holds zero) or is behind each other method.
     fn verdicts(&self) -> String {
         let (recoat, blank, lstm, cv) = (
             self.method("recoat"),
@@ -623,59 +714,64 @@ impl Report<'_> {
             self.method("lstm-only"),
             self.method("constant-velocity"),
         );
-        let mut md = String::from("## Verdicts\n\n");
-        let (r, l, c) = (recoat.average.map, lstm.average.map, cv.average.map);
-        let _ = writeln!(
-            md,
-            "- mAP over all types and horizons: ReCoAt {r:.3}, LSTM-only {l:.3}, constant velocity {c:.3}: ReCoAt {} LSTM-only and {} constant velocity.",
-            beats(r > l),
-            beats(r > c)
+        let [vs_lstm, vs_cv] = self.comparisons;
+        let mut md = format!(
+            "## Verdicts\n\nEach claim is a paired comparison on the test scenarios ({} resamples): ReCoAt **beats** another method when the 95 % interval of the difference excludes zero in its favour, is **level (within noise)** when it holds zero, and is **behind** otherwise.\n\n",
+            VERDICT_RESAMPLES.resamples
         );
-        let at8 = |report: &MetricsReport| {
-            report
-                .breakdown
-                .get("VEHICLE_15")
-                .cloned()
-                .unwrap_or(MetricValues::ABSENT)
+        let values = |report: &MetricsReport, row: &str| match row {
+            "average" => report.average,
+            _ => match AgentType::SCORED.iter().find(|t| t.upper_name() == row) {
+                Some(&agent_type) => report.type_average(agent_type),
+                None => report
+                    .breakdown
+                    .get(row)
+                    .copied()
+                    .unwrap_or(MetricValues::ABSENT),
+            },
         };
-        let (r8, l8, c8) = (at8(recoat), at8(lstm), at8(cv));
-        for (what, get, lower_is_better) in [
-            (
-                "minADE",
-                (|v: &MetricValues| v.min_ade) as fn(&MetricValues) -> f64,
-                true,
-            ),
-            ("minFDE", |v: &MetricValues| v.min_fde, true),
-            ("mAP", |v: &MetricValues| v.map, false),
-        ] {
-            let (r, l, c) = (get(&r8), get(&l8), get(&c8));
-            let better = |other: f64| {
-                if lower_is_better {
-                    r < other
-                } else {
-                    r > other
-                }
-            };
+        let mut claim = |what: &str,
+                         row: &str,
+                         metric: fn(&MetricDifferences) -> MetricDifference,
+                         value: fn(&MetricValues) -> f64| {
+            let [r, l, c] = [recoat, lstm, cv].map(|report| value(&values(report, row)));
             let _ = writeln!(
                 md,
-                "- Vehicle {what} at 8 s: ReCoAt {r:.3}, LSTM-only {l:.3}, constant velocity {c:.3}: ReCoAt {} LSTM-only and {} constant velocity.",
-                beats(better(l)),
-                beats(better(c))
+                "- {what}: ReCoAt {r:.3}, LSTM-only {l:.3}, constant velocity {c:.3}: ReCoAt {} and {}.",
+                against(vs_lstm, row, metric, "LSTM-only"),
+                against(vs_cv, row, metric, "constant velocity"),
+            );
+        };
+        claim(
+            "mAP over all types and horizons",
+            "average",
+            |d| d.map,
+            |v| v.map,
+        );
+        claim(
+            "Vehicle minADE at 8 s",
+            "VEHICLE_15",
+            |d| d.min_ade,
+            |v| v.min_ade,
+        );
+        claim(
+            "Vehicle minFDE at 8 s",
+            "VEHICLE_15",
+            |d| d.min_fde,
+            |v| v.min_fde,
+        );
+        for (step, seconds) in [(5, 3), (9, 5), (15, 8)] {
+            let row = format!("VEHICLE_{step}");
+            claim(
+                &format!("Vehicle mAP at {seconds} s"),
+                &row,
+                |d| d.map,
+                |v| v.map,
             );
         }
         for agent_type in AgentType::SCORED {
-            let (r, l, c) = (
-                type_average(recoat, agent_type).map,
-                type_average(lstm, agent_type).map,
-                type_average(cv, agent_type).map,
-            );
-            let _ = writeln!(
-                md,
-                "- {} mAP: ReCoAt {r:.3}, LSTM-only {l:.3}, constant velocity {c:.3}: ReCoAt {} constant velocity and {} LSTM-only.",
-                agent_type.name(),
-                beats(r > c),
-                beats(r > l)
-            );
+            let what = format!("{} mAP (3, 5 and 8 s)", agent_type.name());
+            claim(&what, agent_type.upper_name(), |d| d.map, |v| v.map);
         }
         let (with, without) = (&recoat.average, &blank.average);
         let _ = writeln!(

@@ -54,21 +54,37 @@ fn short_demo_writes_a_complete_report() {
         "- mAP over all types and horizons: ReCoAt ",
         "- Vehicle minADE at 8 s: ReCoAt ",
         "- Vehicle minFDE at 8 s: ReCoAt ",
+        "- Vehicle mAP at 3 s: ReCoAt ",
+        "- Vehicle mAP at 5 s: ReCoAt ",
         "- Vehicle mAP at 8 s: ReCoAt ",
-        "- pedestrian mAP: ReCoAt ",
+        "- pedestrian mAP (3, 5 and 8 s): ReCoAt ",
         "- Context ablation: ",
     ] {
         let line = text
             .lines()
             .find(|l| l.starts_with(verdict))
             .unwrap_or_else(|| panic!("no verdict {verdict:?} in\n{text}"));
-        // A verdict either way ("beats" or "does NOT beat"): a six-second run need not learn.
         if verdict.contains("ablation") {
             assert!(line.contains("(with the raster "), "{line}");
-        } else {
-            assert!(line.contains(" beat"), "{line}");
+            continue;
         }
+        // A verdict either way against each method, with its interval: a six-second run need
+        // not learn.
+        let verdicts = ["beats ", "level (within noise) ", "behind "]
+            .iter()
+            .map(|v| line.matches(v).count())
+            .sum::<usize>();
+        assert_eq!(verdicts, 2, "{line}");
+        assert_eq!(line.matches("95 % interval").count(), 2, "{line}");
     }
+    // The paired comparisons behind the verdicts, and how to repeat them.
+    for other in ["lstm-only", "constant-velocity"] {
+        let json = std::fs::read_to_string(out.join(format!("compare-recoat-{other}-test.json")));
+        let json: serde_json::Value = serde_json::from_str(&json.unwrap()).unwrap();
+        assert_eq!(json["resamples"], 1000);
+        assert!(json["difference"]["average"]["map"]["interval"].is_array());
+    }
+    assert!(text.contains("recoat eval --scenarios ") && text.contains(" --compare "));
     // The training table reports the data wait of all six runs.
     let training_rows = text
         .lines()

@@ -342,14 +342,15 @@ impl ScenarioMetrics {
 /// Whether a larger value is better, per metric in [`MetricValues`] field order.
 const HIGHER_IS_BETTER: [bool; 6] = [false, false, false, false, true, true];
 
-/// A breakdown's (or the average's) values as an array, `None` if absent.
+/// The values of a breakdown, of a type over its horizons (named by the type, e.g. `VEHICLE`)
+/// or of the average, `None` if absent.
 fn values_of(report: &MetricsReport, name: &str) -> Option<[f64; 6]> {
-    let values = if name == AVERAGE {
-        &report.average
-    } else {
-        report.breakdown.get(name)?
+    let values = match AgentType::SCORED.iter().find(|t| t.upper_name() == name) {
+        _ if name == AVERAGE => report.average,
+        Some(&agent_type) => report.type_average(agent_type),
+        None => *report.breakdown.get(name)?,
     };
-    (*values != MetricValues::ABSENT).then(|| values.fields())
+    (values != MetricValues::ABSENT).then(|| values.fields())
 }
 
 fn difference_of(a: Option<[f64; 6]>, b: Option<[f64; 6]>) -> Option<[f64; 6]> {
@@ -360,15 +361,25 @@ fn difference_of(a: Option<[f64; 6]>, b: Option<[f64; 6]>) -> Option<[f64; 6]> {
 /// The name under which the average's intervals are listed.
 const AVERAGE: &str = "average";
 
-/// The present breakdowns in the official order, then the average.
+/// The rows with values: per type its breakdowns by horizon, then the type over all horizons;
+/// then the average.
 fn present_names(report: &MetricsReport) -> Vec<&str> {
-    let mut names: Vec<&str> = report
-        .breakdown
-        .iter()
-        .filter(|(_, v)| **v != MetricValues::ABSENT)
-        .map(|(n, _)| n.as_str())
-        .collect();
-    names.sort_by_key(|name| official_order(name));
+    let mut names = Vec::new();
+    for agent_type in AgentType::SCORED {
+        let prefix = format!("{}_", agent_type.upper_name());
+        let mut horizons: Vec<&str> = report
+            .breakdown
+            .iter()
+            .filter(|(n, v)| n.starts_with(&prefix) && **v != MetricValues::ABSENT)
+            .map(|(n, _)| n.as_str())
+            .collect();
+        if horizons.is_empty() {
+            continue;
+        }
+        horizons.sort_by_key(|name| official_order(name));
+        names.extend(horizons);
+        names.push(agent_type.upper_name());
+    }
     if report.average != MetricValues::ABSENT {
         names.push(AVERAGE);
     }
@@ -503,8 +514,11 @@ impl BootstrapReport {
     pub fn to_table(&self) -> String {
         let summary = &self.bootstrap;
         let mut rows = Vec::new();
-        for (name, values) in self.report.ordered() {
-            rows.push((name.to_string(), values.cells()));
+        for name in present_names(&self.report) {
+            let Some(values) = values_of(&self.report, name) else {
+                continue;
+            };
+            rows.push((name.to_string(), MetricValues::from_fields(values).cells()));
             if let Some(intervals) = summary.intervals.get(name) {
                 let cells = intervals
                     .fields()
@@ -527,7 +541,7 @@ impl Comparison {
     /// A - B per breakdown with its verdict, the interval beneath.
     pub fn to_table(&self) -> String {
         let mut rows = Vec::new();
-        for (name, _) in self.a.ordered() {
+        for name in present_names(&self.a) {
             let Some(differences) = self.difference.get(name) else {
                 continue;
             };

@@ -133,6 +133,21 @@ impl MetricsReport {
         table
     }
 
+    /// One type's metrics averaged over its horizons, as the leaderboard averages them (-1 if
+    /// the type was never predicted).
+    pub fn type_average(&self, agent_type: AgentType) -> MetricValues {
+        let prefix = format!("{}_", agent_type.upper_name());
+        let horizons: Vec<[f64; 6]> = self
+            .breakdown
+            .iter()
+            .filter(|(k, _)| k.starts_with(&prefix))
+            .map(|(_, v)| v.fields())
+            .collect();
+        MetricValues::from_fields(std::array::from_fn(|i| {
+            horizons.iter().map(|f| f[i]).sum::<f64>() / horizons.len().max(1) as f64
+        }))
+    }
+
     /// The breakdowns in the official order, then the average.
     pub(crate) fn ordered(&self) -> Vec<(&str, &MetricValues)> {
         let mut names: Vec<&String> = self.breakdown.keys().collect();

@@ -64,6 +64,16 @@ pub struct EvalOptions {
     pub diagnose: bool,
 }
 
+impl EvalOptions {
+    /// The report and nothing beside it.
+    pub fn report_only(classifier: Classifier) -> Self {
+        Self {
+            classifier,
+            ..Default::default()
+        }
+    }
+}
+
 /// What scoring the scenarios of a shard (or all of them) found.
 pub struct Evaluation {
     pub metrics: MetricsAccumulator,
@@ -153,11 +163,12 @@ pub fn evaluate(
     source: &PredictionSource,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
-    let options = EvalOptions {
-        classifier,
-        ..Default::default()
-    };
-    Ok(score(scenario_inputs, source, &options)?.report)
+    Ok(score(
+        scenario_inputs,
+        source,
+        &EvalOptions::report_only(classifier),
+    )?
+    .report)
 }
 
 /// [`evaluate`], keeping what `options` asks for.
@@ -193,10 +204,7 @@ pub fn accumulate(
 ) -> Result<Evaluation, EvalError> {
     let loaded =
         load_marginal(source)?.ok_or_else(|| EvalError::JointShard(source.path().into()))?;
-    let options = EvalOptions {
-        classifier,
-        ..Default::default()
-    };
+    let options = EvalOptions::report_only(classifier);
     accumulate_loaded(scenario_inputs, loaded, &options, shard)
 }
 
@@ -272,11 +280,12 @@ pub fn evaluate_joint(
     source: &PredictionSource,
     classifier: Classifier,
 ) -> Result<MetricsReport, EvalError> {
-    let options = EvalOptions {
-        classifier,
-        ..Default::default()
-    };
-    Ok(score_joint(scenario_inputs, source, &options)?.report)
+    Ok(score_joint(
+        scenario_inputs,
+        source,
+        &EvalOptions::report_only(classifier),
+    )?
+    .report)
 }
 
 /// [`evaluate_joint`], keeping what `options` asks for.

@@ -10,4 +10,4 @@ pub mod schedule;
 mod tests;
 
 pub use parallel::Replicas;
-pub use run::{EpochLog, TrainError, TrainSummary, resume, train, type_average, validate};
+pub use run::{EpochLog, TrainError, TrainSummary, resume, train, validate};

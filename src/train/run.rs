@@ -8,13 +8,11 @@ use super::schedule::ExponentialLrSchedule;
 use crate::checkpoint::{self, CheckpointError, Progress};
 use crate::config::{Overrides, TrainConfig};
 use crate::data::{DataConfig, DataError, DataStats, TrainingData};
-use crate::metrics::{
-    MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport,
-};
+use crate::metrics::{MetricValues, MetricsAccumulator, MetricsConfig, MetricsError};
 use crate::model::{ReCoAt, device, resolve};
 use crate::predict::predictor::{PredictError, Predictor, predicted_ids};
 use crate::predict::records::group_by_scenario;
-use crate::womd::{AgentType, Scenario, ScenarioReader, WomdError, expand_inputs};
+use crate::womd::{Scenario, ScenarioReader, WomdError, expand_inputs};
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::tensor::Device;
@@ -545,29 +543,7 @@ pub fn validate(
         }
     }
     flush(&mut chunk)?;
-    Ok(type_average(&metrics.finish(), agent_type))
-}
-
-/// One type's metrics averaged over the three horizons, as the leaderboard averages them.
-pub fn type_average(report: &MetricsReport, agent_type: AgentType) -> MetricValues {
-    let prefix = format!("{}_", agent_type.upper_name());
-    let horizons: Vec<&MetricValues> = report
-        .breakdown
-        .iter()
-        .filter(|(k, _)| k.starts_with(&prefix))
-        .map(|(_, v)| v)
-        .collect();
-    let mean = |f: fn(&MetricValues) -> f64| {
-        horizons.iter().map(|v| f(v)).sum::<f64>() / horizons.len().max(1) as f64
-    };
-    MetricValues {
-        min_ade: mean(|v| v.min_ade),
-        min_fde: mean(|v| v.min_fde),
-        miss_rate: mean(|v| v.miss_rate),
-        overlap_rate: mean(|v| v.overlap_rate),
-        map: mean(|v| v.map),
-        soft_map: mean(|v| v.soft_map),
-    }
+    Ok(metrics.finish().type_average(agent_type))
 }
 
 /// Writes `last/` (through [`checkpoint::save`], atomically) and says so on stderr, with the
