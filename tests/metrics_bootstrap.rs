@@ -12,7 +12,7 @@ use recoat::metrics::{
     BootstrapSettings, DiagnosisAccumulator, MetricsAccumulator, MetricsConfig, Predictions,
     ScenarioMetrics, Verdict,
 };
-use recoat::womd::Scenario;
+use recoat::womd::{AgentType, Scenario};
 
 /// One scenario per offset: a straight vehicle at 12.5 m/s, predicted by one mode that runs
 /// `offset` metres ahead of the ground truth at every point (minADE = minFDE = offset; a miss at
@@ -89,10 +89,10 @@ fn identical_scenarios_give_intervals_of_width_zero() {
         seed: 1,
     });
     for (name, intervals) in &report.bootstrap.intervals {
-        let point = if name == "average" {
-            &report.report.average
-        } else {
-            &report.report.breakdown[name]
+        let point = match name.as_str() {
+            "average" => report.report.average,
+            "VEHICLE" => report.report.type_average(AgentType::Vehicle),
+            _ => report.report.breakdown[name],
         };
         let values = [point.min_ade, point.miss_rate, point.map];
         let bounds = [intervals.min_ade, intervals.miss_rate, intervals.map];
@@ -101,7 +101,9 @@ fn identical_scenarios_give_intervals_of_width_zero() {
         }
     }
     assert_eq!(report.report.breakdown["VEHICLE_15"].min_ade, 1.5);
+    assert!(report.bootstrap.intervals.contains_key("VEHICLE"));
     assert!(!report.bootstrap.intervals.contains_key("PEDESTRIAN_5"));
+    assert!(!report.bootstrap.intervals.contains_key("PEDESTRIAN"));
 }
 
 #[test]
@@ -195,6 +197,19 @@ fn the_diagnosis_counts_a_hand_made_case() {
         assert_eq!(&bins[..4], [(2, 0), (2, 1), (1, 0), (1, 1)]);
         assert!(bins[4..].iter().all(|&b| b == (0, 0)));
     }
+    // A straight vehicle: one bucket, whose AP is mAP's.
+    let d = &report.breakdown["VEHICLE_15"];
+    assert_eq!(d.buckets.len(), 1);
+    assert_eq!(
+        (d.buckets[0].trajectory_type.as_str(), d.buckets[0].objects),
+        ("Straight", 1)
+    );
+    let mut metrics = MetricsAccumulator::new(MetricsConfig::default());
+    metrics.add(&scenario, &p).unwrap();
+    let map = metrics.finish().breakdown["VEHICLE_15"].map;
+    assert_eq!(d.buckets[0].average_precision, map);
+    // The top-scored mode matches: full recall at precision 1, the later FPs cost nothing.
+    assert_eq!(map, 1.0);
     assert!(
         report
             .to_text()
@@ -275,6 +290,15 @@ fn eval_reports_intervals_comparisons_and_the_diagnosis() {
     let fp = vehicles["false_positives_by_rank"][0].as_u64().unwrap();
     assert_eq!(tp + fp, objects);
     assert_eq!(vehicles["top_mode_matches"].as_u64().unwrap(), tp);
+    // mAP is the mean of the buckets' APs.
+    let buckets = vehicles["buckets"].as_array().unwrap();
+    let mean = buckets
+        .iter()
+        .map(|b| b["average_precision"].as_f64().unwrap())
+        .sum::<f64>()
+        / buckets.len() as f64;
+    let map = plain["breakdown"]["VEHICLE_15"]["map"].as_f64().unwrap();
+    assert!((mean - map).abs() < 1e-12, "{mean} {map}");
     let table = ok(&recoat_in(
         dir.path(),
         &[

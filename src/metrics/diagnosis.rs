@@ -1,7 +1,7 @@
 //! Why mAP is what it is: per breakdown, the true and false positives by score rank, how often
 //! the top-scored mode is the one that matches, how many modes match per object (each one after
 //! the first is a false positive for mAP), how far apart the modes lie, and a calibration table
-//! (scores against the share of modes that match).
+//! (scores against the share of modes that match), and the AP of each trajectory-type bucket.
 //!
 //! It counts the objects mAP counts — classified, with valid ground truth at the step — with
 //! the matching rule of the metrics (`object::mode_matches`), so its true and false positives
@@ -9,8 +9,10 @@
 
 use super::MetricsError;
 use super::accumulator::Predictions;
+use super::classify::TrajectoryType;
 use super::config::MetricsConfig;
 use super::object::{Group, group_agent_type, group_trajectory_type, mode_matches};
+use super::precision::PrecisionSamples;
 use super::report::{MetricsReport, official_order};
 use crate::womd::{AgentType, Scenario};
 use serde::Serialize;
@@ -37,6 +39,19 @@ pub struct StepDiagnosis {
     pub mode_distance_total: f64,
     pub mode_distance_objects: u64,
     pub calibration: Vec<CalibrationBin>,
+    /// mAP's buckets that hold objects: their AP, whose mean is mAP. A rare bucket weighs as
+    /// much as a common one, which makes mAP jump with a few objects.
+    pub buckets: Vec<BucketDiagnosis>,
+    #[serde(skip)]
+    samples: Vec<(u64, PrecisionSamples)>,
+}
+
+/// One trajectory-type bucket of mAP.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BucketDiagnosis {
+    pub trajectory_type: String,
+    pub objects: u64,
+    pub average_precision: f64,
 }
 
 /// Modes whose score falls in `[low, high)` (the last bin includes 1) and how many match.
@@ -68,6 +83,26 @@ impl StepDiagnosis {
                     score_total: 0.0,
                 })
                 .collect(),
+            buckets: Vec::new(),
+            samples: vec![(0, PrecisionSamples::default()); TrajectoryType::ALL.len()],
+        }
+    }
+
+    /// Fills `buckets` from the samples.
+    fn with_buckets(&self) -> Self {
+        let buckets = TrajectoryType::ALL
+            .iter()
+            .zip(&self.samples)
+            .filter(|(_, (objects, _))| *objects > 0)
+            .map(|(t, (objects, samples))| BucketDiagnosis {
+                trajectory_type: format!("{t:?}"),
+                objects: *objects,
+                average_precision: samples.average_precision(),
+            })
+            .collect();
+        Self {
+            buckets,
+            ..self.clone()
         }
     }
 
@@ -99,7 +134,7 @@ impl StepDiagnosis {
         }
     }
 
-    fn add(&mut self, config: &MetricsConfig, group: &Group, step: usize) {
+    fn add(&mut self, config: &MetricsConfig, group: &Group, bucket: usize, step: usize) {
         let step_config = &config.steps[step];
         let modes = &group.modes[..group.modes.len().min(config.max_predictions)];
         let matches: Option<Vec<bool>> = modes
@@ -113,6 +148,7 @@ impl StepDiagnosis {
         let mut order: Vec<usize> = (0..modes.len()).collect();
         order.sort_by(|&a, &b| modes[b].confidence.total_cmp(&modes[a].confidence));
         let mut found = false;
+        let mut samples = Vec::with_capacity(order.len());
         for (rank, &index) in order.iter().enumerate() {
             let true_positive = matches[index] && !found;
             found |= matches[index];
@@ -120,7 +156,11 @@ impl StepDiagnosis {
                 true => self.true_positives_by_rank[rank] += 1,
                 false => self.false_positives_by_rank[rank] += 1,
             }
+            samples.push((modes[index].confidence, true_positive));
         }
+        let (objects, bucket_samples) = &mut self.samples[bucket];
+        *objects += 1;
+        bucket_samples.add_object(&samples);
         self.objects_by_matching_modes[matches.iter().filter(|&&m| m).count()] += 1;
         self.top_mode_matches += u64::from(order.first().is_some_and(|&i| matches[i]));
         let point = step_config.measurement_step;
@@ -189,9 +229,9 @@ impl DiagnosisAccumulator {
     }
 
     fn add_group(&mut self, group: &Group) {
-        if group_trajectory_type(&self.config, group).is_none() {
+        let Some(trajectory_type) = group_trajectory_type(&self.config, group) else {
             return; // unclassified: not in mAP
-        }
+        };
         let agent_type = group_agent_type(group);
         let (steps, modes) = (self.config.steps.len(), self.config.max_predictions);
         let bundles = self
@@ -199,7 +239,7 @@ impl DiagnosisAccumulator {
             .entry(agent_type)
             .or_insert_with(|| vec![StepDiagnosis::new(modes); steps]);
         for (step, bundle) in bundles.iter_mut().enumerate() {
-            bundle.add(&self.config, group, step);
+            bundle.add(&self.config, group, trajectory_type.bucket(), step);
         }
     }
 
@@ -209,7 +249,7 @@ impl DiagnosisAccumulator {
             for (step, bundle) in self.config.steps.iter().zip(bundles) {
                 breakdown.insert(
                     MetricsReport::breakdown_name(agent_type, step.measurement_step),
-                    bundle.clone(),
+                    bundle.with_buckets(),
                 );
             }
         }
@@ -261,6 +301,15 @@ impl DiagnosisReport {
                     bin.high,
                     100.0 * ratio(bin.matches, bin.modes),
                     bin.modes
+                );
+            }
+            text.push('\n');
+            let _ = write!(text, "  {:<24}", "AP by trajectory type");
+            for b in &d.buckets {
+                let _ = write!(
+                    text,
+                    " {} {:.3} ({} objects)",
+                    b.trajectory_type, b.average_precision, b.objects
                 );
             }
             text.push('\n');

@@ -39,7 +39,9 @@ pub use bootstrap::{
 };
 pub use classify::{TrajectoryType, classify_track};
 pub use config::{Classifier, MetricsConfig, PREDICTION_POINTS, StepConfig};
-pub use diagnosis::{CalibrationBin, DiagnosisAccumulator, DiagnosisReport, StepDiagnosis};
+pub use diagnosis::{
+    BucketDiagnosis, CalibrationBin, DiagnosisAccumulator, DiagnosisReport, StepDiagnosis,
+};
 pub use joint::{JointPrediction, JointTrajectory, interacting_pair};
 pub(crate) use object::predicted_box;
 pub use prediction::{MAX_TRAJECTORIES, ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
