@@ -576,3 +576,70 @@ fn write_safetensors(
     file.extend(data);
     std::fs::write(path, file).unwrap();
 }
+
+/// Replaces every one-dimensional parameter and buffer (batch-norm scales, shifts, running means
+/// and variances; biases) with values drawn from `[0.5, 1.5)`, so that the batch norms are far
+/// from the identity they start as.
+struct RandomVectors(ChaCha8Rng);
+
+impl burn::module::ModuleMapper for RandomVectors {
+    fn map_float<const D: usize>(
+        &mut self,
+        param: burn::module::Param<Tensor<D>>,
+    ) -> burn::module::Param<Tensor<D>> {
+        if D != 1 {
+            return param;
+        }
+        param.map(|tensor| {
+            let shape = tensor.shape();
+            let n = shape.num_elements();
+            let drawn: Vec<f32> = (0..n).map(|_| self.0.random_range(0.5..1.5)).collect();
+            Tensor::from_data(TensorData::new(drawn, shape), &tensor.device())
+        })
+    }
+}
+
+#[test]
+fn the_folded_inference_network_equals_the_training_network_in_eval_mode() {
+    let training = Device::flex().autodiff();
+    let bottleneck = ReCoAtConfig::tiny().with_backbone(
+        ResNetConfig::new(BlockKind::Bottleneck, vec![1, 1])
+            .with_base_width(4)
+            .with_d_output(32),
+    );
+    // Basic blocks behind a patch stem, and bottlenecks behind torchvision's stem (7x7 convolution
+    // and max-pool); both with a projected shortcut.
+    for (name, config) in [("tiny", ReCoAtConfig::tiny()), ("bottleneck", bottleneck)] {
+        let model = config
+            .init(&training)
+            .map(&mut RandomVectors(ChaCha8Rng::seed_from_u64(7)));
+        // Eval mode: off the autodiff device, dropout is off and batch norm reads its running
+        // statistics.
+        let eval = model.valid();
+        let device = Device::flex();
+        let input = synthetic(3, 11, &device).input;
+        let check = |what: &str, folded: Vec<f32>, unfolded: Vec<f32>| {
+            let scale = unfolded.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+            let difference = max_abs_difference(&folded, &unfolded);
+            assert!(
+                difference <= 1e-5 * scale,
+                "{name} {what}: folded and unfolded differ by {difference} (largest value {scale})"
+            );
+            eprintln!("{name} {what}: largest difference {difference:e}, largest value {scale}");
+        };
+        let backbone = eval.backbone.as_ref().expect("a backbone");
+        check(
+            "ResNet features",
+            values(&backbone.folded().forward(input.images.clone())),
+            values(&backbone.forward(input.images.clone())),
+        );
+        let expected = eval.forward(input.clone());
+        let folded = eval.folded().forward(input);
+        check(
+            "trajectories",
+            values(&folded.trajectories),
+            values(&expected.trajectories),
+        );
+        check("logits", values(&folded.logits), values(&expected.logits));
+    }
+}

@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use burn::module::Param;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::{BatchNorm, PaddingConfig2d};
@@ -335,16 +336,99 @@ impl Block {
     /// - `input`: `[batch, d_input, height, width]`
     /// - output: `[batch, width * expansion, height / stride, width / stride]`
     pub fn forward(&self, input: Tensor<4>) -> Tensor<4> {
-        let x = relu(self.bn1.forward(self.conv1.forward(input.clone())));
-        let mut x = self.bn2.forward(self.conv2.forward(x));
+        let shortcut = self.downsample.as_ref().map(|d| (&d.conv, &d.norm));
+        residual(&self.units(), shortcut.as_ref(), input)
+    }
+
+    /// The convolutions and their batch norms, in order.
+    fn units(&self) -> Vec<(&Conv2d, &BatchNorm)> {
+        let mut units = vec![(&self.conv1, &self.bn1), (&self.conv2, &self.bn2)];
         if let (Some(conv3), Some(bn3)) = (&self.conv3, &self.bn3) {
-            x = bn3.forward(conv3.forward(relu(x)));
+            units.push((conv3, bn3));
         }
-        let shortcut = match &self.downsample {
-            Some(downsample) => downsample.norm.forward(downsample.conv.forward(input)),
-            None => input,
-        };
-        relu(x + shortcut)
+        units
+    }
+
+    /// The block with its batch norms folded into its convolutions (see [`FoldedResNet`]).
+    fn folded(&self) -> FoldedBlock {
+        FoldedBlock {
+            units: self.units().into_iter().map(|(c, n)| fold(c, n)).collect(),
+            shortcut: self.downsample.as_ref().map(|d| fold(&d.conv, &d.norm)),
+        }
+    }
+}
+
+/// A convolution and what normalises its output: the training network's convolution and batch
+/// norm, or one convolution whose weights and bias absorbed the norm ([`fold`]).
+trait ConvUnit {
+    fn apply(&self, x: Tensor<4>) -> Tensor<4>;
+}
+
+impl ConvUnit for (&Conv2d, &BatchNorm) {
+    fn apply(&self, x: Tensor<4>) -> Tensor<4> {
+        self.1.forward(self.0.forward(x))
+    }
+}
+
+impl ConvUnit for Conv2d {
+    fn apply(&self, x: Tensor<4>) -> Tensor<4> {
+        self.forward(x)
+    }
+}
+
+/// A residual block: `units` in turn with a ReLU between them, plus the input (through
+/// `shortcut` if the block changes its shape), then a ReLU.
+fn residual<U: ConvUnit>(units: &[U], shortcut: Option<&U>, input: Tensor<4>) -> Tensor<4> {
+    let mut x = input.clone();
+    for (index, unit) in units.iter().enumerate() {
+        if index > 0 {
+            x = relu(x);
+        }
+        x = unit.apply(x);
+    }
+    let shortcut = match shortcut {
+        Some(unit) => unit.apply(input),
+        None => input,
+    };
+    relu(x + shortcut)
+}
+
+/// The stem: the first convolution, ReLU, then the max-pool if any.
+fn stem<U: ConvUnit>(unit: &U, max_pool: Option<&MaxPool2d>, images: Tensor<4>) -> Tensor<4> {
+    let x = relu(unit.apply(images));
+    match max_pool {
+        Some(pool) => pool.forward(x),
+        None => x,
+    }
+}
+
+/// The last feature map averaged (or flattened), then the dense layer.
+fn head(x: Tensor<4>, flatten: bool, projection: &Dense) -> Tensor<2> {
+    let [batch, channels, height, width] = x.dims();
+    let pooled = if flatten {
+        x.reshape([batch, channels * height * width])
+    } else {
+        x.mean_dims(&[2, 3]).reshape([batch, channels])
+    };
+    projection.forward(pooled)
+}
+
+/// `conv` followed by `norm` in eval mode (its running statistics) as one convolution with a
+/// bias: with `s = gamma / sqrt(running_var + epsilon)` per output channel, the weights become
+/// `w * s` and the bias `beta + (b - running_mean) * s` (`b` zero for torchvision's bias-free
+/// convolutions).
+fn fold(conv: &Conv2d, norm: &BatchNorm) -> Conv2d {
+    let scale = norm.gamma.val() / norm.running_var.value().add_scalar(norm.epsilon).sqrt();
+    let [channels] = scale.dims();
+    let weight = conv.weight.val() * scale.clone().reshape([channels, 1, 1, 1]);
+    let bias = match &conv.bias {
+        Some(bias) => bias.val() - norm.running_mean.value(),
+        None => -norm.running_mean.value(),
+    };
+    Conv2d {
+        weight: Param::from_tensor(weight),
+        bias: Some(Param::from_tensor(norm.beta.val() + bias * scale)),
+        ..conv.clone()
     }
 }
 
@@ -369,11 +453,7 @@ impl Stem {
     ///   normalised with ImageNet's statistics ([`crate::data::make_input`])
     /// - output: `[batch, base_width, height / stride (/ 2), width / stride (/ 2)]`
     pub fn forward(&self, images: Tensor<4>) -> Tensor<4> {
-        let x = relu(self.norm.forward(self.conv.forward(images)));
-        match &self.max_pool {
-            Some(pool) => pool.forward(x),
-            None => x,
-        }
+        stem(&(&self.conv, &self.norm), self.max_pool.as_ref(), images)
     }
 
     /// The average-pooling factor of the raster this stem reads.
@@ -406,13 +486,25 @@ impl ResNet {
             .iter()
             .flat_map(|stage| &stage.blocks)
             .fold(x, |x, block| block.forward(x));
-        let [batch, channels, height, width] = x.dims();
-        let pooled = if self.flatten {
-            x.reshape([batch, channels * height * width])
-        } else {
-            x.mean_dims(&[2, 3]).reshape([batch, channels])
-        };
-        self.projection.forward(pooled)
+        head(x, self.flatten, &self.projection)
+    }
+
+    /// The network for inference, every batch norm folded into the convolution before it (see
+    /// [`FoldedResNet`]).
+    pub fn folded(&self) -> FoldedResNet {
+        FoldedResNet {
+            input_pool: self.stem.input_pool,
+            stem: fold(&self.stem.conv, &self.stem.norm),
+            max_pool: self.stem.max_pool.clone(),
+            blocks: self
+                .stages
+                .iter()
+                .flat_map(|stage| &stage.blocks)
+                .map(Block::folded)
+                .collect(),
+            projection: self.projection.clone(),
+            flatten: self.flatten,
+        }
     }
 
     /// Loads the convolution and batch-norm weights of a torchvision ResNet state dict (`.pth`
@@ -451,6 +543,44 @@ impl ResNet {
             _ => return Err(BackboneWeightsError::UnsupportedFormat(path.to_path_buf())),
         };
         check_only_projection_missing(path, &result)
+    }
+}
+
+/// A [`ResNet`] as inference runs it: each batch norm, in eval mode, folded into the convolution
+/// before it ([`ResNet::folded`]), so that a block runs its convolutions (now with a bias) and no
+/// normalisation. It computes what the trained network computes in eval mode, up to rounding;
+/// built from a loaded checkpoint when prediction starts, never saved (checkpoints hold the
+/// [`ResNet`], one format for training and inference).
+#[derive(Clone, Debug)]
+pub struct FoldedResNet {
+    input_pool: usize,
+    stem: Conv2d,
+    max_pool: Option<MaxPool2d>,
+    blocks: Vec<FoldedBlock>,
+    projection: Dense,
+    flatten: bool,
+}
+
+/// A [`Block`] with its batch norms folded.
+#[derive(Clone, Debug)]
+struct FoldedBlock {
+    units: Vec<Conv2d>,
+    shortcut: Option<Conv2d>,
+}
+
+impl FoldedResNet {
+    /// See [`ResNet::forward`].
+    pub fn forward(&self, images: Tensor<4>) -> Tensor<2> {
+        let x = stem(&self.stem, self.max_pool.as_ref(), images);
+        let x = self.blocks.iter().fold(x, |x, block| {
+            residual(&block.units, block.shortcut.as_ref(), x)
+        });
+        head(x, self.flatten, &self.projection)
+    }
+
+    /// The average-pooling factor of the raster this network reads.
+    pub fn input_pool(&self) -> usize {
+        self.input_pool
     }
 }
 

@@ -21,8 +21,8 @@ mod path;
 
 pub use attention::{DistanceAttention, DistanceAttentionConfig};
 pub use backbone::{
-    BackboneWeightsError, Block, BlockConfig, BlockKind, Downsample, FeaturePooling, ResNet,
-    ResNetConfig, Stage, Stem, StemConfig,
+    BackboneWeightsError, Block, BlockConfig, BlockKind, Downsample, FeaturePooling, FoldedResNet,
+    ResNet, ResNetConfig, Stage, Stem, StemConfig,
 };
 pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderConfig};
 pub use dense::{Dense, DenseConfig};
@@ -242,6 +242,30 @@ impl ReCoAt {
     /// - `input`: see [`ModelInput`], batch `B`
     /// - output: trajectories `[B, modes, 16, 2]`, logits and probabilities `[B, modes]`
     pub fn forward(&self, input: ModelInput) -> ModelOutput {
+        let image_features = self
+            .backbone
+            .as_ref()
+            .map(|backbone| backbone.forward(input.images.clone()));
+        self.forward_with_image_features(input, image_features)
+    }
+
+    /// The network for prediction: its batch norms folded into the convolutions (see
+    /// [`FoldedReCoAt`]).
+    pub fn folded(mut self) -> FoldedReCoAt {
+        let backbone = self.backbone.take().map(|backbone| backbone.folded());
+        FoldedReCoAt {
+            network: self,
+            backbone,
+        }
+    }
+
+    /// [`ReCoAt::forward`] with the environment encoder's output given (`None` without it); the
+    /// images of `input` are not read.
+    fn forward_with_image_features(
+        &self,
+        input: ModelInput,
+        image_features: Option<Tensor<2>>,
+    ) -> ModelOutput {
         let [batch, steps, state_dim] = input.history.dims();
         let current_position = |states: Tensor<3>| {
             let [rows, _, _] = states.dims();
@@ -252,9 +276,7 @@ impl ReCoAt {
             self.normalise_states(input.history.clone()),
             input.history_mask,
         )];
-        if let Some(backbone) = &self.backbone {
-            features.push(backbone.forward(input.images));
-        }
+        features.extend(image_features);
         if let Some(neighbor_encoder) = &self.neighbor_encoder {
             let [_, neighbors, _, _] = input.neighbors.dims();
             let states = input
@@ -313,6 +335,34 @@ impl ReCoAt {
             .collect();
         let scales = Tensor::<1>::from_floats(scales.as_slice(), &states.device());
         states * scales.reshape([1, 1, state_dim])
+    }
+}
+
+/// [`ReCoAt`] as prediction runs it, on a device without autodiff (no dropout, batch norms on
+/// their running statistics): the raster's ResNet with its batch norms folded into its
+/// convolutions ([`FoldedResNet`]), the other layers as trained. Its outputs equal the trained
+/// network's in eval mode up to rounding (tested to 1e-5).
+#[derive(Clone, Debug)]
+pub struct FoldedReCoAt {
+    /// The trained network without its ResNet.
+    network: ReCoAt,
+    backbone: Option<FoldedResNet>,
+}
+
+impl FoldedReCoAt {
+    /// See [`ReCoAt::image_pool`].
+    pub fn image_pool(&self) -> Option<usize> {
+        self.backbone.as_ref().map(FoldedResNet::input_pool)
+    }
+
+    /// See [`ReCoAt::forward`].
+    pub fn forward(&self, input: ModelInput) -> ModelOutput {
+        let image_features = self
+            .backbone
+            .as_ref()
+            .map(|backbone| backbone.forward(input.images.clone()));
+        self.network
+            .forward_with_image_features(input, image_features)
     }
 }
 
