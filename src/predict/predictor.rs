@@ -1,5 +1,7 @@
 //! Runs type-specific models (or baselines) over scenarios: examples are built in parallel with
-//! the same feature and raster code as training, batched through the model, and mapped back to
+//! the same feature and raster code as training, on a thread of their own while the network runs
+//! the examples built before; batched through the model (batch-norm-folded, on a device without
+//! autodiff), each batch filled with agents from consecutive scenarios; and mapped back to
 //! global coordinates. Training validation and `recoat predict` share this path.
 //!
 //! Nothing leaves it unchecked: a panic while building one scenario's examples or running the
@@ -10,17 +12,20 @@
 use super::AgentPrediction;
 use super::baseline::Baseline;
 use crate::data::{Example, build_examples, make_input};
-use crate::model::{ModelOutput, ReCoAt};
+use crate::model::{FoldedReCoAt, ModelOutput};
 use crate::raster::{Rasterizer, blank};
 use crate::womd::{AgentType, Scenario};
 use crate::worker::catch_panic;
 use burn::tensor::Device;
 use rayon::prelude::*;
-use std::collections::{BTreeMap, BTreeSet};
+use std::borrow::Borrow;
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::sync::mpsc;
 
 /// Models by agent type, on one device, plus what to do for types without a model.
 pub struct Predictor {
-    pub models: BTreeMap<AgentType, ReCoAt>,
+    /// Folded for inference ([`crate::model::ReCoAt::folded`]).
+    pub models: BTreeMap<AgentType, FoldedReCoAt>,
     pub fallback: Option<Baseline>,
     /// Leave out agents that can be neither modelled nor handled by the fallback, instead of
     /// failing (validation scores only what the model can predict).
@@ -69,78 +74,122 @@ pub struct ScenarioOutput {
     pub examples: Vec<Example>,
 }
 
+/// Scenarios whose examples are built together (in parallel) while the network runs the batches
+/// of the ones before.
+const GROUP_SCENARIOS: usize = 16;
+
+/// What the example builder needs of each model: its agent type and raster pooling (`None`: no
+/// raster).
+type Recipe = (AgentType, Option<usize>);
+
 impl Predictor {
     /// Predicts every track to predict of every scenario; order: scenarios, then tracks to
-    /// predict as the scenario lists them.
+    /// predict as the scenario lists them. See [`Predictor::predict_each`].
     pub fn predict(&self, scenarios: &[Scenario]) -> Result<Vec<ScenarioOutput>, PredictError> {
-        let built: Vec<Result<Vec<Example>, PredictError>> = scenarios
-            .par_iter()
-            .map_init(Rasterizer::new, |r, s| {
-                catch_panic(|| {
-                    let mut examples = Vec::new();
-                    for (&agent_type, model) in &self.models {
-                        let pool = model.image_pool();
-                        let rasterizer = pool.is_some().then_some(&mut *r);
-                        let (built, _) = build_examples(s, Some(agent_type), rasterizer);
-                        examples.extend(built.into_iter().map(|e| {
-                            let mut e = e.pooled(pool.unwrap_or(1));
-                            if self.blank_rasters {
-                                blank(&mut e.image);
-                            }
-                            e
-                        }));
-                    }
-                    examples
-                })
-                .map_err(|message| PredictError::Worker {
-                    stage: "building features and rasters",
-                    scenario: s.id.clone(),
-                    message,
-                })
-            })
-            .collect();
         let mut outputs = Vec::with_capacity(scenarios.len());
-        for (scenario, examples) in scenarios.iter().zip(built) {
-            let examples = examples?;
-            let mut by_track: BTreeMap<i32, AgentPrediction> = BTreeMap::new();
-            for (agent_type, model) in &self.models {
-                let of_type: Vec<&Example> = examples
-                    .iter()
-                    .filter(|e| e.sample.agent_type == *agent_type)
-                    .collect();
-                for chunk in of_type.chunks(self.batch_size.max(1)) {
-                    let chunk_predictions =
-                        catch_panic(|| self.run_model(model, chunk)).map_err(|message| {
-                            PredictError::Worker {
-                                stage: "running the model",
-                                scenario: scenario.id.clone(),
-                                message,
-                            }
-                        })?;
-                    for p in chunk_predictions {
-                        check_finite(&p, agent_type.name())?;
-                        by_track.insert(p.track_id, p);
+        self.predict_each(scenarios.iter().map(Ok::<_, PredictError>), |_, output| {
+            outputs.push(output);
+            Ok::<_, PredictError>(())
+        })?;
+        Ok(outputs)
+    }
+
+    /// Predicts a stream of scenarios and hands each, with its output, to `emit`, in input
+    /// order. This thread reads the scenarios, a group at a time, and runs the network; another
+    /// builds the examples of the next group (in parallel) meanwhile. The network's batches are
+    /// filled with the agents of one type from consecutive scenarios, `batch_size` at a time,
+    /// whatever scenario they come from. The first error (reading, building, the network, a
+    /// non-finite prediction, `emit`) stops the stream.
+    pub fn predict_each<S, E, F>(
+        &self,
+        mut scenarios: impl Iterator<Item = Result<S, E>>,
+        mut emit: impl FnMut(S, ScenarioOutput) -> Result<(), F>,
+    ) -> Result<(), F>
+    where
+        S: Borrow<Scenario> + Send + Sync,
+        F: From<E> + From<PredictError>,
+    {
+        let recipes: Vec<Recipe> = self
+            .models
+            .iter()
+            .map(|(&agent_type, model)| (agent_type, model.image_pool()))
+            .collect();
+        let blank_rasters = self.blank_rasters;
+        std::thread::scope(|scope| {
+            let (to_builder, groups) = mpsc::channel::<Vec<S>>();
+            let (to_network, built) = mpsc::channel();
+            scope.spawn(move || {
+                for group in groups {
+                    let built = build_group(group, &recipes, blank_rasters);
+                    if to_network.send(built).is_err() {
+                        return;
+                    }
+                }
+            });
+            let mut batcher = Batcher::new(self);
+            let (mut building, mut more) = (0, true);
+            loop {
+                // Two groups handed over: the builder works on the second while the network runs
+                // the first.
+                while more && building < 2 {
+                    let mut group = Vec::with_capacity(GROUP_SCENARIOS);
+                    for scenario in scenarios.by_ref() {
+                        group.push(scenario?);
+                        if group.len() == GROUP_SCENARIOS {
+                            break;
+                        }
+                    }
+                    more = group.len() == GROUP_SCENARIOS;
+                    if !group.is_empty() {
+                        to_builder.send(group).expect("the example builder runs");
+                        building += 1;
+                    }
+                }
+                if building == 0 {
+                    break;
+                }
+                let group = built.recv().expect("the example builder runs");
+                building -= 1;
+                for (scenario, examples) in group {
+                    batcher.push(scenario, examples?)?;
+                    while let Some((scenario, output)) = batcher.pop_done()? {
+                        emit(scenario, output)?;
                     }
                 }
             }
-            let mut predictions = Vec::with_capacity(scenario.tracks_to_predict.len());
-            for (required, track) in scenario.predicted_tracks() {
-                if let Some(p) = by_track.remove(&track.id) {
-                    predictions.push(p);
-                    continue;
-                }
-                match self.fall_back(scenario, required.track_index) {
-                    Ok(p) => predictions.push(p),
-                    Err(PredictError::Unpredictable { .. }) if self.skip_unpredictable => {}
-                    Err(e) => return Err(e),
-                }
+            batcher.run_all()?;
+            while let Some((scenario, output)) = batcher.pop_done()? {
+                emit(scenario, output)?;
             }
-            outputs.push(ScenarioOutput {
-                predictions,
-                examples,
-            });
+            Ok(())
+        })
+    }
+
+    /// A scenario's predictions in the order of its tracks to predict: the model's, else the
+    /// fallback's.
+    fn finish(
+        &self,
+        scenario: &Scenario,
+        predictions: Vec<Option<AgentPrediction>>,
+    ) -> Result<Vec<AgentPrediction>, PredictError> {
+        let mut by_track: BTreeMap<i32, AgentPrediction> = predictions
+            .into_iter()
+            .map(|p| p.expect("every example predicted"))
+            .map(|p| (p.track_id, p))
+            .collect();
+        let mut predictions = Vec::with_capacity(scenario.tracks_to_predict.len());
+        for (required, track) in scenario.predicted_tracks() {
+            if let Some(p) = by_track.remove(&track.id) {
+                predictions.push(p);
+                continue;
+            }
+            match self.fall_back(scenario, required.track_index) {
+                Ok(p) => predictions.push(p),
+                Err(PredictError::Unpredictable { .. }) if self.skip_unpredictable => {}
+                Err(e) => return Err(e),
+            }
         }
-        Ok(outputs)
+        Ok(predictions)
     }
 
     fn fall_back(
@@ -176,11 +225,170 @@ impl Predictor {
         }
     }
 
-    fn run_model(&self, model: &ReCoAt, examples: &[&Example]) -> Vec<AgentPrediction> {
+    fn run_model(&self, model: &FoldedReCoAt, examples: &[&Example]) -> Vec<AgentPrediction> {
         let samples: Vec<_> = examples.iter().map(|e| &e.sample).collect();
         let images: Vec<&[u8]> = examples.iter().map(|e| &e.image[..]).collect();
         let output = model.forward(make_input(&samples, &images, &self.device));
         to_predictions(&output, examples)
+    }
+}
+
+/// The examples of each scenario of a group, built in parallel.
+fn build_group<S>(
+    group: Vec<S>,
+    recipes: &[Recipe],
+    blank_rasters: bool,
+) -> Vec<(S, Result<Vec<Example>, PredictError>)>
+where
+    S: Borrow<Scenario> + Send + Sync,
+{
+    let built: Vec<_> = group
+        .par_iter()
+        .map_init(Rasterizer::new, |r, s| {
+            build_scenario(s.borrow(), recipes, blank_rasters, r)
+        })
+        .collect();
+    group.into_iter().zip(built).collect()
+}
+
+/// The examples of one scenario for every model (in model order), with the training code's
+/// features and rasters.
+fn build_scenario(
+    scenario: &Scenario,
+    recipes: &[Recipe],
+    blank_rasters: bool,
+    r: &mut Rasterizer,
+) -> Result<Vec<Example>, PredictError> {
+    catch_panic(|| {
+        let mut examples = Vec::new();
+        for &(agent_type, pool) in recipes {
+            let rasterizer = pool.is_some().then_some(&mut *r);
+            let (built, _) = build_examples(scenario, Some(agent_type), rasterizer);
+            examples.extend(built.into_iter().map(|e| {
+                let mut e = e.pooled(pool.unwrap_or(1));
+                if blank_rasters {
+                    blank(&mut e.image);
+                }
+                e
+            }));
+        }
+        examples
+    })
+    .map_err(|message| PredictError::Worker {
+        stage: "building features and rasters",
+        scenario: scenario.id.clone(),
+        message,
+    })
+}
+
+/// A scenario whose examples wait for the network.
+struct Pending<S> {
+    scenario: S,
+    examples: Vec<Example>,
+    /// By example.
+    predictions: Vec<Option<AgentPrediction>>,
+    /// Examples not predicted yet.
+    missing: usize,
+}
+
+/// Fills each model's batches with the examples of consecutive scenarios and hands the
+/// scenarios back, in order, once all their examples are predicted.
+struct Batcher<'a, S> {
+    predictor: &'a Predictor,
+    pending: VecDeque<Pending<S>>,
+    /// The sequence number of the first pending scenario.
+    first: usize,
+    /// Per agent type: the batch being filled, as (scenario sequence number, example index).
+    batches: BTreeMap<AgentType, Vec<(usize, usize)>>,
+}
+
+impl<'a, S: Borrow<Scenario>> Batcher<'a, S> {
+    fn new(predictor: &'a Predictor) -> Self {
+        Self {
+            predictor,
+            pending: VecDeque::new(),
+            first: 0,
+            batches: BTreeMap::new(),
+        }
+    }
+
+    /// Queues a scenario's examples, running every batch they fill.
+    fn push(&mut self, scenario: S, examples: Vec<Example>) -> Result<(), PredictError> {
+        let number = self.first + self.pending.len();
+        let types: Vec<AgentType> = examples.iter().map(|e| e.sample.agent_type).collect();
+        self.pending.push_back(Pending {
+            scenario,
+            predictions: (0..examples.len()).map(|_| None).collect(),
+            missing: examples.len(),
+            examples,
+        });
+        for (index, agent_type) in types.into_iter().enumerate() {
+            let batch = self.batches.entry(agent_type).or_default();
+            batch.push((number, index));
+            if batch.len() >= self.predictor.batch_size.max(1) {
+                self.run(agent_type)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs the batches not yet full (the end of the input).
+    fn run_all(&mut self) -> Result<(), PredictError> {
+        let types: Vec<AgentType> = self.batches.keys().copied().collect();
+        types.into_iter().try_for_each(|t| self.run(t))
+    }
+
+    /// Runs the model of `agent_type` on its batch.
+    fn run(&mut self, agent_type: AgentType) -> Result<(), PredictError> {
+        let batch = std::mem::take(self.batches.get_mut(&agent_type).expect("a batch"));
+        if batch.is_empty() {
+            return Ok(());
+        }
+        let model = &self.predictor.models[&agent_type];
+        let examples: Vec<&Example> = batch
+            .iter()
+            .map(|&(number, index)| &self.pending[number - self.first].examples[index])
+            .collect();
+        let predictions =
+            catch_panic(|| self.predictor.run_model(model, &examples)).map_err(|message| {
+                let mut scenarios: Vec<&str> = Vec::new();
+                for e in &examples {
+                    if scenarios.last() != Some(&e.sample.scenario_id.as_str()) {
+                        scenarios.push(&e.sample.scenario_id);
+                    }
+                }
+                PredictError::Worker {
+                    stage: "running the model",
+                    scenario: scenarios.join(", "),
+                    message,
+                }
+            })?;
+        for ((number, index), prediction) in batch.into_iter().zip(predictions) {
+            check_finite(&prediction, agent_type.name())?;
+            let pending = &mut self.pending[number - self.first];
+            pending.predictions[index] = Some(prediction);
+            pending.missing -= 1;
+        }
+        Ok(())
+    }
+
+    /// The first pending scenario and its output, once all its examples are predicted.
+    fn pop_done(&mut self) -> Result<Option<(S, ScenarioOutput)>, PredictError> {
+        if self.pending.front().is_none_or(|p| p.missing > 0) {
+            return Ok(None);
+        }
+        let done = self.pending.pop_front().expect("a pending scenario");
+        self.first += 1;
+        let output = self
+            .predictor
+            .finish(done.scenario.borrow(), done.predictions)?;
+        Ok(Some((
+            done.scenario,
+            ScenarioOutput {
+                predictions: output,
+                examples: done.examples,
+            },
+        )))
     }
 }
 
@@ -247,12 +455,12 @@ mod tests {
     use super::*;
     use crate::checkpoint::tests::Poison;
     use crate::features::test_scenes::{moving_track, scenario};
-    use crate::model::ReCoAtConfig;
+    use crate::model::{ReCoAt, ReCoAtConfig};
     use burn::module::Module;
 
     fn predictor(model: ReCoAt, device: Device) -> Predictor {
         Predictor {
-            models: BTreeMap::from([(AgentType::Vehicle, model)]),
+            models: BTreeMap::from([(AgentType::Vehicle, model.folded())]),
             fallback: None,
             skip_unpredictable: false,
             blank_rasters: false,
@@ -287,5 +495,36 @@ mod tests {
                 .starts_with("scenario hand-made: track 7: the vehicle predicted a non-finite"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn predictions_do_not_depend_on_how_agents_are_batched() {
+        let device = Device::flex();
+        let model = ReCoAtConfig::tiny().init(&device);
+        let scenarios: Vec<Scenario> = (0..5)
+            .map(|i| crate::synth::generate_scenario(3, i))
+            .collect();
+        let run = |batch_size: usize, scenarios: &[Scenario]| {
+            let predictor = Predictor {
+                batch_size,
+                fallback: Some(Baseline::ConstantVelocity),
+                ..predictor(model.clone(), device.clone())
+            };
+            let outputs = predictor.predict(scenarios).unwrap();
+            outputs
+                .into_iter()
+                .flat_map(|o| o.predictions)
+                .collect::<Vec<_>>()
+        };
+        // Alone, each scenario's agents form their own batches; together, batches mix scenarios.
+        let alone: Vec<AgentPrediction> = scenarios
+            .iter()
+            .flat_map(|s| run(8, std::slice::from_ref(s)))
+            .collect();
+        assert!(alone.len() > 8, "{} agents", alone.len());
+        for batch_size in [1, 3, 8, 64] {
+            let together = run(batch_size, &scenarios);
+            assert_eq!(together, alone, "batch size {batch_size}");
+        }
     }
 }

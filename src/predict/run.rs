@@ -84,7 +84,8 @@ impl std::fmt::Display for PredictSummary {
     }
 }
 
-/// Scenarios processed together (examples are built in parallel over a chunk).
+/// Scenarios processed together by `predict --joint` (examples are built in parallel over a
+/// chunk).
 pub(super) const CHUNK_SCENARIOS: usize = 16;
 
 pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
@@ -93,29 +94,20 @@ pub fn run(options: &PredictOptions) -> Result<PredictSummary, RunError> {
     let bar = crate::progress::spinner("predicting scenarios");
     let mut predictions: Vec<AgentPrediction> = Vec::new();
     let mut scenarios = 0;
-    let mut chunk: Vec<Scenario> = Vec::new();
     let mut pictures = Vec::new();
-    let mut flush = |chunk: &mut Vec<Scenario>,
-                     predictions: &mut Vec<AgentPrediction>|
-     -> Result<(), RunError> {
-        for (scenario, output) in chunk.iter().zip(predictor.predict(chunk)?) {
+    let records = read_shard(&options.inputs, options.shard)?.map(|r| r.map(|r| r.scenario));
+    predictor.predict_each(
+        records,
+        |scenario: Scenario, output| -> Result<(), RunError> {
             if let Some(dir) = &options.png {
-                pictures.extend(super::pictures::draw_scenario(dir, scenario, &output)?);
+                pictures.extend(super::pictures::draw_scenario(dir, &scenario, &output)?);
             }
             predictions.extend(output.predictions);
-        }
-        bar.inc(chunk.len() as u64);
-        chunk.clear();
-        Ok(())
-    };
-    for record in read_shard(&options.inputs, options.shard)? {
-        chunk.push(record?.scenario);
-        scenarios += 1;
-        if chunk.len() == CHUNK_SCENARIOS {
-            flush(&mut chunk, &mut predictions)?;
-        }
-    }
-    flush(&mut chunk, &mut predictions)?;
+            scenarios += 1;
+            bar.inc(1);
+            Ok(())
+        },
+    )?;
     bar.finish_and_clear();
     // A shard may be empty (more tasks than scenarios); the whole input may not.
     if scenarios == 0 && options.shard.is_none() {
@@ -183,7 +175,7 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
         }
         let model = checkpoint::load_model(&dir, &config, &device)?;
         parameters += model.num_params();
-        models.insert(agent_type, model);
+        models.insert(agent_type, model.folded());
     }
     let predictor = Predictor {
         models,

@@ -505,7 +505,7 @@ pub fn validate(
 ) -> Result<MetricValues, TrainError> {
     let agent_type = config.data.agent_type;
     let predictor = Predictor {
-        models: BTreeMap::from([(agent_type, model.clone())]),
+        models: BTreeMap::from([(agent_type, model.clone().folded())]),
         fallback: None,
         skip_unpredictable: true,
         blank_rasters: false,
