@@ -1,0 +1,98 @@
+//! `recoat predict`'s inner loop, the [`Predictor`]: features, rasters, the network and the
+//! mapping back to global coordinates, for the tiny config and the paper's (`configs/vehicle.toml`),
+//! on flex (the CPU backend), with random weights.
+//!
+//! - `CONFIG/agents per second/batch N`: scenarios of 8 vehicles to predict each (4 for the paper's
+//!   network, 8 for the tiny one), through a predictor of batch size N; criterion's throughput is
+//!   agents per second.
+//! - `CONFIG/one scenario of 8 agents`: the latency of one such scenario.
+//!
+//! `cargo bench --bench predict` (`-- tiny` for a subset). The paper's network takes seconds per
+//! batch on a small CPU: every benchmark uses criterion's minimum of 10 samples.
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use recoat::config::TrainConfig;
+use recoat::model::{DeviceKind, device};
+use recoat::predict::predictor::Predictor;
+use recoat::womd::{AgentType, RequiredPrediction, Scenario};
+
+/// Agents to predict per scenario: WOMD's most.
+const AGENTS: usize = 8;
+
+/// Synthetic scenarios of seed 5 with at least [`AGENTS`] vehicles valid at the current step,
+/// asking to predict the first [`AGENTS`] of them.
+fn scenarios(count: usize) -> Vec<Scenario> {
+    (0..)
+        .map(|index| recoat::synth::generate_scenario(5, index))
+        .filter_map(|mut scenario| {
+            let now = scenario.current_time_index;
+            let vehicles: Vec<usize> = (0..scenario.tracks.len())
+                .filter(|&i| {
+                    let track = &scenario.tracks[i];
+                    track.agent_type == AgentType::Vehicle
+                        && track.states.get(now).is_some_and(|s| s.valid)
+                })
+                .take(AGENTS)
+                .collect();
+            (vehicles.len() == AGENTS).then(|| {
+                scenario.tracks_to_predict = vehicles
+                    .into_iter()
+                    .map(|track_index| RequiredPrediction {
+                        track_index,
+                        difficulty: 0,
+                    })
+                    .collect();
+                scenario
+            })
+        })
+        .take(count)
+        .collect()
+}
+
+fn predictor(config: &TrainConfig, batch_size: usize) -> Predictor {
+    let device = device(DeviceKind::Cpu).unwrap();
+    Predictor {
+        models: BTreeMap::from([(AgentType::Vehicle, config.model.init(&device).folded())]),
+        fallback: None,
+        skip_unpredictable: false,
+        blank_rasters: false,
+        device,
+        batch_size,
+    }
+}
+
+fn bench_config(c: &mut Criterion, name: &str, scenario_count: usize, batch_sizes: &[usize]) {
+    let config = TrainConfig::built_in(name).expect("a built-in config");
+    let mut group = c.benchmark_group(name);
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_millis(100))
+        .measurement_time(Duration::from_secs(1));
+    let many = scenarios(scenario_count);
+    for &batch_size in batch_sizes {
+        let predictor = predictor(&config, batch_size);
+        group.throughput(Throughput::Elements((scenario_count * AGENTS) as u64));
+        group.bench_function(
+            BenchmarkId::new("agents per second", format!("batch {batch_size}")),
+            |b| b.iter(|| predictor.predict(&many).unwrap()),
+        );
+    }
+    let predictor = predictor(&config, config.training.batch_size);
+    let one = &many[..1];
+    group.throughput(Throughput::Elements(AGENTS as u64));
+    group.bench_function(format!("one scenario of {AGENTS} agents"), |b| {
+        b.iter(|| predictor.predict(one).unwrap())
+    });
+    group.finish();
+}
+
+fn benches(c: &mut Criterion) {
+    bench_config(c, "tiny", 8, &[8, 32]);
+    bench_config(c, "vehicle", 4, &[8, 32]);
+}
+
+criterion_group!(predict, benches);
+criterion_main!(predict);
