@@ -516,35 +516,30 @@ pub fn validate(
         classifier: config.training.validation_classifier,
         ..MetricsConfig::default()
     });
-    let mut chunk = Vec::new();
-    let mut flush = |chunk: &mut Vec<Scenario>| -> Result<(), TrainError> {
-        let of_type: Vec<Scenario> = chunk
-            .drain(..)
-            .map(|s| s.with_tracks_to_predict(|t| t.agent_type == agent_type))
-            .collect();
-        for (scenario, output) in of_type.iter().zip(predictor.predict(&of_type)?) {
-            if output.predictions.is_empty() {
-                continue;
-            }
-            // Score exactly the agents the model could predict (valid at the current step).
-            let ids = predicted_ids(&output.predictions);
-            let scored = scenario.with_tracks_to_predict(|t| ids.contains(&t.id));
-            let prediction = group_by_scenario(output.predictions)
-                .remove(&scenario.id)
-                .expect("one scenario");
-            metrics.add(&scored, &prediction)?;
-        }
-        Ok(())
-    };
     for path in expand_inputs(&config.data.validation)? {
-        for record in ScenarioReader::open(&path)? {
-            chunk.push(record?.scenario);
-            if chunk.len() >= 16 {
-                flush(&mut chunk)?;
-            }
-        }
+        let of_type = ScenarioReader::open(&path)?.map(|record| {
+            record.map(|r| {
+                r.scenario
+                    .with_tracks_to_predict(|t| t.agent_type == agent_type)
+            })
+        });
+        predictor.predict_each(
+            of_type,
+            |scenario: Scenario, output| -> Result<(), TrainError> {
+                if output.predictions.is_empty() {
+                    return Ok(());
+                }
+                // Score exactly the agents the model could predict (valid at the current step).
+                let ids = predicted_ids(&output.predictions);
+                let scored = scenario.with_tracks_to_predict(|t| ids.contains(&t.id));
+                let prediction = group_by_scenario(output.predictions)
+                    .remove(&scenario.id)
+                    .expect("one scenario");
+                metrics.add(&scored, &prediction)?;
+                Ok(())
+            },
+        )?;
     }
-    flush(&mut chunk)?;
     Ok(type_average(&metrics.finish(), agent_type))
 }
 
