@@ -1,5 +1,5 @@
-//! The network's inputs for the model benchmarks (`model`, `torch_compare`), shared so that
-//! both time the same work.
+//! The network's inputs for the model benchmarks (`model`, `torch_compare`, `predict`), shared
+//! so that they time the same work.
 
 use burn::prelude::*;
 use burn::tensor::Distribution;

@@ -6,6 +6,8 @@
 //!   network, 8 for the tiny one), through a predictor of batch size N; criterion's throughput is
 //!   agents per second.
 //! - `CONFIG/one scenario of 8 agents`: the latency of one such scenario.
+//! - `CONFIG/network/unfolded|folded batch 8`: the network alone on random inputs, as trained (in
+//!   eval mode) and with its batch norms folded into the convolutions, as the predictor runs it.
 //!
 //! `cargo bench --bench predict` (`-- tiny` for a subset). The paper's network takes seconds per
 //! batch on a small CPU: every benchmark uses criterion's minimum of 10 samples.
@@ -13,10 +15,13 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
+mod inputs;
+
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use recoat::config::TrainConfig;
 use recoat::model::{DeviceKind, device};
 use recoat::predict::predictor::Predictor;
+use recoat::raster::RASTER_SIZE;
 use recoat::womd::{AgentType, RequiredPrediction, Scenario};
 
 /// Agents to predict per scenario: WOMD's most.
@@ -85,6 +90,19 @@ fn bench_config(c: &mut Criterion, name: &str, scenario_count: usize, batch_size
     group.throughput(Throughput::Elements(AGENTS as u64));
     group.bench_function(format!("one scenario of {AGENTS} agents"), |b| {
         b.iter(|| predictor.predict(one).unwrap())
+    });
+
+    let device = device(DeviceKind::Cpu).unwrap();
+    let model = config.model.init(&device);
+    let side = RASTER_SIZE as usize / config.model.image_pool().unwrap_or(1);
+    let (input, _) = inputs::batch(AGENTS, side, &device);
+    group.throughput(Throughput::Elements(AGENTS as u64));
+    group.bench_function(format!("network/unfolded batch {AGENTS}"), |b| {
+        b.iter(|| model.forward(input.clone()).probabilities.into_data())
+    });
+    let folded = model.folded();
+    group.bench_function(format!("network/folded batch {AGENTS}"), |b| {
+        b.iter(|| folded.forward(input.clone()).probabilities.into_data())
     });
     group.finish();
 }
