@@ -15,7 +15,7 @@
 //! - `RECOAT_COMPARE_RUNS`: timed runs per figure (default 3), after
 //!   `RECOAT_COMPARE_WARMUP` untimed ones (default 1).
 //!
-//! Prints `params side=recoat num_params=N ...` and one `result side=recoat what=forward|train_step
+//! Prints `params side=recoat num_params=N ...` and one `result side=recoat what=forward|predict|train_step
 //! batch=N median_ms=... min_ms=... max_ms=... runs=N threads=N` line per figure.
 
 use std::path::PathBuf;
@@ -112,6 +112,13 @@ fn main() {
         let model = model_config.init(&inference);
         let (input, _) = batch(size, image_side, &inference);
         measure("forward", size, warmup, runs, || {
+            let output = model.forward(input.clone());
+            output.probabilities.into_data();
+        });
+        // Prediction: the network as the predictor runs it, batch norms folded into the
+        // convolutions (the PyTorch side folds its own the same way).
+        let model = model.folded();
+        measure("predict", size, warmup, runs, || {
             let output = model.forward(input.clone());
             output.probabilities.into_data();
         });

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # recoat (Burn's flex CPU backend) against PyTorch on the same machine, in one go: the paper's
-# network of configs/vehicle.toml, inference forward and training step (forward, loss, backward,
-# Nadam) at batch 8 and 32, then a table of the medians and their ratio.
+# network of configs/vehicle.toml, inference forward (eval mode, no grad), prediction forward (the
+# same with the batch norms folded into the convolutions, as `recoat predict` runs it) and
+# training step (forward, loss, backward, Nadam) at batch 8 and 32, then a table of the medians,
+# their ratio and the agents (examples) per second they make.
 #
 #   scripts/compare-torch.sh
 #
@@ -104,6 +106,8 @@ awk '
       if (index(parts[i], key "=") == 1) return substr(parts[i], length(key) + 2)
     return ""
   }
+  # Agents (examples) per second of a batch of b taking ms milliseconds.
+  function per_second(b, ms) { return (ms != "" && ms > 0) ? sprintf("%.1f", b * 1000 / ms) : "-" }
   /^params side=recoat/ { recoat_params = field($0, "num_params") }
   /^params side=torch/ {
     torch_trainable = field($0, "trainable")
@@ -134,6 +138,12 @@ awk '
       header = header " PyTorch passive ms | recoat / PyTorch passive |"
       rule = rule "---:|---:|"
     }
+    header = header " recoat agents/s | PyTorch agents/s |"
+    rule = rule "---:|---:|"
+    if (passive) {
+      header = header " PyTorch passive agents/s |"
+      rule = rule "---:|"
+    }
     print header " load avg (1, 5, 15 min) before each side |"
     print rule "---|"
     for (i = 1; i <= n; i++) {
@@ -141,14 +151,16 @@ awk '
       r = ms["recoat", order[i]]
       row = sprintf("| %s | %s | %s |", k[1], k[2], r)
       lrow = loads["recoat", k[2]]
+      rates = sprintf(" %s |", per_second(k[2], r))
       for (s = 1; s <= (passive ? 2 : 1); s++) {
         side = (s == 1 ? "torch" : "torch_passive")
         t = ms[side, order[i]]
         ratio = (r != "" && t != "" && t > 0) ? sprintf("%.2f", r / t) : "-"
         row = row sprintf(" %s | %s |", t, ratio)
+        rates = rates sprintf(" %s |", per_second(k[2], t))
         lrow = lrow "; " loads[side, k[2]]
       }
-      print row " " lrow " |"
+      print row rates " " lrow " |"
     }
     printf "\nload average at the end: %s\n", loads["end", 0]
   }

@@ -11,7 +11,9 @@ the same shapes, uniform random values in the same ranges, every neighbour, path
 It measures, with `torch.set_num_threads(N)` (N: every core this process may use, as recoat's flex
 backend's rayon pool does), the inference forward (eval mode under `torch.no_grad()`) and one
 training step (forward, loss, backward, Nadam step) at each batch size: the median of several
-timed runs after untimed warm-up runs. PyTorch's OpenMP threads follow the environment: on a
+timed runs after untimed warm-up runs; and the prediction forward (what=predict: eval mode with the
+batch norms folded into the convolutions, as recoat's predictor runs it, under
+`torch.inference_mode()`). PyTorch's OpenMP threads follow the environment: on a
 busy machine OMP_WAIT_POLICY=PASSIVE (idle threads sleep instead of spinning) makes it faster,
 which compare-torch.sh measures too. It prints lines in the format of
 `benches/torch_compare.rs` (recoat's side), which `scripts/compare-torch.sh` puts side by side:
@@ -277,6 +279,26 @@ class ResNet(nn.Module):
             x = stage(x)
         pooled = x.flatten(1) if self.flatten else x.mean(dim=(2, 3))
         return self.projection(pooled)
+
+
+def fold_batch_norms(resnet):
+    """ResNet::folded (backbone.rs): each eval-mode batch norm folded into the convolution before
+    it (torch's fuse_conv_bn_eval: scaled weights and a bias), the norm replaced by the identity,
+    as recoat's predictor runs the network. Only for a network in eval mode."""
+    fuse = torch.nn.utils.fusion.fuse_conv_bn_eval
+    resnet.stem_conv = fuse(resnet.stem_conv, resnet.stem_norm)
+    resnet.stem_norm = nn.Identity()
+    for stage in resnet.stages:
+        for block in stage:
+            names = [("conv1", "bn1"), ("conv2", "bn2")]
+            if block.bottleneck:
+                names.append(("conv3", "bn3"))
+            for conv, norm in names:
+                setattr(block, conv, fuse(getattr(block, conv), getattr(block, norm)))
+                setattr(block, norm, nn.Identity())
+            if block.downsample is not None:
+                block.downsample = fuse(block.downsample[0], block.downsample[1])
+    return resnet
 
 
 # --- Distance attention (attention.rs, §III-C equations 2-4): no parameters.
@@ -572,6 +594,17 @@ def main():
                 model(inputs)
 
         measure(args.label, "forward", size, args.warmup, args.runs, args.threads, forward)
+
+        # Prediction: what recoat's predictor runs, the eval-mode network with its batch norms
+        # folded into the convolutions, under inference_mode (no autograd bookkeeping at all).
+        if model.backbone is not None:
+            fold_batch_norms(model.backbone)
+
+        def predict():
+            with torch.inference_mode():
+                model(inputs)
+
+        measure(args.label, "predict", size, args.warmup, args.runs, args.threads, predict)
 
         # Training step: train mode (dropout, batch statistics), loss, backward, Nadam with the
         # config's learning rate, betas and epsilon (Keras's 1e-7, recoat's default too) and
