@@ -8,7 +8,9 @@
 #      data-parallel step on two CUDA devices (Burn's all-reduce, then the gather) against one
 #      device over the whole batch;
 #   3. the training throughput of the paper's config at batch 32 on one GPU and, with two or
-#      more, on all of them (the batch split across them), with the scaling efficiency.
+#      more, on all of them (the batch split across them), with the scaling efficiency;
+#   4. the same network's training step in PyTorch on CUDA (scripts/torch_reference.py, with the
+#      Python of RECOAT_TORCH_PYTHON, default python3) and the ratio of the two throughputs.
 #
 # Usage: scripts/gpu-check.sh
 #   RECOAT_GPU_CHECK_CONFIG  model to time: paper (default on GPUs), tiny (default on a CPU) or
@@ -74,8 +76,37 @@ RECOAT_BENCH_DEVICES="$lists" RECOAT_BENCH_CONFIG="$config" \
   RECOAT_BENCH_BATCH="${RECOAT_GPU_CHECK_BATCH:-32}" \
   cargo_with_features bench --bench scale -- train
 
+# The same network in PyTorch on CUDA (scripts/torch_reference.py), so the first GPU run gives
+# recoat's training-throughput ratio there too.
+torch_python=${RECOAT_TORCH_PYTHON:-python3}
+case "$config" in
+  paper) torch_config=configs/vehicle.toml ;;
+  tiny) torch_config=configs/tiny.toml ;;
+  *) torch_config=$config ;;
+esac
+if [ "${#features[@]}" -gt 0 ] &&
+  "$torch_python" -c 'import sys, torch; sys.exit(not torch.cuda.is_available())' 2>/dev/null; then
+  echo "== PyTorch on CUDA: $torch_config, batch ${RECOAT_GPU_CHECK_BATCH:-32}"
+  "$torch_python" scripts/torch_reference.py --config "$torch_config" --device cuda \
+    --batches "${RECOAT_GPU_CHECK_BATCH:-32}" --runs 5 --label torch-cuda
+else
+  echo "skipped PyTorch on CUDA: no NVIDIA GPU, or no PyTorch with CUDA in $torch_python (pip install torch into a venv, then RECOAT_TORCH_PYTHON=venv/bin/python)"
+fi
+
 echo "== figures"
 # Read in full before printing: the output goes to the log being read. The test harness may
 # print its own words first on the same line.
-figures=$(grep -oE '(scale: .*|parity [a-z]+ vs .*|loss .* gradients .*|(AllReduce|Gather): weights .*|skipped.*)' "$log" || true)
+figures=$(grep -oE '(scale: .*|parity [a-z]+ vs .*|loss .* gradients .*|(AllReduce|Gather): weights .*|skipped.*|result side=torch-cuda .*)' "$log" || true)
 echo "$figures"
+# recoat on one device against PyTorch's training step, both in examples per second.
+echo "$figures" | awk '
+  /^scale: train devices=[^ ,;]+ / { sub(/.*: /, ""); recoat = $1 + 0 }
+  /^result side=torch-cuda what=train_step/ {
+    for (i = 1; i <= NF; i++) { split($i, kv, "="); f[kv[1]] = kv[2] }
+    torch = f["batch"] * 1000 / f["median_ms"]
+  }
+  END {
+    if (recoat > 0 && torch > 0)
+      printf "training throughput, one GPU: recoat %.1f examples/s, PyTorch %.1f: recoat/PyTorch %.2f\n", recoat, torch, recoat / torch
+  }'
+

@@ -535,12 +535,16 @@ def layer_table(model, cfg):
 
 
 def measure(label, what, size, warmup, runs, threads, step):
+    # A GPU runs asynchronously: a step is done when the device has finished it.
+    sync = torch.cuda.synchronize if torch.cuda.is_initialized() else (lambda: None)
     for _ in range(warmup):
         step()
+        sync()
     times = []
     for _ in range(runs):
         started = time.perf_counter()
         step()
+        sync()
         times.append((time.perf_counter() - started) * 1e3)
     print(
         f"result side={label} what={what} batch={size} median_ms={statistics.median(times):.1f} "
@@ -565,6 +569,9 @@ def main():
     parser.add_argument("--layers", action="store_true", help="print the per-layer parameter table")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--label", default="torch", help="the side= of the printed lines")
+    parser.add_argument(
+        "--device", default="cpu", help="cpu, or cuda (scripts/gpu-check.sh's PyTorch figure)"
+    )
     args = parser.parse_args()
 
     with open(args.config, "rb") as f:
@@ -572,6 +579,8 @@ def main():
     model_cfg, loss_cfg, opt_cfg = config["model"], config["loss"], config["optimizer"]
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
+    # Parameters, inputs and every tensor the loss makes land on the device.
+    torch.set_default_device(args.device)
     image_side = IMAGE_SIZE // max(model_cfg["backbone"]["stem"]["input_pool"], 1)
 
     model = ReCoAt(model_cfg)
