@@ -7,7 +7,7 @@ use super::MetricsError;
 use super::classify::TrajectoryType;
 use super::config::{Classifier, MetricsConfig, StepConfig};
 use super::joint::{JointPrediction, validate_joint};
-use super::object::{Group, GroupContribution, evaluate};
+use super::object::{Group, evaluate_groups};
 use super::precision::PrecisionSamples;
 use super::prediction::{ScenarioPrediction, validate};
 use super::report::{MetricValues, MetricsReport};
@@ -154,10 +154,7 @@ impl MetricsAccumulator {
     }
 
     fn add_groups(&mut self, scenario: &Scenario, groups: &[Group]) {
-        let contributions: Vec<GroupContribution> = groups
-            .iter()
-            .map(|group| evaluate(&self.config, scenario, group))
-            .collect();
+        let contributions = evaluate_groups(&self.config, scenario, groups);
         self.non_finite_ground_truth += scenario
             .tracks
             .iter()

@@ -49,6 +49,11 @@ impl OrientedBox {
         twice_area(&clip(&self.corners, &other.corners)) > AREA_EPSILON
     }
 
+    /// The axis-aligned bounding box, as (lowest, highest) corner.
+    pub fn bounds(&self) -> (Point, Point) {
+        bounds(&self.corners)
+    }
+
     fn bounding_boxes_touch(&self, other: &OrientedBox) -> bool {
         let (lo_a, hi_a) = bounds(&self.corners);
         let (lo_b, hi_b) = bounds(&other.corners);

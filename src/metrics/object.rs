@@ -4,6 +4,12 @@
 //!
 //! Arithmetic follows the op: predicted points are f32, ground truth is rounded to f32, and
 //! distances, rotations and box corners are computed in f64 from those values.
+//!
+//! Each value is computed once and read wherever the op reads it: the ground truth of the
+//! overlap candidates once per scenario, a member's ground truth, speed scale and heading
+//! rotation once per group, a mode's displacements once per point (the ADE of every horizon is
+//! a running sum over them, in the same order, so the same bits), and the predicted headings
+//! once per segment.
 
 use super::classify::{TrajectoryType, classify_track};
 use super::config::{CURRENT_TRACK_STEP, MetricsConfig, PREDICTION_POINTS, StepConfig, track_step};
@@ -51,49 +57,240 @@ pub(crate) struct GroupContribution {
     pub steps: Vec<StepContribution>,
 }
 
-/// Evaluates a validated group (non-empty modes of 16 finite points, 91-state tracks).
-pub(crate) fn evaluate(
+/// Evaluates the validated groups of one scenario (non-empty modes of 16 finite points, 91-state
+/// tracks), sharing what they all read of the scenario.
+pub(crate) fn evaluate_groups(
     config: &MetricsConfig,
     scenario: &Scenario,
-    group: &Group,
-) -> GroupContribution {
-    let first_k = &group.modes[..group.modes.len().min(config.max_predictions)];
-    let last_point = config
+    groups: &[Group],
+) -> Vec<GroupContribution> {
+    let truth = ScenarioTruth::new(config, scenario);
+    groups
+        .iter()
+        .map(|group| evaluate(config, &truth, group))
+        .collect()
+}
+
+/// The last prediction point any configured step measures at.
+fn last_point(config: &MetricsConfig) -> usize {
+    config
         .steps
         .iter()
         .map(|s| s.measurement_step)
         .max()
-        .unwrap_or(0);
-    let first_overlap = first_overlapping_point(config, scenario, group, last_point);
+        .unwrap_or(0)
+}
+
+/// Evaluates one validated group.
+fn evaluate(config: &MetricsConfig, truth: &ScenarioTruth, group: &Group) -> GroupContribution {
+    let first_k = &group.modes[..group.modes.len().min(config.max_predictions)];
+    let last_point = last_point(config);
+    let first_overlap = first_overlapping_point(config, truth, group, last_point);
     let bucket = group_trajectory_type(config, group).map(TrajectoryType::bucket);
+    let members: Vec<MemberTruth> = group
+        .tracks
+        .iter()
+        .map(|track| MemberTruth::new(config, track, last_point))
+        .collect();
+    // Per mode of the first K, per member: its displacements, ADE as running sums.
+    let displacements: Vec<Displacements> = first_k
+        .iter()
+        .flat_map(|mode| {
+            members
+                .iter()
+                .zip(&mode.points)
+                .map(|(member, points)| Displacements::new(member, points, last_point))
+        })
+        .collect();
+    let per_mode = |mode: usize| &displacements[mode * members.len()..][..members.len()];
+    let order = confidence_order(first_k);
     let steps = config
         .steps
         .iter()
-        .map(|step| {
+        .enumerate()
+        .map(|(step_index, step)| {
+            let point = step.measurement_step;
             let matches: Vec<Option<bool>> = first_k
                 .iter()
-                .map(|mode| mode_matches(config, step, &group.tracks, mode))
+                .map(|mode| mode_matches(step, step_index, &members, mode))
                 .collect();
             StepContribution {
-                min_ade: min_over_modes(first_k, |mode| {
-                    joint_mean(&group.tracks, mode, |track, points| {
-                        average_displacement(track, points, step.measurement_step)
-                    })
+                min_ade: min_over_modes(first_k.len(), |mode| {
+                    joint_mean(per_mode(mode), |d| d.average(point))
                 }),
-                min_fde: min_over_modes(first_k, |mode| {
-                    joint_mean(&group.tracks, mode, |track, points| {
-                        displacement_at(track, points, step.measurement_step)
-                    })
+                min_fde: min_over_modes(first_k.len(), |mode| {
+                    joint_mean(per_mode(mode), |d| d.at[point])
                 }),
                 missed: missed(&matches),
-                overlapped: first_overlap.is_some_and(|point| point <= step.measurement_step),
-                precision: bucket.map(|bucket| precision_samples(bucket, first_k, &matches)),
+                overlapped: first_overlap.is_some_and(|first| first <= point),
+                precision: bucket
+                    .map(|bucket| precision_samples(bucket, first_k, &order, &matches)),
             }
         })
         .collect();
     GroupContribution {
         agent_type: group_agent_type(group),
         steps,
+    }
+}
+
+/// What every group of one scenario reads of the other tracks: the overlap candidates (the
+/// tracks valid at the current step) at each prediction point 0..=last where they are valid.
+pub(crate) struct ScenarioTruth {
+    candidates: Vec<Vec<Candidate>>,
+}
+
+impl ScenarioTruth {
+    fn new(config: &MetricsConfig, scenario: &Scenario) -> Self {
+        let tracks: Vec<&Track> = scenario
+            .tracks
+            .iter()
+            .filter(|t| GtState::of(t, CURRENT_TRACK_STEP).valid)
+            .collect();
+        let candidates = (0..=last_point(config))
+            .map(|point| {
+                let step = track_step(point);
+                tracks
+                    .iter()
+                    .filter_map(|track| {
+                        let gt = GtState::of(track, step);
+                        gt.valid.then(|| Candidate::new(track.id, &gt))
+                    })
+                    .collect()
+            })
+            .collect();
+        Self { candidates }
+    }
+}
+
+/// A valid ground-truth state of an overlap candidate, with a bound on how far its box's
+/// corners reach from its centre along either axis.
+struct Candidate {
+    id: i32,
+    center: [f64; 2],
+    heading: f64,
+    length: f64,
+    width: f64,
+    /// The corners lie within `center ± reach` on each axis: they are at most
+    /// `|L|/2 + |W|/2` away in exact arithmetic, and the slack covers the rounding of their
+    /// computation and of the comparisons in [`Candidate::may_touch`] many times over.
+    reach: f64,
+}
+
+impl Candidate {
+    fn new(id: i32, gt: &GtState) -> Self {
+        let center = gt.center();
+        let (length, width) = (f64::from(gt.length), f64::from(gt.width));
+        let half_extent = length.abs() / 2.0 + width.abs() / 2.0;
+        let reach =
+            half_extent * 1.001 + 1e-6 * (1.0 + center[0].abs() + center[1].abs() + half_extent);
+        Self {
+            id,
+            center,
+            heading: f64::from(gt.heading),
+            length,
+            width,
+            reach,
+        }
+    }
+
+    /// False only where the box's bounding box cannot touch `[lo, hi]`, so that
+    /// `OrientedBox::overlaps` would be false: the exact test is left to that.
+    fn may_touch(&self, lo: [f64; 2], hi: [f64; 2]) -> bool {
+        (0..2).all(|axis| {
+            self.center[axis] - self.reach <= hi[axis] && lo[axis] <= self.center[axis] + self.reach
+        })
+    }
+
+    fn oriented_box(&self) -> OrientedBox {
+        OrientedBox::new(self.center, self.heading, self.length, self.width)
+    }
+}
+
+/// One member's ground truth as the metrics read it.
+struct MemberTruth {
+    /// The centre at each prediction point 0..=last where the state is valid.
+    centers: [Option<[f64; 2]>; PREDICTION_POINTS],
+    /// Per configured step, the valid state at its measurement point: the centre and
+    /// `(sin, cos)` of the rotation by minus its heading.
+    frames: Vec<Option<([f64; 2], (f64, f64))>>,
+    /// The speed scale of the miss thresholds, from the speed at the current step.
+    scale: f64,
+}
+
+impl MemberTruth {
+    fn new(config: &MetricsConfig, track: &Track, last: usize) -> Self {
+        let mut centers = [None; PREDICTION_POINTS];
+        for (point, center) in centers.iter_mut().enumerate().take(last + 1) {
+            let gt = GtState::of(track, track_step(point));
+            *center = gt.valid.then(|| gt.center());
+        }
+        let frames = config
+            .steps
+            .iter()
+            .map(|step| {
+                let gt = GtState::of(track, track_step(step.measurement_step));
+                gt.valid
+                    .then(|| (gt.center(), f64::from(-gt.heading).sin_cos()))
+            })
+            .collect();
+        Self {
+            centers,
+            frames,
+            scale: config.speed_scale(GtState::of(track, CURRENT_TRACK_STEP).speed()),
+        }
+    }
+
+    /// `IsMatch` for this member at configured step `step_index`: the error rotated into the
+    /// ground-truth heading frame at the measurement step, scaled by the speed at the current
+    /// step, within both thresholds (on the threshold is a hit: a miss needs a strict `>`).
+    /// `None` if the ground truth is invalid.
+    fn matches(&self, step: &StepConfig, step_index: usize, points: &[[f32; 2]]) -> Option<bool> {
+        let ([x, y], (sin, cos)) = self.frames[step_index]?;
+        let point = step.measurement_step;
+        let (dx, dy) = (
+            f64::from(points[point][0]) - x,
+            f64::from(points[point][1]) - y,
+        );
+        let longitudinal = (dx * cos - dy * sin) / self.scale;
+        let lateral = (dx * sin + dy * cos) / self.scale;
+        Some(
+            !(lateral.abs() > f64::from(step.lateral_miss_threshold)
+                || longitudinal.abs() > f64::from(step.longitudinal_miss_threshold)),
+        )
+    }
+}
+
+/// One member's predicted points against its ground truth.
+struct Displacements {
+    /// Distance to the ground truth at each point 0..=last, if that is valid.
+    at: [Option<f64>; PREDICTION_POINTS],
+    /// The (total, count) of the defined distances at points 0..=p, summed in point order.
+    running: [(f64, usize); PREDICTION_POINTS],
+}
+
+impl Displacements {
+    fn new(member: &MemberTruth, points: &[[f32; 2]], last: usize) -> Self {
+        let mut at = [None; PREDICTION_POINTS];
+        let mut running = [(0.0, 0); PREDICTION_POINTS];
+        let (mut total, mut count) = (0.0, 0usize);
+        for point in 0..=last {
+            at[point] = member.centers[point].map(|[x, y]| {
+                (f64::from(points[point][0]) - x).hypot(f64::from(points[point][1]) - y)
+            });
+            if let Some(d) = at[point] {
+                total += d;
+                count += 1;
+            }
+            running[point] = (total, count);
+        }
+        Self { at, running }
+    }
+
+    /// ADE over the 2 Hz points 0..=last with valid ground truth (not the 10 Hz steps; spec §3).
+    fn average(&self, last: usize) -> Option<f64> {
+        let (total, count) = self.running[last];
+        (count > 0).then(|| total / count as f64)
     }
 }
 
@@ -123,84 +320,33 @@ fn group_trajectory_type(config: &MetricsConfig, group: &Group) -> Option<Trajec
         .max_by_key(|t| t.joint_priority())
 }
 
-/// The minimum over the modes with a defined value.
-fn min_over_modes(modes: &[Mode], value: impl Fn(&Mode) -> Option<f64>) -> Option<f64> {
-    modes.iter().filter_map(value).reduce(f64::min)
+/// The minimum over the modes `0..modes` with a defined value.
+fn min_over_modes(modes: usize, value: impl Fn(usize) -> Option<f64>) -> Option<f64> {
+    (0..modes).filter_map(value).reduce(f64::min)
 }
 
 /// The mean of a per-member value, or `None` if any member has none (spec §3, minADE).
 fn joint_mean(
-    tracks: &[&Track],
-    mode: &Mode,
-    value: impl Fn(&Track, &[[f32; 2]]) -> Option<f64>,
+    members: &[Displacements],
+    value: impl Fn(&Displacements) -> Option<f64>,
 ) -> Option<f64> {
-    let total = tracks
-        .iter()
-        .zip(&mode.points)
-        .map(|(track, points)| value(track, points))
-        .sum::<Option<f64>>()?;
-    Some(total / tracks.len() as f64)
-}
-
-/// Distance from a predicted point to the ground truth, if that is valid.
-fn displacement_at(track: &Track, points: &[[f32; 2]], point: usize) -> Option<f64> {
-    let gt = GtState::of(track, track_step(point));
-    gt.valid.then(|| {
-        let [x, y] = gt.center();
-        (f64::from(points[point][0]) - x).hypot(f64::from(points[point][1]) - y)
-    })
-}
-
-/// ADE over the 2 Hz points 0..=last with valid ground truth (not the 10 Hz steps; spec §3).
-fn average_displacement(track: &Track, points: &[[f32; 2]], last: usize) -> Option<f64> {
-    let (total, count) = (0..=last)
-        .filter_map(|point| displacement_at(track, points, point))
-        .fold((0.0, 0usize), |(total, count), d| (total + d, count + 1));
-    (count > 0).then(|| total / count as f64)
-}
-
-/// `IsMatch` for one member: the error rotated into the ground-truth heading frame at the
-/// measurement step, scaled by the speed at the current step, within both thresholds
-/// (on the threshold is a hit: a miss needs a strict `>`). `None` if the ground truth is invalid.
-fn member_matches(
-    config: &MetricsConfig,
-    step: &StepConfig,
-    track: &Track,
-    points: &[[f32; 2]],
-) -> Option<bool> {
-    let point = step.measurement_step;
-    let gt = GtState::of(track, track_step(point));
-    if !gt.valid {
-        return None;
-    }
-    let [x, y] = gt.center();
-    let (dx, dy) = (
-        f64::from(points[point][0]) - x,
-        f64::from(points[point][1]) - y,
-    );
-    let (sin, cos) = f64::from(-gt.heading).sin_cos();
-    let scale = config.speed_scale(GtState::of(track, CURRENT_TRACK_STEP).speed());
-    let longitudinal = (dx * cos - dy * sin) / scale;
-    let lateral = (dx * sin + dy * cos) / scale;
-    Some(
-        !(lateral.abs() > f64::from(step.lateral_miss_threshold)
-            || longitudinal.abs() > f64::from(step.longitudinal_miss_threshold)),
-    )
+    let total = members.iter().map(value).sum::<Option<f64>>()?;
+    Some(total / members.len() as f64)
 }
 
 /// A joint mode matches when every member does; undefined if any member is, even after a
 /// member that misses (`IsTruePositive` measures every member before it thresholds any; checked
 /// against the op's joint mode).
 fn mode_matches(
-    config: &MetricsConfig,
     step: &StepConfig,
-    tracks: &[&Track],
+    step_index: usize,
+    members: &[MemberTruth],
     mode: &Mode,
 ) -> Option<bool> {
-    tracks
+    members
         .iter()
         .zip(&mode.points)
-        .map(|(track, points)| member_matches(config, step, track, points))
+        .map(|(member, points)| member.matches(step, step_index, points))
         .try_fold(true, |all, m| Some(m? && all))
 }
 
@@ -212,20 +358,26 @@ fn missed(matches: &[Option<bool>]) -> Option<bool> {
     Some(!defined.any(|&m| m))
 }
 
-/// The mAP and soft-mAP samples: modes by descending confidence, undefined ones skipped; only
-/// the first match is a TP. mAP counts later matches as FPs, soft mAP drops them. Equal
-/// confidences may come in any order (the C++ `std::sort` is unstable) without changing the
-/// samples, since at most the tie's first match can be the TP.
+/// The indices of `modes` by descending confidence (a stable sort, so ties keep their order).
+fn confidence_order(modes: &[Mode]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..modes.len()).collect();
+    order.sort_by(|&a, &b| modes[b].confidence.total_cmp(&modes[a].confidence));
+    order
+}
+
+/// The mAP and soft-mAP samples: modes by descending confidence (`order`), undefined ones
+/// skipped; only the first match is a TP. mAP counts later matches as FPs, soft mAP drops them.
+/// Equal confidences may come in any order (the C++ `std::sort` is unstable) without changing
+/// the samples, since at most the tie's first match can be the TP.
 fn precision_samples(
     bucket: usize,
     modes: &[Mode],
+    order: &[usize],
     matches: &[Option<bool>],
 ) -> PrecisionContribution {
-    let mut order: Vec<usize> = (0..modes.len()).collect();
-    order.sort_by(|&a, &b| modes[b].confidence.total_cmp(&modes[a].confidence));
     let (mut samples, mut soft_samples) = (Vec::new(), Vec::new());
     let mut found = false;
-    for index in order {
+    for &index in order {
         let Some(is_match) = matches[index] else {
             continue;
         };
@@ -271,40 +423,23 @@ fn overlap_mode(config: &MetricsConfig, modes: &[Mode]) -> usize {
 /// own ground-truth size at that step whether or not that state is valid.
 fn first_overlapping_point(
     config: &MetricsConfig,
-    scenario: &Scenario,
+    truth: &ScenarioTruth,
     group: &Group,
     last: usize,
 ) -> Option<usize> {
     let mode = &group.modes[overlap_mode(config, &group.modes)];
-    let candidates: Vec<&Track> = scenario
-        .tracks
-        .iter()
-        .filter(|t| GtState::of(t, CURRENT_TRACK_STEP).valid)
-        .collect();
+    let mut paths: Vec<PredictedPath> = mode.points.iter().map(|p| PredictedPath::new(p)).collect();
     (0..=last).find(|&point| {
         let step = track_step(point);
-        group
-            .tracks
-            .iter()
-            .zip(&mode.points)
-            .any(|(track, points)| {
-                let own = GtState::of(track, step);
-                let predicted =
-                    predicted_box(points, point, f64::from(own.length), f64::from(own.width));
-                candidates
-                    .iter()
-                    .filter(|other| other.id != track.id)
-                    .any(|other| {
-                        let gt = GtState::of(other, step);
-                        gt.valid
-                            && predicted.overlaps(&OrientedBox::new(
-                                gt.center(),
-                                f64::from(gt.heading),
-                                f64::from(gt.length),
-                                f64::from(gt.width),
-                            ))
-                    })
-            })
+        group.tracks.iter().zip(&mut paths).any(|(track, path)| {
+            let own = GtState::of(track, step);
+            let predicted = path.predicted_box(point, f64::from(own.length), f64::from(own.width));
+            let (lo, hi) = predicted.bounds();
+            truth.candidates[point]
+                .iter()
+                .filter(|other| other.id != track.id)
+                .any(|other| other.may_touch(lo, hi) && predicted.overlaps(&other.oriented_box()))
+        })
     })
 }
 
@@ -316,30 +451,76 @@ pub(crate) fn predicted_box(
     length: f64,
     width: f64,
 ) -> OrientedBox {
-    OrientedBox::new(
-        [f64::from(points[point][0]), f64::from(points[point][1])],
-        predicted_heading(points, point),
-        length,
-        width,
-    )
+    PredictedPath::new(points).predicted_box(point, length, width)
 }
 
-/// Heading of a predicted box from its neighbouring points: the direction to the next point at
-/// the start, from the previous one at the end, and their circular mean in between.
-fn predicted_heading(points: &[[f32; 2]], point: usize) -> f64 {
-    let angle = |from: usize, to: usize| {
-        let [x0, y0] = points[from].map(f64::from);
-        let [x1, y1] = points[to].map(f64::from);
-        (y1 - y0).atan2(x1 - x0)
-    };
-    match point {
-        0 => angle(0, 1),
-        p if p == PREDICTION_POINTS - 1 => angle(p - 1, p),
-        p => {
-            let (a, b) = (angle(p, p + 1), angle(p - 1, p));
-            (a.sin() + b.sin()).atan2(a.cos() + b.cos())
+/// A predicted trajectory whose box headings are asked for point by point: each segment's
+/// direction, and its sine and cosine, are computed once however many headings use them.
+struct PredictedPath<'a> {
+    points: &'a [[f32; 2]],
+    /// Per segment k (point k to point k + 1): its direction, and the direction's (sin, cos).
+    angles: [Option<f64>; PREDICTION_POINTS - 1],
+    sin_cos: [Option<(f64, f64)>; PREDICTION_POINTS - 1],
+}
+
+impl<'a> PredictedPath<'a> {
+    fn new(points: &'a [[f32; 2]]) -> Self {
+        Self {
+            points,
+            angles: [None; PREDICTION_POINTS - 1],
+            sin_cos: [None; PREDICTION_POINTS - 1],
         }
     }
+
+    fn angle(&mut self, segment: usize) -> f64 {
+        let points = self.points;
+        *self.angles[segment].get_or_insert_with(|| {
+            let [x0, y0] = points[segment].map(f64::from);
+            let [x1, y1] = points[segment + 1].map(f64::from);
+            (y1 - y0).atan2(x1 - x0)
+        })
+    }
+
+    fn sin_cos(&mut self, segment: usize) -> (f64, f64) {
+        match self.sin_cos[segment] {
+            Some(sin_cos) => sin_cos,
+            None => {
+                let angle = self.angle(segment);
+                *self.sin_cos[segment].insert((angle.sin(), angle.cos()))
+            }
+        }
+    }
+
+    /// Heading of the box at `point`: the direction to the next point at the start, from the
+    /// previous one at the end, and their circular mean in between.
+    fn heading(&mut self, point: usize) -> f64 {
+        match point {
+            0 => self.angle(0),
+            p if p == PREDICTION_POINTS - 1 => self.angle(p - 1),
+            p => {
+                let ((sin_a, cos_a), (sin_b, cos_b)) = (self.sin_cos(p), self.sin_cos(p - 1));
+                (sin_a + sin_b).atan2(cos_a + cos_b)
+            }
+        }
+    }
+
+    fn predicted_box(&mut self, point: usize, length: f64, width: f64) -> OrientedBox {
+        OrientedBox::new(
+            [
+                f64::from(self.points[point][0]),
+                f64::from(self.points[point][1]),
+            ],
+            self.heading(point),
+            length,
+            width,
+        )
+    }
+}
+
+/// Heading of a predicted box at `point` (see [`PredictedPath::heading`]).
+#[cfg(test)]
+fn predicted_heading(points: &[[f32; 2]], point: usize) -> f64 {
+    PredictedPath::new(points).heading(point)
 }
 
 #[cfg(test)]
@@ -388,7 +569,7 @@ mod tests {
     fn later_matches_are_false_positives_for_map_and_dropped_for_soft_map() {
         let modes = modes(&[0.1, 0.5, 0.3, 0.2]);
         let matches = [Some(true), Some(true), None, Some(false)];
-        let p = precision_samples(3, &modes, &matches);
+        let p = precision_samples(3, &modes, &confidence_order(&modes), &matches);
         assert_eq!(p.samples, [(0.5, true), (0.2, false), (0.1, false)]);
         assert_eq!(p.soft_samples, [(0.5, true), (0.2, false)]);
     }

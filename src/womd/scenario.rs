@@ -105,10 +105,13 @@ impl ObjectState {
     /// velocity) is finite in f32, the metrics' precision. A state flagged valid that fails this
     /// is treated as invalid everywhere (and counted by `inspect` and `eval`).
     pub fn is_finite(&self) -> bool {
-        [self.x as f32, self.y as f32]
-            .into_iter()
-            .chain([self.length, self.width, self.heading, self.vx, self.vy])
-            .all(f32::is_finite)
+        (self.x as f32).is_finite()
+            & (self.y as f32).is_finite()
+            & self.length.is_finite()
+            & self.width.is_finite()
+            & self.heading.is_finite()
+            & self.vx.is_finite()
+            & self.vy.is_finite()
     }
 
     /// Flagged valid but with a non-finite field: see [`Self::is_finite`].
