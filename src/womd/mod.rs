@@ -6,6 +6,7 @@
 pub mod inputs;
 pub mod scenario;
 mod scenario_proto;
+mod scenario_wire;
 pub mod stats;
 pub mod tf_example;
 pub mod tfrecord;

@@ -11,6 +11,10 @@ impl Scenario {
     /// listed twice is kept once, at its first place and with its first difficulty, so it is
     /// predicted and scored once; more than [`MAX_TRACKS_TO_PREDICT`] distinct ones are an error.
     pub fn decode(bytes: &[u8]) -> Result<Self, String> {
+        // The tracks straight from the wire where they take the plain form; prost otherwise.
+        if let Some((rest, tracks)) = super::scenario_wire::decode(bytes) {
+            return Self::from_parts(rest, tracks);
+        }
         let proto = proto::Scenario::decode(bytes).map_err(|e| e.to_string())?;
         Self::from_proto(proto)
     }
@@ -19,17 +23,8 @@ impl Scenario {
         self.to_proto().encode_to_vec()
     }
 
-    pub fn from_proto(p: proto::Scenario) -> Result<Self, String> {
-        if p.scenario_id.as_deref().unwrap_or("").is_empty() && p.tracks.is_empty() {
-            return Err("no scenario_id and no tracks".into());
-        }
-        let current = p.current_time_index();
-        if current < 0 {
-            return Err(format!("field current_time_index: negative ({current})"));
-        }
-        let sdc_track_index = p.sdc_track_index().max(0) as usize;
-        let tracks: Vec<Track> = p
-            .tracks
+    pub fn from_proto(mut p: proto::Scenario) -> Result<Self, String> {
+        let tracks: Vec<Track> = std::mem::take(&mut p.tracks)
             .into_iter()
             .map(|t| Track {
                 id: t.id(),
@@ -37,6 +32,20 @@ impl Scenario {
                 states: t.states.iter().map(state_from_proto).collect(),
             })
             .collect();
+        Self::from_parts(p, tracks)
+    }
+
+    /// [`from_proto`](Self::from_proto) with the tracks already converted (`p.tracks` is not
+    /// read).
+    fn from_parts(p: proto::Scenario, tracks: Vec<Track>) -> Result<Self, String> {
+        if p.scenario_id.as_deref().unwrap_or("").is_empty() && tracks.is_empty() {
+            return Err("no scenario_id and no tracks".into());
+        }
+        let current = p.current_time_index();
+        if current < 0 {
+            return Err(format!("field current_time_index: negative ({current})"));
+        }
+        let sdc_track_index = p.sdc_track_index().max(0) as usize;
         let mut first_index_of_id = std::collections::HashMap::with_capacity(tracks.len());
         for (index, track) in tracks.iter().enumerate() {
             if let Some(first) = first_index_of_id.insert(track.id, index) {
