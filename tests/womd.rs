@@ -224,3 +224,84 @@ fn too_many_tracks_to_predict_are_refused() {
         "field tracks_to_predict: 100 distinct tracks (at most 64; WOMD lists up to 8)"
     );
 }
+
+/// What prost alone makes of a record: the reference the direct track and map decoder must equal,
+/// in the view (compared as Debug text, so NaNs and signed zeros count) and in its errors.
+fn decoded_by_prost(bytes: &[u8]) -> String {
+    let scenario = proto::Scenario::decode(bytes)
+        .map_err(|e| e.to_string())
+        .and_then(recoat::womd::Scenario::from_proto);
+    format!("{scenario:?}")
+}
+
+#[test]
+fn direct_decoding_equals_prost_on_real_and_synthetic_records() {
+    let mut records: Vec<Vec<u8>> = (0..4)
+        .map(|i| recoat::synth::generate_scenario(7, i).encode())
+        .collect();
+    for name in [
+        "motion_data_one_scenario.tfrecord",
+        "womd_scenario_input.tfrecord",
+        "gpudrive_womd_5scenarios_lossy.tfrecord",
+    ] {
+        if let Some(path) = shared_file(name) {
+            let bytes = std::fs::read(path).unwrap();
+            records.extend(recoat::womd::TfRecordReader::new(&bytes[..]).map(Result::unwrap));
+        }
+    }
+    for bytes in &records {
+        let direct = format!("{:?}", recoat::womd::Scenario::decode(bytes));
+        assert!(direct == decoded_by_prost(bytes));
+    }
+}
+
+#[test]
+fn direct_decoding_equals_prost_on_corrupted_records() {
+    // Bit flips, byte changes and truncations of a small synthetic scenario: every outcome,
+    // errors included, must be prost's.
+    let mut scenario = recoat::synth::generate_scenario(3, 0);
+    scenario.tracks.truncate(3);
+    for track in &mut scenario.tracks {
+        track.states.truncate(4);
+    }
+    scenario.tracks_to_predict.retain(|r| r.track_index < 3);
+    let map = &mut scenario.map;
+    map.lanes.truncate(2);
+    map.road_lines.truncate(1);
+    map.road_edges.truncate(1);
+    map.stop_signs.truncate(1);
+    map.crosswalks.truncate(1);
+    for lane in &mut map.lanes {
+        lane.polyline.truncate(3);
+    }
+    let clean = scenario.encode();
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let (mut ok, mut failed) = (0, 0);
+    for _ in 0..5_000 {
+        let mut bytes = clean.clone();
+        let at = next() as usize % bytes.len();
+        match next() % 4 {
+            0 => bytes[at] ^= 1 << (next() % 8),
+            1 => bytes[at] = next() as u8,
+            2 => bytes.truncate(at),
+            _ => bytes.insert(at, next() as u8),
+        }
+        let direct = recoat::womd::Scenario::decode(&bytes);
+        if direct.is_ok() {
+            ok += 1
+        } else {
+            failed += 1
+        }
+        assert!(
+            format!("{direct:?}") == decoded_by_prost(&bytes),
+            "corrupted at byte {at}"
+        );
+    }
+    assert!(ok > 250 && failed > 250, "{ok} decoded, {failed} refused");
+}

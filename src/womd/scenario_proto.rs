@@ -11,9 +11,9 @@ impl Scenario {
     /// listed twice is kept once, at its first place and with its first difficulty, so it is
     /// predicted and scored once; more than [`MAX_TRACKS_TO_PREDICT`] distinct ones are an error.
     pub fn decode(bytes: &[u8]) -> Result<Self, String> {
-        // The tracks straight from the wire where they take the plain form; prost otherwise.
-        if let Some((rest, tracks)) = super::scenario_wire::decode(bytes) {
-            return Self::from_parts(rest, tracks);
+        // Tracks and map straight from the wire where they can be; prost otherwise.
+        if let Some((rest, tracks, map)) = super::scenario_wire::decode(bytes) {
+            return Self::from_parts(rest, tracks, map);
         }
         let proto = proto::Scenario::decode(bytes).map_err(|e| e.to_string())?;
         Self::from_proto(proto)
@@ -26,18 +26,18 @@ impl Scenario {
     pub fn from_proto(mut p: proto::Scenario) -> Result<Self, String> {
         let tracks: Vec<Track> = std::mem::take(&mut p.tracks)
             .into_iter()
-            .map(|t| Track {
-                id: t.id(),
-                agent_type: AgentType::from_raw(t.object_type.unwrap_or(0)),
-                states: t.states.iter().map(state_from_proto).collect(),
-            })
+            .map(track_from_proto)
             .collect();
-        Self::from_parts(p, tracks)
+        let mut map = RoadMap::default();
+        for feature in std::mem::take(&mut p.map_features) {
+            add_feature(&mut map, feature);
+        }
+        Self::from_parts(p, tracks, map)
     }
 
-    /// [`from_proto`](Self::from_proto) with the tracks already converted (`p.tracks` is not
-    /// read).
-    fn from_parts(p: proto::Scenario, tracks: Vec<Track>) -> Result<Self, String> {
+    /// [`from_proto`](Self::from_proto) with the tracks and the map already converted
+    /// (`p.tracks` and `p.map_features` are not read).
+    fn from_parts(p: proto::Scenario, tracks: Vec<Track>, map: RoadMap) -> Result<Self, String> {
         if p.scenario_id.as_deref().unwrap_or("").is_empty() && tracks.is_empty() {
             return Err("no scenario_id and no tracks".into());
         }
@@ -77,10 +77,6 @@ impl Scenario {
                 "field tracks_to_predict: {} distinct tracks (at most {MAX_TRACKS_TO_PREDICT}; WOMD lists up to 8)",
                 tracks_to_predict.len()
             ));
-        }
-        let mut map = RoadMap::default();
-        for feature in p.map_features {
-            add_feature(&mut map, feature);
         }
         let signals = p
             .dynamic_map_states
@@ -216,6 +212,14 @@ fn feature(id: i64, data: proto::map_feature::FeatureData) -> proto::MapFeature 
     }
 }
 
+pub(super) fn track_from_proto(t: proto::Track) -> Track {
+    Track {
+        id: t.id(),
+        agent_type: AgentType::from_raw(t.object_type.unwrap_or(0)),
+        states: t.states.iter().map(state_from_proto).collect(),
+    }
+}
+
 fn state_from_proto(s: &proto::ObjectState) -> ObjectState {
     ObjectState {
         x: s.center_x(),
@@ -339,7 +343,7 @@ fn lane_to_proto(l: &Lane) -> proto::LaneCenter {
     }
 }
 
-fn add_feature(map: &mut RoadMap, f: proto::MapFeature) {
+pub(super) fn add_feature(map: &mut RoadMap, f: proto::MapFeature) {
     use proto::map_feature::FeatureData;
     let id = f.id();
     match f.feature_data {

@@ -1,45 +1,59 @@
-//! A direct decoder for the bulk of a serialized `Scenario`: its tracks, read from the wire
-//! straight into the typed [`Track`]s, with no prost `Track` and `ObjectState` messages between.
-//! Everything else (map, signals, ids) is merged into a prost `Scenario` run by run, as one
-//! `decode` would merge it field by field.
+//! A direct decoder for the bulk of a serialized `Scenario`: its tracks and map features, read
+//! from the wire straight into the typed [`Track`]s and [`RoadMap`], with no prost messages
+//! between. Everything else (signals, ids, the tracks to predict) is merged into a prost
+//! `Scenario` run by run, as one `decode` would merge it field by field.
 //!
-//! Only the plain form is taken: a track with fields 1–3 only, a state with fields 2–11 only,
-//! each with its declared wire type. Anything else (unknown fields, groups, wrong wire types,
-//! bad lengths or varints, prost errors in the rest) gives `None`, and the caller decodes the
-//! whole record with prost instead, so results and error messages are prost's in every case.
+//! Only the plain form is taken: each message with its known fields only, each with its
+//! declared wire type, and a map feature with one kind of data. A track or map feature in any
+//! other form (unknown fields, a stop sign, ...) is decoded by prost on its own, as prost decodes
+//! each element of a repeated field; anything prost would refuse (groups, bad lengths or
+//! varints, invalid wire types) gives `None`, and the caller decodes the whole record with
+//! prost instead, so results and error messages are prost's in every case.
 
 use super::proto;
-use super::scenario::{AgentType, ObjectState, Track};
+use super::scenario::*;
+use super::scenario_proto::{add_feature, track_from_proto};
 use prost::Message;
 
 /// `Scenario.tracks`: field 2, length-delimited.
 const TRACKS_KEY: u64 = 2 << 3 | 2;
+/// `Scenario.map_features`: field 8, length-delimited.
+const MAP_FEATURES_KEY: u64 = 8 << 3 | 2;
 
 /// Real tracks have 91 states; more only costs a reallocation.
 const USUAL_STATES: usize = 91;
 
-/// A serialized Scenario split into its tracks, typed, and the rest as a prost `Scenario` (with
-/// no tracks); `None` where the record needs prost's full decoder.
-pub(super) fn decode(bytes: &[u8]) -> Option<(proto::Scenario, Vec<Track>)> {
+/// A serialized Scenario split into its tracks and map, typed, and the rest as a prost
+/// `Scenario` (with no tracks and no map features); `None` where the record needs prost's full
+/// decoder.
+pub(super) fn decode(bytes: &[u8]) -> Option<(proto::Scenario, Vec<Track>, RoadMap)> {
     let mut rest = proto::Scenario::default();
     let mut tracks = Vec::new();
+    let mut map = RoadMap::default();
     let mut wire = Wire { bytes, pos: 0 };
-    // The fields since the last track, merged into `rest` in one call when the next track comes.
+    // The other fields since the last track or map feature, merged into `rest` in one call.
     let mut run_start = 0;
     while !wire.is_empty() {
         let field_start = wire.pos;
         let key = wire.varint()?;
-        if key == TRACKS_KEY {
-            let track = wire.length_delimited()?;
+        if key == TRACKS_KEY || key == MAP_FEATURES_KEY {
+            let body = wire.length_delimited()?;
             merge(&mut rest, &bytes[run_start..field_start])?;
-            tracks.push(decode_track(track)?);
             run_start = wire.pos;
+            if key == TRACKS_KEY {
+                tracks.push(match decode_track(body) {
+                    Some(track) => track,
+                    None => track_from_proto(proto::Track::decode(body).ok()?),
+                });
+            } else if decode_feature(body, &mut map).is_none() {
+                add_feature(&mut map, proto::MapFeature::decode(body).ok()?);
+            }
         } else {
             wire.skip(key)?;
         }
     }
     merge(&mut rest, &bytes[run_start..])?;
-    Some((rest, tracks))
+    Some((rest, tracks, map))
 }
 
 fn merge(rest: &mut proto::Scenario, run: &[u8]) -> Option<()> {
@@ -67,6 +81,226 @@ fn decode_track(bytes: &[u8]) -> Option<Track> {
         agent_type: AgentType::from_raw(object_type),
         states,
     })
+}
+
+/// A `MapFeature`: `id` (1) and one of lane (3), road line (4), road edge (5), crosswalk (8),
+/// speed bump (9) or driveway (10), added to `map`; `None` (with `map` untouched) for any other
+/// form, stop signs included.
+fn decode_feature(bytes: &[u8], map: &mut RoadMap) -> Option<()> {
+    enum Data {
+        Lane(Lane),
+        RoadLine(i32, Vec<MapPoint>),
+        RoadEdge(i32, Vec<MapPoint>),
+        Crosswalk(Vec<MapPoint>),
+        SpeedBump(Vec<MapPoint>),
+        Driveway(Vec<MapPoint>),
+    }
+    let mut wire = Wire { bytes, pos: 0 };
+    let mut id = 0;
+    let mut data = None;
+    while !wire.is_empty() {
+        let key = wire.varint()?;
+        if key == 0x08 {
+            id = wire.varint()? as i64;
+            continue;
+        }
+        // A second data field would merge into or replace the first: prost's business.
+        if data.is_some() {
+            return None;
+        }
+        let body = wire.length_delimited_with(key)?;
+        data = Some(match key {
+            0x1a => Data::Lane(decode_lane(body)?),
+            0x22 => {
+                let (kind, polyline) = decode_line(body)?;
+                Data::RoadLine(kind, polyline)
+            }
+            0x2a => {
+                let (kind, polyline) = decode_line(body)?;
+                Data::RoadEdge(kind, polyline)
+            }
+            0x42 => Data::Crosswalk(decode_polygon(body)?),
+            0x4a => Data::SpeedBump(decode_polygon(body)?),
+            0x52 => Data::Driveway(decode_polygon(body)?),
+            _ => return None,
+        });
+    }
+    match data {
+        Some(Data::Lane(lane)) => map.lanes.push(Lane { id, ..lane }),
+        Some(Data::RoadLine(kind, polyline)) => map.road_lines.push(RoadLine {
+            id,
+            line_type: RoadLineType::from_raw(kind),
+            polyline,
+        }),
+        Some(Data::RoadEdge(kind, polyline)) => map.road_edges.push(RoadEdge {
+            id,
+            edge_type: RoadEdgeType::from_raw(kind),
+            polyline,
+        }),
+        Some(Data::Crosswalk(polygon)) => map.crosswalks.push(MapPolygon { id, polygon }),
+        Some(Data::SpeedBump(polygon)) => map.speed_bumps.push(MapPolygon { id, polygon }),
+        Some(Data::Driveway(polygon)) => map.driveways.push(MapPolygon { id, polygon }),
+        // A feature without data adds nothing (as `add_feature`).
+        None => {}
+    }
+    Some(())
+}
+
+/// A `LaneCenter`, its id left at 0 for the caller.
+fn decode_lane(bytes: &[u8]) -> Option<Lane> {
+    let mut wire = Wire { bytes, pos: 0 };
+    let mut lane = Lane {
+        id: 0,
+        lane_type: LaneType::from_raw(0),
+        speed_limit_mph: 0.0,
+        interpolating: false,
+        polyline: points_capacity(bytes),
+        entry_lanes: Vec::new(),
+        exit_lanes: Vec::new(),
+        left_neighbors: Vec::new(),
+        right_neighbors: Vec::new(),
+        left_boundaries: Vec::new(),
+        right_boundaries: Vec::new(),
+    };
+    while !wire.is_empty() {
+        match wire.varint()? {
+            0x09 => lane.speed_limit_mph = f64::from_le_bytes(wire.fixed()?),
+            0x10 => lane.lane_type = LaneType::from_raw(wire.varint()? as i32),
+            0x18 => lane.interpolating = wire.varint()? != 0,
+            0x42 => lane.polyline.push(decode_point(wire.length_delimited()?)?),
+            // `repeated int64`, packed (as declared) or not: prost takes both.
+            0x48 => lane.entry_lanes.push(wire.varint()? as i64),
+            0x4a => packed_int64(wire.length_delimited()?, &mut lane.entry_lanes)?,
+            0x50 => lane.exit_lanes.push(wire.varint()? as i64),
+            0x52 => packed_int64(wire.length_delimited()?, &mut lane.exit_lanes)?,
+            0x5a => lane
+                .left_neighbors
+                .push(decode_neighbor(wire.length_delimited()?)?),
+            0x62 => lane
+                .right_neighbors
+                .push(decode_neighbor(wire.length_delimited()?)?),
+            0x6a => lane
+                .left_boundaries
+                .push(decode_boundary(wire.length_delimited()?)?),
+            0x72 => lane
+                .right_boundaries
+                .push(decode_boundary(wire.length_delimited()?)?),
+            _ => return None,
+        }
+    }
+    Some(lane)
+}
+
+fn packed_int64(bytes: &[u8], values: &mut Vec<i64>) -> Option<()> {
+    let mut wire = Wire { bytes, pos: 0 };
+    while !wire.is_empty() {
+        values.push(wire.varint()? as i64);
+    }
+    Some(())
+}
+
+/// A `LaneNeighbor`; its boundaries are checked but not kept (the typed view has none).
+fn decode_neighbor(bytes: &[u8]) -> Option<LaneNeighbor> {
+    let mut wire = Wire { bytes, pos: 0 };
+    let mut n = LaneNeighbor {
+        feature_id: 0,
+        self_start_index: 0,
+        self_end_index: 0,
+        neighbor_start_index: 0,
+        neighbor_end_index: 0,
+    };
+    while !wire.is_empty() {
+        match wire.varint()? {
+            0x08 => n.feature_id = wire.varint()? as i64,
+            0x10 => n.self_start_index = wire.varint()? as i32,
+            0x18 => n.self_end_index = wire.varint()? as i32,
+            0x20 => n.neighbor_start_index = wire.varint()? as i32,
+            0x28 => n.neighbor_end_index = wire.varint()? as i32,
+            0x32 => drop(decode_boundary(wire.length_delimited()?)?),
+            _ => return None,
+        }
+    }
+    Some(n)
+}
+
+fn decode_boundary(bytes: &[u8]) -> Option<BoundarySegment> {
+    let mut wire = Wire { bytes, pos: 0 };
+    let mut b = BoundarySegment {
+        lane_start_index: 0,
+        lane_end_index: 0,
+        boundary_feature_id: 0,
+        boundary_type: RoadLineType::from_raw(0),
+    };
+    while !wire.is_empty() {
+        match wire.varint()? {
+            0x08 => b.lane_start_index = wire.varint()? as i32,
+            0x10 => b.lane_end_index = wire.varint()? as i32,
+            0x18 => b.boundary_feature_id = wire.varint()? as i64,
+            0x20 => b.boundary_type = RoadLineType::from_raw(wire.varint()? as i32),
+            _ => return None,
+        }
+    }
+    Some(b)
+}
+
+/// A `RoadLine` or `RoadEdge`: the raw type (1) and the polyline (2).
+fn decode_line(bytes: &[u8]) -> Option<(i32, Vec<MapPoint>)> {
+    let mut wire = Wire { bytes, pos: 0 };
+    let (mut kind, mut polyline) = (0, points_capacity(bytes));
+    while !wire.is_empty() {
+        match wire.varint()? {
+            0x08 => kind = wire.varint()? as i32,
+            0x12 => polyline.push(decode_point(wire.length_delimited()?)?),
+            _ => return None,
+        }
+    }
+    Some((kind, polyline))
+}
+
+/// A `Crosswalk`, `SpeedBump` or `Driveway`: the polygon (1).
+fn decode_polygon(bytes: &[u8]) -> Option<Vec<MapPoint>> {
+    let mut wire = Wire { bytes, pos: 0 };
+    let mut polygon = points_capacity(bytes);
+    while !wire.is_empty() {
+        match wire.varint()? {
+            0x0a => polygon.push(decode_point(wire.length_delimited()?)?),
+            _ => return None,
+        }
+    }
+    Some(polygon)
+}
+
+/// Room for the points a message of this size holds at most if they are all full ones (a guess
+/// for the capacity, not a limit).
+fn points_capacity(bytes: &[u8]) -> Vec<MapPoint> {
+    Vec::with_capacity(bytes.len() / (POINT_BYTES + 2))
+}
+
+/// A `MapPoint` with all three fields, in order: key and value of x, y and z.
+const POINT_BYTES: usize = 27;
+
+/// A `MapPoint`: doubles x (1), y (2), z (3), absent ones 0.
+fn decode_point(bytes: &[u8]) -> Option<MapPoint> {
+    // As Waymo writes every point: x, y, z in order, read without the field loop.
+    if bytes.len() == POINT_BYTES && bytes[0] == 0x09 && bytes[9] == 0x11 && bytes[18] == 0x19 {
+        let value = |at: usize| f64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
+        return Some(MapPoint {
+            x: value(1),
+            y: value(10),
+            z: value(19),
+        });
+    }
+    let mut wire = Wire { bytes, pos: 0 };
+    let mut p = MapPoint::default();
+    while !wire.is_empty() {
+        match wire.varint()? {
+            0x09 => p.x = f64::from_le_bytes(wire.fixed()?),
+            0x11 => p.y = f64::from_le_bytes(wire.fixed()?),
+            0x19 => p.z = f64::from_le_bytes(wire.fixed()?),
+            _ => return None,
+        }
+    }
+    Some(p)
 }
 
 /// An `ObjectState`: doubles 2–4, floats 5–10 and the bool 11; absent fields read as their
@@ -121,6 +355,14 @@ impl<'a> Wire<'a> {
         let bytes = self.bytes.get(self.pos..self.pos.checked_add(N)?)?;
         self.pos += N;
         bytes.try_into().ok()
+    }
+
+    /// The body of a length-delimited field with this key; `None` for any other wire type.
+    fn length_delimited_with(&mut self, key: u64) -> Option<&'a [u8]> {
+        if key & 7 != 2 {
+            return None;
+        }
+        self.length_delimited()
     }
 
     fn length_delimited(&mut self) -> Option<&'a [u8]> {
