@@ -6,10 +6,15 @@ use recoat::womd::{Scenario, TfRecordReader, TfRecordWriter};
 use std::hint::black_box;
 use std::path::Path;
 
-fn decode_all(bytes: &[u8]) -> usize {
-    TfRecordReader::new(bytes)
-        .map(|r| Scenario::decode(&r.unwrap()).unwrap().tracks.len())
-        .sum()
+/// Decodes every record through one payload buffer, kept across iterations as a
+/// `ScenarioReader` keeps it across the records of a shard.
+fn decode_all(bytes: &[u8], payload: &mut Vec<u8>) -> usize {
+    let mut reader = TfRecordReader::new(bytes);
+    let mut tracks = 0;
+    while reader.read_into(payload).unwrap() {
+        tracks += Scenario::decode(payload).unwrap().tracks.len();
+    }
+    tracks
 }
 
 fn bench_file(c: &mut Criterion, name: &str, bytes: Vec<u8>) {
@@ -17,11 +22,13 @@ fn bench_file(c: &mut Criterion, name: &str, bytes: Vec<u8>) {
     let mut group = c.benchmark_group("decode");
     group.throughput(Throughput::Bytes(bytes.len() as u64));
     group.bench_function(format!("{name} MB/s ({scenarios} scenarios)"), |b| {
-        b.iter(|| black_box(decode_all(&bytes)))
+        let mut payload = Vec::new();
+        b.iter(|| black_box(decode_all(&bytes, &mut payload)))
     });
     group.throughput(Throughput::Elements(scenarios));
     group.bench_function(format!("{name} scenarios/s"), |b| {
-        b.iter(|| black_box(decode_all(&bytes)))
+        let mut payload = Vec::new();
+        b.iter(|| black_box(decode_all(&bytes, &mut payload)))
     });
     group.finish();
 }

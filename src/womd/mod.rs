@@ -93,6 +93,8 @@ pub struct ScenarioRecord {
 pub struct ScenarioReader {
     path: PathBuf,
     records: TfRecordReader<std::io::BufReader<std::fs::File>>,
+    /// The current record's bytes; one buffer serves every record.
+    payload: Vec<u8>,
     yielded: bool,
     /// Which records (by index) to decode; the others are read past (see [`Self::only`]).
     keep: Option<Box<dyn Fn(u64) -> bool + Send>>,
@@ -107,6 +109,7 @@ impl ScenarioReader {
         Ok(Self {
             path: path.to_owned(),
             records: TfRecordReader::new(std::io::BufReader::new(file)),
+            payload: Vec::new(),
             yielded: false,
             keep: None,
         })
@@ -124,15 +127,15 @@ impl Iterator for ScenarioReader {
     type Item = Result<ScenarioRecord, WomdError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        let (index, offset, payload) = loop {
+        let (index, offset) = loop {
             let (index, offset) = (self.records.index(), self.records.offset());
             let first = !std::mem::replace(&mut self.yielded, true);
-            match self.records.next() {
-                None if first => return Some(Err(WomdError::Empty(self.path.clone()))),
-                None => return None,
-                Some(Ok(_)) if self.keep.as_ref().is_some_and(|keep| !keep(index)) => {}
-                Some(Ok(payload)) => break (index, offset, payload),
-                Some(Err(source)) => {
+            match self.records.read_into(&mut self.payload) {
+                Ok(false) if first => return Some(Err(WomdError::Empty(self.path.clone()))),
+                Ok(false) => return None,
+                Ok(true) if self.keep.as_ref().is_some_and(|keep| !keep(index)) => {}
+                Ok(true) => break (index, offset),
+                Err(source) => {
                     return Some(Err(WomdError::Record {
                         path: self.path.clone(),
                         source,
@@ -141,7 +144,7 @@ impl Iterator for ScenarioReader {
             }
         };
         Some(
-            decode_record(&payload)
+            decode_record(&self.payload)
                 .map(|scenario| ScenarioRecord {
                     path: self.path.clone(),
                     index,

@@ -103,10 +103,17 @@ impl<R: Read> TfRecordReader<R> {
         Ok(true)
     }
 
-    fn read_record(&mut self) -> Result<Option<Vec<u8>>, RecordError> {
+    /// Reads the next record's payload into `payload` (replacing what it held, reusing its
+    /// memory): `Ok(false)` at the end of the stream. Errors are those of the iterator, and
+    /// after a framing error it reads nothing more.
+    pub fn read_into(&mut self, payload: &mut Vec<u8>) -> Result<bool, RecordError> {
+        payload.clear();
+        if self.failed {
+            return Ok(false);
+        }
         let mut header = [0u8; 12];
         if !self.fill(&mut header, "header", true)? {
-            return Ok(None);
+            return Ok(false);
         }
         let len_bytes: [u8; 8] = header[..8].try_into().expect("8 bytes");
         let len_crc = u32::from_le_bytes(header[8..].try_into().expect("4 bytes"));
@@ -117,15 +124,15 @@ impl<R: Read> TfRecordReader<R> {
         if len > MAX_RECORD_BYTES {
             return Err(self.error(RecordErrorKind::Length(len)));
         }
-        let mut payload = Vec::with_capacity(len.min(INITIAL_PAYLOAD_BYTES) as usize);
-        match (&mut self.inner).take(len).read_to_end(&mut payload) {
+        payload.reserve(len.min(INITIAL_PAYLOAD_BYTES) as usize);
+        match (&mut self.inner).take(len).read_to_end(payload) {
             Ok(_) if payload.len() as u64 == len => {}
             Ok(_) => return Err(self.error(RecordErrorKind::Truncated("payload"))),
             Err(e) => return Err(self.error(RecordErrorKind::Io(e))),
         }
         let mut footer = [0u8; 4];
         self.fill(&mut footer, "payload CRC", false)?;
-        let error = (masked_crc32c(&payload) != u32::from_le_bytes(footer)).then(|| RecordError {
+        let error = (masked_crc32c(payload) != u32::from_le_bytes(footer)).then(|| RecordError {
             index: self.index,
             offset: self.offset,
             kind: RecordErrorKind::PayloadCrc,
@@ -136,7 +143,7 @@ impl<R: Read> TfRecordReader<R> {
         // skip this record and read on.
         match error {
             Some(e) => Err(e),
-            None => Ok(Some(payload)),
+            None => Ok(true),
         }
     }
 }
@@ -145,10 +152,12 @@ impl<R: Read> Iterator for TfRecordReader<R> {
     type Item = Result<Vec<u8>, RecordError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if self.failed {
-            return None;
+        let mut payload = Vec::new();
+        match self.read_into(&mut payload) {
+            Ok(true) => Some(Ok(payload)),
+            Ok(false) => None,
+            Err(e) => Some(Err(e)),
         }
-        self.read_record().transpose()
     }
 }
 
