@@ -154,13 +154,8 @@ impl MetricsAccumulator {
     }
 
     fn add_groups(&mut self, scenario: &Scenario, groups: &[Group]) {
-        let contributions = evaluate_groups(&self.config, scenario, groups);
-        self.non_finite_ground_truth += scenario
-            .tracks
-            .iter()
-            .flat_map(|t| &t.states)
-            .filter(|s| s.is_valid_but_non_finite())
-            .count() as u64;
+        let (contributions, non_finite) = evaluate_groups(&self.config, scenario, groups);
+        self.non_finite_ground_truth += non_finite;
         let steps = self.config.steps.len();
         for contribution in contributions {
             let bundles = self

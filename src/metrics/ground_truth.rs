@@ -20,6 +20,7 @@ pub(crate) struct GtState {
 
 impl GtState {
     /// The state of `track` at `step`; the caller has checked the track has all 91 states.
+    #[inline]
     pub fn of(track: &Track, step: usize) -> Self {
         let s = &track.states[step];
         if !s.is_finite() {

@@ -58,17 +58,20 @@ pub(crate) struct GroupContribution {
 }
 
 /// Evaluates the validated groups of one scenario (non-empty modes of 16 finite points, 91-state
-/// tracks), sharing what they all read of the scenario.
+/// tracks), sharing what they all read of the scenario. Also gives the number of the scenario's
+/// ground-truth states flagged valid with a non-finite field (read as invalid), counted in the
+/// same pass over the tracks.
 pub(crate) fn evaluate_groups(
     config: &MetricsConfig,
     scenario: &Scenario,
     groups: &[Group],
-) -> Vec<GroupContribution> {
+) -> (Vec<GroupContribution>, u64) {
     let truth = ScenarioTruth::new(config, scenario);
-    groups
+    let contributions = groups
         .iter()
         .map(|group| evaluate(config, &truth, group))
-        .collect()
+        .collect();
+    (contributions, truth.non_finite)
 }
 
 /// The last prediction point any configured step measures at.
@@ -136,35 +139,42 @@ fn evaluate(config: &MetricsConfig, truth: &ScenarioTruth, group: &Group) -> Gro
 
 /// What every group of one scenario reads of the other tracks: the overlap candidates (the
 /// tracks valid at the current step) at each prediction point 0..=last where they are valid.
+/// Also counts the states flagged valid with a non-finite field, reading each track once.
 pub(crate) struct ScenarioTruth {
     candidates: Vec<Vec<Candidate>>,
+    non_finite: u64,
 }
 
 impl ScenarioTruth {
     fn new(config: &MetricsConfig, scenario: &Scenario) -> Self {
-        let tracks: Vec<&Track> = scenario
-            .tracks
-            .iter()
-            .filter(|t| GtState::of(t, CURRENT_TRACK_STEP).valid)
-            .collect();
-        let candidates = (0..=last_point(config))
-            .map(|point| {
-                let step = track_step(point);
-                tracks
-                    .iter()
-                    .filter_map(|track| {
-                        let gt = GtState::of(track, step);
-                        gt.valid.then(|| Candidate::new(track.id, &gt))
-                    })
-                    .collect()
-            })
-            .collect();
-        Self { candidates }
+        let mut candidates: Vec<Vec<Candidate>> = vec![Vec::new(); last_point(config) + 1];
+        let mut non_finite = 0;
+        for track in &scenario.tracks {
+            non_finite += track
+                .states
+                .iter()
+                .filter(|s| s.is_valid_but_non_finite())
+                .count() as u64;
+            if !GtState::of(track, CURRENT_TRACK_STEP).valid {
+                continue;
+            }
+            for (point, at_point) in candidates.iter_mut().enumerate() {
+                let gt = GtState::of(track, track_step(point));
+                if gt.valid {
+                    at_point.push(Candidate::new(track.id, &gt));
+                }
+            }
+        }
+        Self {
+            candidates,
+            non_finite,
+        }
     }
 }
 
 /// A valid ground-truth state of an overlap candidate, with a bound on how far its box's
 /// corners reach from its centre along either axis.
+#[derive(Clone)]
 struct Candidate {
     id: i32,
     center: [f64; 2],
