@@ -5,6 +5,7 @@ mod common;
 
 use common::shared_file;
 use prost::Message;
+use rand::{Rng, SeedableRng};
 use recoat::womd::{ScenarioReader, TfRecordWriter, inspect, proto};
 use std::path::Path;
 
@@ -275,13 +276,8 @@ fn direct_decoding_equals_prost_on_corrupted_records() {
         lane.polyline.truncate(3);
     }
     let clean = scenario.encode();
-    let mut state = 0x9e37_79b9_7f4a_7c15u64;
-    let mut next = || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state
-    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut next = || rng.random::<u64>();
     let (mut ok, mut failed) = (0, 0);
     for _ in 0..5_000 {
         let mut bytes = clean.clone();

@@ -294,6 +294,26 @@ pub struct Lane {
     pub right_boundaries: Vec<BoundarySegment>,
 }
 
+impl Lane {
+    /// A lane with this polyline and nothing else: no speed limit, links, neighbours or
+    /// boundaries.
+    pub fn bare(id: i64, lane_type: LaneType, polyline: Vec<MapPoint>) -> Self {
+        Self {
+            id,
+            lane_type,
+            speed_limit_mph: 0.0,
+            interpolating: false,
+            polyline,
+            entry_lanes: Vec::new(),
+            exit_lanes: Vec::new(),
+            left_neighbors: Vec::new(),
+            right_neighbors: Vec::new(),
+            left_boundaries: Vec::new(),
+            right_boundaries: Vec::new(),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct RoadLine {
     pub id: i64,

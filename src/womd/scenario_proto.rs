@@ -6,19 +6,6 @@ use super::scenario::*;
 use prost::Message;
 
 impl Scenario {
-    /// Decodes one serialized `Scenario` proto and checks what later stages rely on: track ids
-    /// are unique (an error otherwise) and `tracks_to_predict` indices are in range; an index
-    /// listed twice is kept once, at its first place and with its first difficulty, so it is
-    /// predicted and scored once; more than [`MAX_TRACKS_TO_PREDICT`] distinct ones are an error.
-    pub fn decode(bytes: &[u8]) -> Result<Self, String> {
-        // Tracks and map straight from the wire where they can be; prost otherwise.
-        if let Some((rest, tracks, map)) = super::scenario_wire::decode(bytes) {
-            return Self::from_parts(rest, tracks, map);
-        }
-        let proto = proto::Scenario::decode(bytes).map_err(|e| e.to_string())?;
-        Self::from_proto(proto)
-    }
-
     pub fn encode(&self) -> Vec<u8> {
         self.to_proto().encode_to_vec()
     }
@@ -37,7 +24,11 @@ impl Scenario {
 
     /// [`from_proto`](Self::from_proto) with the tracks and the map already converted
     /// (`p.tracks` and `p.map_features` are not read).
-    fn from_parts(p: proto::Scenario, tracks: Vec<Track>, map: RoadMap) -> Result<Self, String> {
+    pub(super) fn from_parts(
+        p: proto::Scenario,
+        tracks: Vec<Track>,
+        map: RoadMap,
+    ) -> Result<Self, String> {
         if p.scenario_id.as_deref().unwrap_or("").is_empty() && tracks.is_empty() {
             return Err("no scenario_id and no tracks".into());
         }

@@ -23,10 +23,25 @@ const MAP_FEATURES_KEY: u64 = 8 << 3 | 2;
 /// Real tracks have 91 states; more only costs a reallocation.
 const USUAL_STATES: usize = 91;
 
+impl Scenario {
+    /// Decodes one serialized `Scenario` proto and checks what later stages rely on: track ids
+    /// are unique (an error otherwise) and `tracks_to_predict` indices are in range; an index
+    /// listed twice is kept once, at its first place and with its first difficulty, so it is
+    /// predicted and scored once; more than [`MAX_TRACKS_TO_PREDICT`] distinct ones are an error.
+    pub fn decode(bytes: &[u8]) -> Result<Self, String> {
+        // Tracks and map straight from the wire where they can be; prost otherwise.
+        if let Some((rest, tracks, map)) = split(bytes) {
+            return Self::from_parts(rest, tracks, map);
+        }
+        let proto = proto::Scenario::decode(bytes).map_err(|e| e.to_string())?;
+        Self::from_proto(proto)
+    }
+}
+
 /// A serialized Scenario split into its tracks and map, typed, and the rest as a prost
 /// `Scenario` (with no tracks and no map features); `None` where the record needs prost's full
 /// decoder.
-pub(super) fn decode(bytes: &[u8]) -> Option<(proto::Scenario, Vec<Track>, RoadMap)> {
+fn split(bytes: &[u8]) -> Option<(proto::Scenario, Vec<Track>, RoadMap)> {
     let mut rest = proto::Scenario::default();
     let mut tracks = Vec::new();
     let mut map = RoadMap::default();
@@ -65,17 +80,17 @@ fn merge(rest: &mut proto::Scenario, run: &[u8]) -> Option<()> {
 
 /// A `Track`: `id` (1) and `object_type` (2) as int32 varints, `states` (3) as messages.
 fn decode_track(bytes: &[u8]) -> Option<Track> {
-    let mut wire = Wire { bytes, pos: 0 };
     let (mut id, mut object_type) = (0, 0);
     let mut states = Vec::with_capacity(USUAL_STATES);
-    while !wire.is_empty() {
-        match wire.varint()? {
+    for_each_field(bytes, |key, wire| {
+        match key {
             0x08 => id = wire.varint()? as i32,
             0x10 => object_type = wire.varint()? as i32,
             0x1a => states.push(decode_state(wire.length_delimited()?)?),
             _ => return None,
         }
-    }
+        Some(())
+    })?;
     Some(Track {
         id,
         agent_type: AgentType::from_raw(object_type),
@@ -95,14 +110,12 @@ fn decode_feature(bytes: &[u8], map: &mut RoadMap) -> Option<()> {
         SpeedBump(Vec<MapPoint>),
         Driveway(Vec<MapPoint>),
     }
-    let mut wire = Wire { bytes, pos: 0 };
     let mut id = 0;
     let mut data = None;
-    while !wire.is_empty() {
-        let key = wire.varint()?;
+    for_each_field(bytes, |key, wire| {
         if key == 0x08 {
             id = wire.varint()? as i64;
-            continue;
+            return Some(());
         }
         // A second data field would merge into or replace the first: prost's business.
         if data.is_some() {
@@ -124,7 +137,8 @@ fn decode_feature(bytes: &[u8], map: &mut RoadMap) -> Option<()> {
             0x52 => Data::Driveway(decode_polygon(body)?),
             _ => return None,
         });
-    }
+        Some(())
+    })?;
     match data {
         Some(Data::Lane(lane)) => map.lanes.push(Lane { id, ..lane }),
         Some(Data::RoadLine(kind, polyline)) => map.road_lines.push(RoadLine {
@@ -148,22 +162,9 @@ fn decode_feature(bytes: &[u8], map: &mut RoadMap) -> Option<()> {
 
 /// A `LaneCenter`, its id left at 0 for the caller.
 fn decode_lane(bytes: &[u8]) -> Option<Lane> {
-    let mut wire = Wire { bytes, pos: 0 };
-    let mut lane = Lane {
-        id: 0,
-        lane_type: LaneType::from_raw(0),
-        speed_limit_mph: 0.0,
-        interpolating: false,
-        polyline: points_capacity(bytes),
-        entry_lanes: Vec::new(),
-        exit_lanes: Vec::new(),
-        left_neighbors: Vec::new(),
-        right_neighbors: Vec::new(),
-        left_boundaries: Vec::new(),
-        right_boundaries: Vec::new(),
-    };
-    while !wire.is_empty() {
-        match wire.varint()? {
+    let mut lane = Lane::bare(0, LaneType::from_raw(0), points_capacity(bytes));
+    for_each_field(bytes, |key, wire| {
+        match key {
             0x09 => lane.speed_limit_mph = f64::from_le_bytes(wire.fixed()?),
             0x10 => lane.lane_type = LaneType::from_raw(wire.varint()? as i32),
             0x18 => lane.interpolating = wire.varint()? != 0,
@@ -187,7 +188,8 @@ fn decode_lane(bytes: &[u8]) -> Option<Lane> {
                 .push(decode_boundary(wire.length_delimited()?)?),
             _ => return None,
         }
-    }
+        Some(())
+    })?;
     Some(lane)
 }
 
@@ -201,7 +203,6 @@ fn packed_int64(bytes: &[u8], values: &mut Vec<i64>) -> Option<()> {
 
 /// A `LaneNeighbor`; its boundaries are checked but not kept (the typed view has none).
 fn decode_neighbor(bytes: &[u8]) -> Option<LaneNeighbor> {
-    let mut wire = Wire { bytes, pos: 0 };
     let mut n = LaneNeighbor {
         feature_id: 0,
         self_start_index: 0,
@@ -209,8 +210,8 @@ fn decode_neighbor(bytes: &[u8]) -> Option<LaneNeighbor> {
         neighbor_start_index: 0,
         neighbor_end_index: 0,
     };
-    while !wire.is_empty() {
-        match wire.varint()? {
+    for_each_field(bytes, |key, wire| {
+        match key {
             0x08 => n.feature_id = wire.varint()? as i64,
             0x10 => n.self_start_index = wire.varint()? as i32,
             0x18 => n.self_end_index = wire.varint()? as i32,
@@ -219,54 +220,55 @@ fn decode_neighbor(bytes: &[u8]) -> Option<LaneNeighbor> {
             0x32 => drop(decode_boundary(wire.length_delimited()?)?),
             _ => return None,
         }
-    }
+        Some(())
+    })?;
     Some(n)
 }
 
 fn decode_boundary(bytes: &[u8]) -> Option<BoundarySegment> {
-    let mut wire = Wire { bytes, pos: 0 };
     let mut b = BoundarySegment {
         lane_start_index: 0,
         lane_end_index: 0,
         boundary_feature_id: 0,
         boundary_type: RoadLineType::from_raw(0),
     };
-    while !wire.is_empty() {
-        match wire.varint()? {
+    for_each_field(bytes, |key, wire| {
+        match key {
             0x08 => b.lane_start_index = wire.varint()? as i32,
             0x10 => b.lane_end_index = wire.varint()? as i32,
             0x18 => b.boundary_feature_id = wire.varint()? as i64,
             0x20 => b.boundary_type = RoadLineType::from_raw(wire.varint()? as i32),
             _ => return None,
         }
-    }
+        Some(())
+    })?;
     Some(b)
 }
 
 /// A `RoadLine` or `RoadEdge`: the raw type (1) and the polyline (2).
 fn decode_line(bytes: &[u8]) -> Option<(i32, Vec<MapPoint>)> {
-    let mut wire = Wire { bytes, pos: 0 };
     let (mut kind, mut polyline) = (0, points_capacity(bytes));
-    while !wire.is_empty() {
-        match wire.varint()? {
+    for_each_field(bytes, |key, wire| {
+        match key {
             0x08 => kind = wire.varint()? as i32,
             0x12 => polyline.push(decode_point(wire.length_delimited()?)?),
             _ => return None,
         }
-    }
+        Some(())
+    })?;
     Some((kind, polyline))
 }
 
 /// A `Crosswalk`, `SpeedBump` or `Driveway`: the polygon (1).
 fn decode_polygon(bytes: &[u8]) -> Option<Vec<MapPoint>> {
-    let mut wire = Wire { bytes, pos: 0 };
     let mut polygon = points_capacity(bytes);
-    while !wire.is_empty() {
-        match wire.varint()? {
+    for_each_field(bytes, |key, wire| {
+        match key {
             0x0a => polygon.push(decode_point(wire.length_delimited()?)?),
             _ => return None,
         }
-    }
+        Some(())
+    })?;
     Some(polygon)
 }
 
@@ -290,26 +292,25 @@ fn decode_point(bytes: &[u8]) -> Option<MapPoint> {
             z: value(19),
         });
     }
-    let mut wire = Wire { bytes, pos: 0 };
     let mut p = MapPoint::default();
-    while !wire.is_empty() {
-        match wire.varint()? {
+    for_each_field(bytes, |key, wire| {
+        match key {
             0x09 => p.x = f64::from_le_bytes(wire.fixed()?),
             0x11 => p.y = f64::from_le_bytes(wire.fixed()?),
             0x19 => p.z = f64::from_le_bytes(wire.fixed()?),
             _ => return None,
         }
-    }
+        Some(())
+    })?;
     Some(p)
 }
 
 /// An `ObjectState`: doubles 2–4, floats 5–10 and the bool 11; absent fields read as their
 /// defaults (0 and false), a field given twice as its last value, as prost reads them.
 fn decode_state(bytes: &[u8]) -> Option<ObjectState> {
-    let mut wire = Wire { bytes, pos: 0 };
     let mut s = ObjectState::default();
-    while !wire.is_empty() {
-        match wire.varint()? {
+    for_each_field(bytes, |key, wire| {
+        match key {
             0x11 => s.x = f64::from_le_bytes(wire.fixed()?),
             0x19 => s.y = f64::from_le_bytes(wire.fixed()?),
             0x21 => s.z = f64::from_le_bytes(wire.fixed()?),
@@ -322,8 +323,23 @@ fn decode_state(bytes: &[u8]) -> Option<ObjectState> {
             0x58 => s.valid = wire.varint()? != 0,
             _ => return None,
         }
-    }
+        Some(())
+    })?;
     Some(s)
+}
+
+/// Runs `field` on each field of a message, with the cursor just past its key; `None` as soon
+/// as a key is malformed or `field` gives `None`.
+fn for_each_field<'a>(
+    bytes: &'a [u8],
+    mut field: impl FnMut(u64, &mut Wire<'a>) -> Option<()>,
+) -> Option<()> {
+    let mut wire = Wire { bytes, pos: 0 };
+    while !wire.is_empty() {
+        let key = wire.varint()?;
+        field(key, &mut wire)?;
+    }
+    Some(())
 }
 
 /// A cursor over protobuf wire data; every read is bounds-checked and `None` past the end.

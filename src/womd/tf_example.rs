@@ -386,19 +386,9 @@ fn add_feature(map: &mut RoadMap, id: i64, kind: i64, points: Vec<MapPoint>) {
         }
     };
     match kind {
-        0..=3 => map.lanes.push(Lane {
-            id,
-            lane_type: LaneType::from_raw(kind as i32),
-            speed_limit_mph: 0.0,
-            interpolating: false,
-            polyline: points,
-            entry_lanes: Vec::new(),
-            exit_lanes: Vec::new(),
-            left_neighbors: Vec::new(),
-            right_neighbors: Vec::new(),
-            left_boundaries: Vec::new(),
-            right_boundaries: Vec::new(),
-        }),
+        0..=3 => map
+            .lanes
+            .push(Lane::bare(id, LaneType::from_raw(kind as i32), points)),
         5..=13 => map.road_lines.push(RoadLine {
             id,
             line_type: RoadLineType::from_raw(kind as i32 - 5),

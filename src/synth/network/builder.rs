@@ -90,19 +90,10 @@ pub(super) fn lane_feature(
     speed_limit_mph: f64,
     polyline: Vec<MapPoint>,
 ) -> Lane {
+    // Not interpolating: real WOMD never sets the flag, junction lanes included.
     Lane {
-        id,
-        lane_type,
         speed_limit_mph,
-        // Real WOMD never sets the flag, junction lanes included.
-        interpolating: false,
-        polyline,
-        entry_lanes: Vec::new(),
-        exit_lanes: Vec::new(),
-        left_neighbors: Vec::new(),
-        right_neighbors: Vec::new(),
-        left_boundaries: Vec::new(),
-        right_boundaries: Vec::new(),
+        ..Lane::bare(id, lane_type, polyline)
     }
 }
 
