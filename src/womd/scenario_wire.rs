@@ -284,12 +284,11 @@ const POINT_BYTES: usize = 27;
 /// A `MapPoint`: doubles x (1), y (2), z (3), absent ones 0.
 fn decode_point(bytes: &[u8]) -> Option<MapPoint> {
     // As Waymo writes every point: x, y, z in order, read without the field loop.
-    if bytes.len() == POINT_BYTES && bytes[0] == 0x09 && bytes[9] == 0x11 && bytes[18] == 0x19 {
-        let value = |at: usize| f64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
+    if has_keys(bytes, POINT_BYTES, &[(0, 0x09), (9, 0x11), (18, 0x19)]) {
         return Some(MapPoint {
-            x: value(1),
-            y: value(10),
-            z: value(19),
+            x: f64_at(bytes, 1),
+            y: f64_at(bytes, 10),
+            z: f64_at(bytes, 19),
         });
     }
     let mut p = MapPoint::default();
@@ -305,9 +304,63 @@ fn decode_point(bytes: &[u8]) -> Option<MapPoint> {
     Some(p)
 }
 
+/// Whether `bytes` is `len` long with these one-byte keys at these offsets: one of the fixed
+/// layouts that the field loop would read in the same way, read directly instead.
+fn has_keys(bytes: &[u8], len: usize, keys: &[(usize, u8)]) -> bool {
+    bytes.len() == len && keys.iter().all(|&(at, key)| bytes[at] == key)
+}
+
+fn f64_at(bytes: &[u8], at: usize) -> f64 {
+    f64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"))
+}
+
+fn f32_at(bytes: &[u8], at: usize) -> f32 {
+    f32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes"))
+}
+
+/// An `ObjectState` with all ten fields in order (the flag a one-byte varint).
+const FULL_STATE_KEYS: [(usize, u8); 10] = [
+    (0, 0x11),
+    (9, 0x19),
+    (18, 0x21),
+    (27, 0x2d),
+    (32, 0x35),
+    (37, 0x3d),
+    (42, 0x45),
+    (47, 0x4d),
+    (52, 0x55),
+    (57, 0x58),
+];
+const FULL_STATE_BYTES: usize = 59;
+/// An invalid `ObjectState` as Waymo writes most: only z and the flag.
+const BARE_STATE_KEYS: [(usize, u8); 2] = [(0, 0x21), (9, 0x58)];
+const BARE_STATE_BYTES: usize = 11;
+
 /// An `ObjectState`: doubles 2–4, floats 5–10 and the bool 11; absent fields read as their
 /// defaults (0 and false), a field given twice as its last value, as prost reads them.
 fn decode_state(bytes: &[u8]) -> Option<ObjectState> {
+    // The two layouts of nearly every state, read without the field loop.
+    if has_keys(bytes, FULL_STATE_BYTES, &FULL_STATE_KEYS) && bytes[58] < 0x80 {
+        return Some(ObjectState {
+            x: f64_at(bytes, 1),
+            y: f64_at(bytes, 10),
+            z: f64_at(bytes, 19),
+            length: f32_at(bytes, 28),
+            width: f32_at(bytes, 33),
+            height: f32_at(bytes, 38),
+            heading: f32_at(bytes, 43),
+            vx: f32_at(bytes, 48),
+            vy: f32_at(bytes, 53),
+            valid: bytes[58] != 0,
+        });
+    }
+    if has_keys(bytes, BARE_STATE_BYTES, &BARE_STATE_KEYS) && bytes[10] < 0x80 {
+        return Some(ObjectState {
+            z: f64_at(bytes, 1),
+            valid: bytes[10] != 0,
+            ..ObjectState::default()
+        });
+    }
     let mut s = ObjectState::default();
     for_each_field(bytes, |key, wire| {
         match key {
