@@ -4,14 +4,14 @@
 //! (scores against the share of modes that match), and the AP of each trajectory-type bucket.
 //!
 //! It counts the objects mAP counts — classified, with valid ground truth at the step — with
-//! the matching rule of the metrics (`object::mode_matches`), so its true and false positives
+//! the matching rule of the metrics (`object::step_matches`), so its true and false positives
 //! are exactly the mAP samples.
 
 use super::MetricsError;
 use super::accumulator::Predictions;
 use super::classify::TrajectoryType;
 use super::config::MetricsConfig;
-use super::object::{Group, group_agent_type, group_trajectory_type, mode_matches};
+use super::object::{Group, group_agent_type, group_trajectory_type, step_matches};
 use super::precision::PrecisionSamples;
 use super::report::{MetricsReport, official_order};
 use crate::womd::{AgentType, Scenario};
@@ -134,14 +134,18 @@ impl StepDiagnosis {
         }
     }
 
-    fn add(&mut self, config: &MetricsConfig, group: &Group, bucket: usize, step: usize) {
+    /// Adds a group whose first K modes match at this step as `matches` says.
+    fn add(
+        &mut self,
+        config: &MetricsConfig,
+        group: &Group,
+        bucket: usize,
+        step: usize,
+        matches: &[Option<bool>],
+    ) {
         let step_config = &config.steps[step];
-        let modes = &group.modes[..group.modes.len().min(config.max_predictions)];
-        let matches: Option<Vec<bool>> = modes
-            .iter()
-            .map(|mode| mode_matches(config, step_config, &group.tracks, mode))
-            .collect();
-        let Some(matches) = matches else {
+        let modes = &group.modes[..matches.len()];
+        let Some(matches) = matches.iter().copied().collect::<Option<Vec<bool>>>() else {
             return; // ground truth invalid at the step: not in mAP
         };
         self.objects += 1;
@@ -238,8 +242,9 @@ impl DiagnosisAccumulator {
             .bundles
             .entry(agent_type)
             .or_insert_with(|| vec![StepDiagnosis::new(modes); steps]);
-        for (step, bundle) in bundles.iter_mut().enumerate() {
-            bundle.add(&self.config, group, trajectory_type.bucket(), step);
+        let matches = step_matches(&self.config, group);
+        for (step, (bundle, matches)) in bundles.iter_mut().zip(&matches).enumerate() {
+            bundle.add(&self.config, group, trajectory_type.bucket(), step, matches);
         }
     }
 

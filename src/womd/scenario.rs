@@ -105,10 +105,13 @@ impl ObjectState {
     /// velocity) is finite in f32, the metrics' precision. A state flagged valid that fails this
     /// is treated as invalid everywhere (and counted by `inspect` and `eval`).
     pub fn is_finite(&self) -> bool {
-        [self.x as f32, self.y as f32]
-            .into_iter()
-            .chain([self.length, self.width, self.heading, self.vx, self.vy])
-            .all(f32::is_finite)
+        (self.x as f32).is_finite()
+            & (self.y as f32).is_finite()
+            & self.length.is_finite()
+            & self.width.is_finite()
+            & self.heading.is_finite()
+            & self.vx.is_finite()
+            & self.vy.is_finite()
     }
 
     /// Flagged valid but with a non-finite field: see [`Self::is_finite`].
@@ -289,6 +292,26 @@ pub struct Lane {
     pub right_neighbors: Vec<LaneNeighbor>,
     pub left_boundaries: Vec<BoundarySegment>,
     pub right_boundaries: Vec<BoundarySegment>,
+}
+
+impl Lane {
+    /// A lane with this polyline and nothing else: no speed limit, links, neighbours or
+    /// boundaries.
+    pub fn bare(id: i64, lane_type: LaneType, polyline: Vec<MapPoint>) -> Self {
+        Self {
+            id,
+            lane_type,
+            speed_limit_mph: 0.0,
+            interpolating: false,
+            polyline,
+            entry_lanes: Vec::new(),
+            exit_lanes: Vec::new(),
+            left_neighbors: Vec::new(),
+            right_neighbors: Vec::new(),
+            left_boundaries: Vec::new(),
+            right_boundaries: Vec::new(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]

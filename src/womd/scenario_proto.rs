@@ -6,21 +6,30 @@ use super::scenario::*;
 use prost::Message;
 
 impl Scenario {
-    /// Decodes one serialized `Scenario` proto and checks what later stages rely on: track ids
-    /// are unique (an error otherwise) and `tracks_to_predict` indices are in range; an index
-    /// listed twice is kept once, at its first place and with its first difficulty, so it is
-    /// predicted and scored once; more than [`MAX_TRACKS_TO_PREDICT`] distinct ones are an error.
-    pub fn decode(bytes: &[u8]) -> Result<Self, String> {
-        let proto = proto::Scenario::decode(bytes).map_err(|e| e.to_string())?;
-        Self::from_proto(proto)
-    }
-
     pub fn encode(&self) -> Vec<u8> {
         self.to_proto().encode_to_vec()
     }
 
-    pub fn from_proto(p: proto::Scenario) -> Result<Self, String> {
-        if p.scenario_id.as_deref().unwrap_or("").is_empty() && p.tracks.is_empty() {
+    pub fn from_proto(mut p: proto::Scenario) -> Result<Self, String> {
+        let tracks: Vec<Track> = std::mem::take(&mut p.tracks)
+            .into_iter()
+            .map(track_from_proto)
+            .collect();
+        let mut map = RoadMap::default();
+        for feature in std::mem::take(&mut p.map_features) {
+            add_feature(&mut map, feature);
+        }
+        Self::from_parts(p, tracks, map)
+    }
+
+    /// [`from_proto`](Self::from_proto) with the tracks and the map already converted
+    /// (`p.tracks` and `p.map_features` are not read).
+    pub(super) fn from_parts(
+        p: proto::Scenario,
+        tracks: Vec<Track>,
+        map: RoadMap,
+    ) -> Result<Self, String> {
+        if p.scenario_id.as_deref().unwrap_or("").is_empty() && tracks.is_empty() {
             return Err("no scenario_id and no tracks".into());
         }
         let current = p.current_time_index();
@@ -28,15 +37,6 @@ impl Scenario {
             return Err(format!("field current_time_index: negative ({current})"));
         }
         let sdc_track_index = p.sdc_track_index().max(0) as usize;
-        let tracks: Vec<Track> = p
-            .tracks
-            .into_iter()
-            .map(|t| Track {
-                id: t.id(),
-                agent_type: AgentType::from_raw(t.object_type.unwrap_or(0)),
-                states: t.states.iter().map(state_from_proto).collect(),
-            })
-            .collect();
         let mut first_index_of_id = std::collections::HashMap::with_capacity(tracks.len());
         for (index, track) in tracks.iter().enumerate() {
             if let Some(first) = first_index_of_id.insert(track.id, index) {
@@ -68,10 +68,6 @@ impl Scenario {
                 "field tracks_to_predict: {} distinct tracks (at most {MAX_TRACKS_TO_PREDICT}; WOMD lists up to 8)",
                 tracks_to_predict.len()
             ));
-        }
-        let mut map = RoadMap::default();
-        for feature in p.map_features {
-            add_feature(&mut map, feature);
         }
         let signals = p
             .dynamic_map_states
@@ -207,6 +203,14 @@ fn feature(id: i64, data: proto::map_feature::FeatureData) -> proto::MapFeature 
     }
 }
 
+pub(super) fn track_from_proto(t: proto::Track) -> Track {
+    Track {
+        id: t.id(),
+        agent_type: AgentType::from_raw(t.object_type.unwrap_or(0)),
+        states: t.states.iter().map(state_from_proto).collect(),
+    }
+}
+
 fn state_from_proto(s: &proto::ObjectState) -> ObjectState {
     ObjectState {
         x: s.center_x(),
@@ -330,7 +334,7 @@ fn lane_to_proto(l: &Lane) -> proto::LaneCenter {
     }
 }
 
-fn add_feature(map: &mut RoadMap, f: proto::MapFeature) {
+pub(super) fn add_feature(map: &mut RoadMap, f: proto::MapFeature) {
     use proto::map_feature::FeatureData;
     let id = f.id();
     match f.feature_data {
