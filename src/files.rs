@@ -28,8 +28,8 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         use std::os::unix::fs::PermissionsExt;
         builder.permissions(std::fs::Permissions::from_mode(0o644));
     }
-    let mut tmp = builder.tempfile_in(dir)?;
-    let _removed_on_ctrl_c = crate::interrupt::TempPath::new(tmp.path());
+    let (mut tmp, _removed_on_ctrl_c) =
+        crate::interrupt::TempPath::create(|| builder.tempfile_in(dir), |t| t.path())?;
     tmp.write_all(bytes)?;
     tmp.as_file().sync_all()?;
     tmp.persist(path).map_err(|e| e.error)?;
@@ -124,8 +124,8 @@ pub fn publish_dir<E: From<std::io::Error>>(
     write: impl FnOnce(&Path) -> Result<(), E>,
 ) -> Result<(), E> {
     recover_dir(slot).map_err(at(&slot.target))?;
-    std::fs::create_dir_all(&slot.tmp).map_err(at(&slot.tmp))?;
     let _removed_on_ctrl_c = crate::interrupt::TempPath::new(&slot.tmp);
+    std::fs::create_dir_all(&slot.tmp).map_err(at(&slot.tmp))?;
     let written = write(&slot.tmp).and_then(|()| {
         for entry in std::fs::read_dir(&slot.tmp).map_err(at(&slot.tmp))? {
             let path = entry.map_err(at(&slot.tmp))?.path();

@@ -100,7 +100,12 @@ fn received(signal: Signal) {
         );
         return;
     }
-    remove_temporary_files();
+    // The registry stays locked until the process ends, so no thread creates a temporary file
+    // after the removal (creation and registration happen under the same lock).
+    let mut temporary = lock();
+    for path in std::mem::take(&mut *temporary) {
+        let _ = std::fs::remove_dir_all(&path).or_else(|_| std::fs::remove_file(&path));
+    }
     eprintln!("\nstopped at once by {}", signal.name());
     std::process::exit(signal.exit_status().into());
 }
@@ -156,10 +161,25 @@ impl Drop for Listening {
 pub struct TempPath(PathBuf);
 
 impl TempPath {
+    /// Registers `path` before it is created.
     pub fn new(path: &Path) -> Self {
         let path = std::path::absolute(path).unwrap_or_else(|_| path.to_owned());
         lock().insert(path.clone());
         Self(path)
+    }
+
+    /// Creates a temporary file or directory whose name only `create` knows and registers the
+    /// path `path_of` reads from it, in one step a signal cannot split.
+    pub fn create<T>(
+        create: impl FnOnce() -> std::io::Result<T>,
+        path_of: impl FnOnce(&T) -> &Path,
+    ) -> std::io::Result<(T, Self)> {
+        let mut temporary = lock();
+        let created = create()?;
+        let path = path_of(&created);
+        let path = std::path::absolute(path).unwrap_or_else(|_| path.to_owned());
+        temporary.insert(path.clone());
+        Ok((created, Self(path)))
     }
 }
 
@@ -172,12 +192,6 @@ impl Drop for TempPath {
 fn lock() -> std::sync::MutexGuard<'static, BTreeSet<PathBuf>> {
     // A panic elsewhere while holding the lock leaves the set itself intact.
     TEMPORARY.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn remove_temporary_files() {
-    for path in std::mem::take(&mut *lock()) {
-        let _ = std::fs::remove_dir_all(&path).or_else(|_| std::fs::remove_file(&path));
-    }
 }
 
 #[cfg(test)]
