@@ -32,6 +32,7 @@ LAYERS = [
     ["checkpoint"],
     ["predict"],
     ["plot"],
+    ["viz"],
     ["train"],
     ["demo"],
 ]

@@ -64,6 +64,33 @@ enum Command {
         #[arg(long)]
         sheet: bool,
     },
+    /// Animate scenarios in their own (world) frame: the map, every agent as an oriented box
+    /// coloured by type, the tracks to predict (outlined, with their history and ground truth),
+    /// the traffic lights of each step, a clock, a scale bar and, with --predictions, each
+    /// predicted agent's modes fanning out from the current step (opacity by probability; one
+    /// panel per predictions file, side by side). One GIF (or APNG) per scenario, 10 frames a
+    /// second.
+    Animate {
+        /// TFRecord files (Scenario protos or tf.Examples), directories or glob patterns.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Directory for the animations (`<scenario id>.gif`), created if absent.
+        #[arg(long)]
+        out: PathBuf,
+        /// Only this scenario id (default: every scenario).
+        #[arg(long)]
+        scenario: Option<String>,
+        /// Predictions JSONL files of `recoat predict` (per-agent or --joint), each shown in a
+        /// panel of its own (default: none).
+        #[arg(long, num_args = 1..)]
+        predictions: Vec<PathBuf>,
+        /// gif, or apng (an animated PNG, `.png`).
+        #[arg(long, value_enum, default_value_t = recoat::viz::Format::Gif)]
+        format: recoat::viz::Format,
+        /// Width and height of each panel in pixels.
+        #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(64..=4096))]
+        size: u32,
+    },
     /// Print the layer table and parameter count of the model in a training config.
     Model {
         /// Training config: a file, or a name looked up as `train --config` does.
@@ -415,6 +442,25 @@ fn run(cli: Cli) -> Result<()> {
             };
             let bar = recoat::progress::spinner("rendering");
             let summary = recoat::raster::render_files(&inputs, &out, &options, Some(&bar))?;
+            bar.finish_and_clear();
+            println!("{summary}");
+        }
+        Command::Animate {
+            inputs,
+            out,
+            scenario,
+            predictions,
+            format,
+            size,
+        } => {
+            let options = recoat::viz::AnimateOptions {
+                scenario,
+                predictions,
+                format,
+                size,
+            };
+            let bar = recoat::progress::spinner("animating");
+            let summary = recoat::viz::animate_files(&inputs, &out, &options)?;
             bar.finish_and_clear();
             println!("{summary}");
         }
