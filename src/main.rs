@@ -91,6 +91,25 @@ enum Command {
         #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(64..=4096))]
         size: u32,
     },
+    /// Write one self-contained HTML page (data and player inline, nothing fetched) to watch
+    /// scenarios in a browser: play and pause, step, scrub, speed, zoom (wheel) and pan (drag),
+    /// toggles for each predictions file and each mode, and the id, type and mode
+    /// probabilities of the agent under the pointer.
+    View {
+        /// TFRecord files (Scenario protos or tf.Examples), directories or glob patterns.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// The page to write.
+        #[arg(long)]
+        html: PathBuf,
+        /// Only this scenario id (default: every scenario; the page has a menu).
+        #[arg(long)]
+        scenario: Option<String>,
+        /// Predictions JSONL files of `recoat predict` (per-agent or --joint), each a method
+        /// the page can show or hide (default: none).
+        #[arg(long, num_args = 1..)]
+        predictions: Vec<PathBuf>,
+    },
     /// Print the layer table and parameter count of the model in a training config.
     Model {
         /// Training config: a file, or a name looked up as `train --config` does.
@@ -463,6 +482,19 @@ fn run(cli: Cli) -> Result<()> {
             let summary = recoat::viz::animate_files(&inputs, &out, &options)?;
             bar.finish_and_clear();
             println!("{summary}");
+        }
+        Command::View {
+            inputs,
+            html,
+            scenario,
+            predictions,
+        } => {
+            let options = recoat::viz::ViewOptions {
+                scenario,
+                predictions,
+            };
+            let scenarios = recoat::viz::write_view(&inputs, &html, &options)?;
+            println!("{} ({scenarios} scenarios)", html.display());
         }
         Command::Model { config } => {
             let (config, _) = TrainConfig::find(&config, &Overrides::default())?;

@@ -209,6 +209,8 @@ pub fn encode(
                     changed_rect(&previous, &current, w)
                 };
                 let apng = |r: Result<(), png::EncodingError>| r.map_err(|e| encode_error(&e));
+                // Each is checked against the other's current value: move to the corner first.
+                apng(writer.reset_frame_position())?;
                 apng(writer.set_frame_dimension(rect.2 as u32, rect.3 as u32))?;
                 apng(writer.set_frame_position(rect.0 as u32, rect.1 as u32))?;
                 apng(writer.set_dispose_op(png::DisposeOp::None))?;

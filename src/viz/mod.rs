@@ -12,11 +12,13 @@ pub mod encode;
 pub mod inputs;
 pub mod scene;
 pub mod text;
+pub mod view;
 
 pub use animate::{AnimateOptions, AnimateSummary, animate_files, animate_scenario};
 pub use encode::Format;
 pub use inputs::{Group, Method, Mode, load_inputs, load_method};
 pub use scene::{Scene, WorldView};
+pub use view::{ViewOptions, write_view};
 
 use std::path::PathBuf;
 
