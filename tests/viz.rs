@@ -29,8 +29,13 @@ fn gif_frames(path: &Path) -> (u32, u32, Vec<Vec<u8>>) {
             frame.width as usize,
         );
         for (y, row) in frame.buffer.chunks_exact(fw * 4).enumerate() {
-            let start = ((top + y) * w + left) * 4;
-            canvas[start..start + fw * 4].copy_from_slice(row);
+            for (x, p) in row.chunks_exact(4).enumerate() {
+                // Transparent pixels show the frame before.
+                if p[3] != 0 {
+                    let i = ((top + y) * w + left + x) * 4;
+                    canvas[i..i + 4].copy_from_slice(p);
+                }
+            }
         }
         frames.push(canvas.clone());
     }

@@ -1,7 +1,8 @@
 //! Animations as bytes: one 256-colour palette per animation (the scene's key colours exactly,
 //! the rest chosen by NeuQuant from a few frames), each frame mapped to it through a 5-bit-per-
 //! channel lookup table, and written as GIF (gif) or APNG (png). After the first frame only the
-//! rectangle that changed is written, over the frame before.
+//! rectangle that changed is written, over the frame before, its unchanged pixels transparent:
+//! long runs of one index, which LZW and deflate pack small and fast.
 
 use super::VizError;
 use color_quant::NeuQuant;
@@ -29,7 +30,8 @@ const LUT_BITS: u32 = 5;
 /// Pixels NeuQuant learns from: one in this many.
 const SAMPLE_STRIDE: usize = 5;
 
-/// A palette of at most 256 colours and the map from colours to it.
+/// A palette of at most 255 colours (the last index is left for transparency) and the map from
+/// colours to it.
 pub struct Palette {
     colors: Vec<[u8; 3]>,
     lut: Vec<u8>,
@@ -46,7 +48,7 @@ impl Palette {
         let mut colors: Vec<[u8; 3]> = Vec::with_capacity(256);
         for c in fixed {
             let rgb = [c.red(), c.green(), c.blue()];
-            if !colors.contains(&rgb) && colors.len() < 256 {
+            if !colors.contains(&rgb) && colors.len() < 255 {
                 colors.push(rgb);
             }
         }
@@ -56,7 +58,7 @@ impl Palette {
             .flatten()
             .copied()
             .collect();
-        let free = 256 - colors.len();
+        let free = 255 - colors.len();
         if free >= 4 && !rgba.is_empty() {
             let learned = NeuQuant::new(10, free, &rgba).color_map_rgb();
             for c in learned.chunks_exact(3) {
@@ -89,9 +91,19 @@ impl Palette {
         Self { colors, lut }
     }
 
-    /// The palette as R, G, B bytes.
+    /// The palette as R, G, B bytes, the transparent index's (black) last.
     pub fn rgb(&self) -> Vec<u8> {
-        self.colors.iter().flatten().copied().collect()
+        self.colors
+            .iter()
+            .flatten()
+            .chain(&[0, 0, 0])
+            .copied()
+            .collect()
+    }
+
+    /// The index that shows the frame before.
+    pub fn transparent(&self) -> u8 {
+        self.colors.len() as u8
     }
 
     /// Each pixel of an opaque pixmap as its palette index, into `out`.
@@ -131,12 +143,29 @@ fn changed_rect(previous: &[u8], current: &[u8], width: usize) -> (usize, usize,
     (left, top, right - left + 1, bottom - top + 1)
 }
 
-fn crop(indices: &[u8], width: usize, rect: (usize, usize, usize, usize)) -> Vec<u8> {
+/// The rectangle of `current`, with `transparent` where it equals `previous` (if given).
+fn crop(
+    previous: Option<&[u8]>,
+    current: &[u8],
+    width: usize,
+    rect: (usize, usize, usize, usize),
+    transparent: u8,
+) -> Vec<u8> {
     let (left, top, w, h) = rect;
-    (top..top + h)
-        .flat_map(|y| &indices[y * width + left..y * width + left + w])
-        .copied()
-        .collect()
+    let mut out = Vec::with_capacity(w * h);
+    for y in top..top + h {
+        let row = y * width + left..y * width + left + w;
+        match previous {
+            None => out.extend_from_slice(&current[row]),
+            Some(previous) => out.extend(
+                current[row.clone()]
+                    .iter()
+                    .zip(&previous[row])
+                    .map(|(&c, &p)| if c == p { transparent } else { c }),
+            ),
+        }
+    }
+    out
 }
 
 /// Encodes `frames` frames of `width` x `height`, `delay_cs` hundredths of a second each, looping;
@@ -154,6 +183,7 @@ pub fn encode(
     let mut bytes = Vec::new();
     let (mut previous, mut current) = (Vec::new(), Vec::new());
     let w = width as usize;
+    let transparent = palette.transparent();
     match format {
         Format::Gif => {
             let (gw, gh) = (
@@ -167,10 +197,10 @@ pub fn encode(
                 .map_err(|e| encode_error(&e))?;
             for i in 0..frames {
                 frame(i, &mut current);
-                let rect = if i == 0 {
-                    (0, 0, w, height as usize)
+                let (rect, before) = if i == 0 {
+                    ((0, 0, w, height as usize), None)
                 } else {
-                    changed_rect(&previous, &current, w)
+                    (changed_rect(&previous, &current, w), Some(&previous[..]))
                 };
                 let gif_frame = gif::Frame {
                     left: rect.0 as u16,
@@ -179,7 +209,8 @@ pub fn encode(
                     height: rect.3 as u16,
                     delay: delay_cs,
                     dispose: gif::DisposalMethod::Keep,
-                    buffer: Cow::Owned(crop(&current, w, rect)),
+                    transparent: before.map(|_| transparent),
+                    buffer: Cow::Owned(crop(before, &current, w, rect, transparent)),
                     ..gif::Frame::default()
                 };
                 encoder
@@ -193,6 +224,9 @@ pub fn encode(
             encoder.set_color(png::ColorType::Indexed);
             encoder.set_depth(png::BitDepth::Eight);
             encoder.set_palette(palette.rgb());
+            let mut alpha = vec![255u8; transparent as usize + 1];
+            alpha[transparent as usize] = 0;
+            encoder.set_trns(alpha);
             encoder.set_compression(png::Compression::Fast);
             encoder
                 .set_animated(frames.max(1) as u32, 0)
@@ -203,10 +237,10 @@ pub fn encode(
             let mut writer = encoder.write_header().map_err(|e| encode_error(&e))?;
             for i in 0..frames {
                 frame(i, &mut current);
-                let rect = if i == 0 {
-                    (0, 0, w, height as usize)
+                let (rect, before) = if i == 0 {
+                    ((0, 0, w, height as usize), None)
                 } else {
-                    changed_rect(&previous, &current, w)
+                    (changed_rect(&previous, &current, w), Some(&previous[..]))
                 };
                 let apng = |r: Result<(), png::EncodingError>| r.map_err(|e| encode_error(&e));
                 // Each is checked against the other's current value: move to the corner first.
@@ -214,8 +248,8 @@ pub fn encode(
                 apng(writer.set_frame_dimension(rect.2 as u32, rect.3 as u32))?;
                 apng(writer.set_frame_position(rect.0 as u32, rect.1 as u32))?;
                 apng(writer.set_dispose_op(png::DisposeOp::None))?;
-                apng(writer.set_blend_op(png::BlendOp::Source))?;
-                apng(writer.write_image_data(&crop(&current, w, rect)))?;
+                apng(writer.set_blend_op(png::BlendOp::Over))?;
+                apng(writer.write_image_data(&crop(before, &current, w, rect, transparent)))?;
                 std::mem::swap(&mut previous, &mut current);
             }
             writer.finish().map_err(|e| encode_error(&e))?;

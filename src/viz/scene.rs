@@ -20,6 +20,8 @@ const MARGIN_M: f64 = 8.0;
 const MIN_EXTENT_M: f64 = 40.0;
 const LANE_WIDTH_M: f32 = 3.7;
 const BIKE_LANE_WIDTH_M: f32 = 1.6;
+/// Groups whose modes the legend lists.
+const LEGEND_GROUPS: usize = 4;
 
 /// A colour whose channels sit at the centres of the animation palette's 5-bit buckets, so that
 /// a GIF or APNG keeps it exactly (see [`super::encode`]).
@@ -425,46 +427,66 @@ impl<'a> Scene<'a> {
             "history".to_string()
         } else {
             let after = step - s.current_time_index;
-            format!("+{:.1} s after the current step", after as f64 * 0.1)
+            format!("+{:.1} s predicted", after as f64 * 0.1)
         };
         draw_label(out, 8.0, 8.0 + f, panel.title, f * 1.1, palette::TEXT);
         let clock = format!("t = {t:.1} s   step {step}/{last}   {phase}");
         draw_label(out, 8.0, 8.0 + f + line, &clock, f, palette::TEXT);
         self.draw_scale_bar(out, 8.0, h - 10.0);
-        // Legend, bottom right: the agent types, then the modes of the first groups.
-        let mut rows: Vec<(ColorU8, String)> = vec![
-            (palette::VEHICLE, "vehicle".into()),
-            (palette::PEDESTRIAN, "pedestrian".into()),
-            (palette::CYCLIST, "cyclist".into()),
-            (palette::OTHER, "other".into()),
-            (palette::TRUTH, "ground truth".into()),
+        // Legend, bottom right: the agent types, then a row per group (the first few) with each
+        // mode's probability in the mode's colour.
+        let swatch = |color: ColorU8, text: &str| (Some(color), text.to_string());
+        let mut rows: Vec<Vec<(Option<ColorU8>, String)>> = vec![
+            vec![
+                swatch(palette::VEHICLE, "vehicle"),
+                swatch(palette::PEDESTRIAN, "pedestrian"),
+                swatch(palette::CYCLIST, "cyclist"),
+            ],
+            vec![
+                swatch(palette::OTHER, "other"),
+                swatch(palette::TRUTH, "ground truth"),
+            ],
         ];
-        for group in panel.groups.iter().take(2) {
+        if !panel.groups.is_empty() {
+            rows.push(vec![(None, "modes by rank, opacity by probability".into())]);
+        }
+        for group in panel.groups.iter().take(LEGEND_GROUPS) {
             let ids: Vec<String> = group.track_ids().iter().map(i32::to_string).collect();
             let kind = if group.joint { "joint " } else { "" };
-            rows.push((palette::TEXT, format!("{kind}track {}", ids.join("+"))));
-            for (rank, mode) in group.modes.iter().enumerate().take(palette::MODES.len()) {
-                let color = palette::MODES[rank];
-                rows.push((color, format!("#{} {:.2}", rank + 1, mode.probability)));
-            }
+            let mut row = vec![(None, format!("{kind}{}", ids.join("+")))];
+            let modes = group.modes.iter().zip(palette::MODES);
+            row.extend(modes.map(|(m, c)| swatch(c, &format!("{:.2}", m.probability))));
+            rows.push(row);
         }
         let size = f * 0.85;
-        let widest = rows
-            .iter()
-            .map(|(_, text)| text_width(text, size))
-            .fold(0.0, f32::max);
-        let row = size * 1.35;
-        let columns = if panel.groups.is_empty() { 1 } else { 2 };
-        let per_column = rows.len().div_ceil(columns);
-        let column_width = widest + size * 1.6;
-        let left = w - 8.0 - columns as f32 * column_width;
-        let top = h - 8.0 - per_column as f32 * row;
-        for (i, (color, text)) in rows.iter().enumerate() {
-            let x = left + (i / per_column) as f32 * column_width;
-            let y = top + (i % per_column) as f32 * row + size;
-            draw_label(out, x + size * 1.2, y, text, size, palette::TEXT);
-            if let Some(r) = tiny_skia::Rect::from_xywh(x, y - size * 0.8, size * 0.8, size * 0.8) {
-                out.fill_rect(r, &paint(*color, 1.0), Transform::identity(), None);
+        let gap = size * 0.6;
+        let item_width = |(color, text): &(Option<ColorU8>, String)| {
+            text_width(text, size) + if color.is_some() { size * 1.1 } else { 0.0 }
+        };
+        let row_width = |row: &[(Option<ColorU8>, String)]| {
+            row.iter().map(item_width).sum::<f32>() + gap * row.len() as f32
+        };
+        let widest = rows.iter().map(|r| row_width(r)).fold(0.0, f32::max);
+        let line_height = size * 1.45;
+        let left = w - 8.0 - widest;
+        let top = h - 8.0 - rows.len() as f32 * line_height;
+        for (i, row) in rows.iter().enumerate() {
+            let y = top + i as f32 * line_height + size;
+            let mut x = left;
+            for item in row {
+                let (color, text) = item;
+                let text_x = if let Some(color) = color {
+                    if let Some(r) =
+                        tiny_skia::Rect::from_xywh(x, y - size * 0.8, size * 0.8, size * 0.8)
+                    {
+                        out.fill_rect(r, &paint(*color, 1.0), Transform::identity(), None);
+                    }
+                    x + size * 1.1
+                } else {
+                    x
+                };
+                draw_label(out, text_x, y, text, size, palette::TEXT);
+                x += item_width(item) + gap;
             }
         }
     }
