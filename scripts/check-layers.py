@@ -31,7 +31,6 @@ LAYERS = [
     ["config"],
     ["checkpoint"],
     ["predict"],
-    ["plot"],
     ["viz"],
     ["train"],
     ["demo"],

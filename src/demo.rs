@@ -12,7 +12,6 @@
 
 use crate::config::TrainConfig;
 use crate::metrics::{Classifier, MetricValues, MetricsReport};
-use crate::plot::{Series, line_chart};
 use crate::predict::baseline::Baseline;
 use crate::predict::eval::{PredictionSource, evaluate};
 use crate::predict::submission::SubmissionMetadata;
@@ -20,6 +19,7 @@ use crate::predict::{PredictOptions, run as predict};
 use crate::raster::save_pixmap_png;
 use crate::synth::{SynthConfig, write_dataset};
 use crate::train::{EpochLog, TrainSummary, train, type_average};
+use crate::viz::chart::{Series, line_chart};
 use crate::womd::AgentType;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -204,11 +204,13 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
     let mut charts = write_validation_charts(out, &runs, &scores)?;
     charts.extend(write_loss_curves(out, &runs)?);
     let rasters = pick_pictures(out, &pictures);
+    let animations = write_animations(out, &sets.test)?;
     let report = Report {
         scores: &scores,
         runs: &runs,
         charts: &charts,
         pictures: &rasters,
+        animations: &animations,
         commands: &commands,
         seconds: started.elapsed().as_secs_f64(),
         sets: &sets,
@@ -448,7 +450,8 @@ fn write_validation_charts(
             &format!("{} validation mAP", agent_type.name()),
             "training seconds",
             &series,
-        );
+        )
+        .map_err(|e| fail("charts")(e.to_string()))?;
         charts.push(save_chart(
             out,
             &format!("validation-map-{}.png", agent_type.name()),
@@ -488,7 +491,8 @@ fn write_loss_curves(out: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, DemoError
             &format!("{} training loss", agent_type.name()),
             "step",
             &series,
-        );
+        )
+        .map_err(|e| fail("charts")(e.to_string()))?;
         charts.push(save_chart(
             out,
             &format!("curve-{}.png", agent_type.name()),
@@ -521,6 +525,43 @@ fn read_step_losses(run_dir: &Path) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// Test scenarios animated for the report, and the size of each panel.
+const ANIMATED_SCENARIOS: usize = 3;
+const ANIMATION_PX: u32 = 360;
+
+/// Animations of the first test scenarios with ReCoAt, LSTM-only and constant velocity side by
+/// side on the same agents, in `animations/` (paths relative to `out`).
+fn write_animations(out: &Path, test: &Path) -> Result<Vec<PathBuf>, DemoError> {
+    let viz_error = |e: crate::viz::VizError| fail("animations")(e.to_string());
+    let methods = ["recoat", "lstm-only", "constant-velocity"]
+        .iter()
+        .map(|name| {
+            let path = out.join(format!("predictions-{name}-test.jsonl"));
+            let mut method = crate::viz::load_method(&path).map_err(viz_error)?;
+            method.name = name.to_string();
+            Ok(method)
+        })
+        .collect::<Result<Vec<_>, DemoError>>()?;
+    let dir = out.join("animations");
+    std::fs::create_dir_all(&dir).map_err(|e| fail("animations")(e.to_string()))?;
+    let inputs = [test.to_owned()];
+    let records =
+        crate::womd::read_scenarios(&inputs).map_err(|e| fail("animations")(e.to_string()))?;
+    let mut written = Vec::new();
+    for record in records.take(ANIMATED_SCENARIOS) {
+        let scenario = record
+            .map_err(|e| fail("animations")(e.to_string()))?
+            .scenario;
+        let gif = crate::viz::Format::Gif;
+        let bytes = crate::viz::animate_scenario(&scenario, &methods, ANIMATION_PX, gif)
+            .map_err(viz_error)?;
+        let name = format!("{}.gif", crate::raster::file_stem(&scenario.id));
+        std::fs::write(dir.join(&name), bytes).map_err(|e| fail("animations")(e.to_string()))?;
+        written.push(Path::new("animations").join(name));
+    }
+    Ok(written)
+}
+
 /// A few prediction pictures for the report (the predict step drew one per agent).
 fn pick_pictures(out: &Path, pictures: &Path) -> Vec<PathBuf> {
     let mut found: Vec<PathBuf> = std::fs::read_dir(pictures)
@@ -548,6 +589,7 @@ struct Report<'a> {
     runs: &'a [Run],
     charts: &'a [PathBuf],
     pictures: &'a [PathBuf],
+    animations: &'a [PathBuf],
     commands: &'a [String],
     seconds: f64,
     sets: &'a DataSets,
@@ -604,12 +646,21 @@ impl Report<'_> {
         for p in self.pictures {
             let _ = writeln!(md, "![{0}]({0})", p.display());
         }
+        md +=
+            "\n## Animations (ReCoAt, LSTM-only and constant velocity on the same test agents)\n\n";
+        for a in self.animations {
+            let _ = writeln!(md, "![{0}]({0})", a.display());
+        }
         md += "\n## Reproduce each step by hand\n\n```sh\n";
         for c in self.commands {
             md += c;
             md += "\n";
         }
         md += "```\n";
+        let page = crate::viz::report::markdown_to_html("recoat demo report", &md);
+        std::fs::write(out.join("report.html"), page).map_err(|e| fail("report")(e.to_string()))?;
+        let link = "The same report as a page, the animations playing: [report.html](report.html).";
+        let md = md.replacen('\n', &format!("\n\n{link}\n"), 1);
         let path = out.join("report.md");
         std::fs::write(&path, md).map_err(|e| fail("report")(e.to_string()))?;
         Ok(path)

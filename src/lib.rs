@@ -11,8 +11,8 @@
 //! - [`metrics`]: the Waymo metrics over ground truth and predictions;
 //! - [`model`] (the network and its input types), then [`data`] (examples and batches for it);
 //! - [`config`] (the training config) and [`checkpoint`] (run folders on disk);
-//! - [`predict`] (models and baselines to predictions, submissions, eval), [`plot`], [`viz`]
-//!   (animations and the HTML viewer), [`train`];
+//! - [`predict`] (models and baselines to predictions, submissions, eval), [`viz`] (animations,
+//!   the HTML viewer, charts), [`train`];
 //! - [`demo`]: the whole pipeline as a user runs it.
 
 pub mod interrupt;
@@ -35,7 +35,6 @@ pub mod model;
 pub mod checkpoint;
 pub mod config;
 
-pub mod plot;
 pub mod predict;
 pub mod train;
 pub mod viz;

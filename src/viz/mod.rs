@@ -5,11 +5,15 @@
 //! - [`animate`]: the `animate` command, one GIF or APNG per scenario ([`encode`] writes them);
 //! - [`view`]: the `view --html` command, one self-contained page with a canvas player;
 //! - [`inputs`]: the scenarios and prediction files both read, checked against each other;
+//! - [`report`]: the demo's Markdown report as an HTML page;
+//! - [`chart`]: line charts with plotters (the demo's training curves and mAP);
 //! - [`text`]: anti-aliased text in the embedded DejaVu Sans.
 
 pub mod animate;
+pub mod chart;
 pub mod encode;
 pub mod inputs;
+pub mod report;
 pub mod scene;
 pub mod text;
 pub mod view;
@@ -46,6 +50,8 @@ pub enum VizError {
     },
     #[error("a {width}x{height} frame cannot be drawn")]
     FrameSize { width: u32, height: u32 },
+    #[error("drawing a chart: {0}")]
+    Chart(String),
     #[error("encoding the animation: {0}")]
     Encode(String),
     #[error("{}: {source}", path.display())]
