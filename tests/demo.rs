@@ -18,7 +18,11 @@ fn short_demo_writes_a_complete_report() {
     // The page beside it, linked, with the tables, charts and animations.
     let page = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(text.contains("[report.html](report.html)"));
-    for part in ["<table>", "<img src=\"curve-vehicle.png\"", "<img src=\"animations/"] {
+    for part in [
+        "<table>",
+        "<img src=\"curve-vehicle.png\"",
+        "<img src=\"animations/",
+    ] {
         assert!(page.contains(part), "{part} in report.html");
     }
 

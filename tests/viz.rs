@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{ok, recoat, shared_file, stderr, synth};
+use common::{cv_predictions, ok, recoat, shared_file, stderr, synth};
 use recoat::predict::records::{InteractionPrediction, write_jsonl};
 use recoat::viz::animate::Animation;
 use recoat::viz::scene::{agent_color, palette};
@@ -58,21 +58,6 @@ fn files_in(dir: &Path) -> Vec<PathBuf> {
         .collect();
     files.sort();
     files
-}
-
-/// Constant-velocity predictions of the scenarios in `data`, written to `out`.
-fn predictions(data: &str, out: &Path) -> String {
-    let p = out.to_str().unwrap().to_string();
-    let args = [
-        "predict",
-        data,
-        "--baseline",
-        "constant-velocity",
-        "--out",
-        &p,
-    ];
-    ok(&recoat(&args));
-    p
 }
 
 /// A vehicle valid at `step` whose centre is far from the frame's edges, from every other agent
@@ -191,7 +176,7 @@ fn the_library_draws_the_box_and_moves_it() {
 fn predictions_go_side_by_side_and_the_bytes_are_the_same_each_time() {
     let dir = tempfile::tempdir().unwrap();
     let data = synth(&dir.path().join("data"), 1, 3);
-    let cv = predictions(&data, &dir.path().join("constant-velocity.jsonl"));
+    let cv = cv_predictions(&data, &dir.path().join("constant-velocity.jsonl"));
     let copy = dir.path().join("again.jsonl");
     std::fs::copy(&cv, &copy).unwrap();
     let run = |out: &str, format: &str| {
@@ -299,7 +284,7 @@ fn bad_input_is_refused_in_one_line() {
     let dir = tempfile::tempdir().unwrap();
     let data = synth(&dir.path().join("data"), 1, 1);
     let other = synth(&dir.path().join("other"), 1, 2);
-    let foreign = predictions(&other, &dir.path().join("other.jsonl"));
+    let foreign = cv_predictions(&other, &dir.path().join("other.jsonl"));
     let out = dir.path().join("out");
     let out = out.to_str().unwrap();
     let html = dir.path().join("p.html");
@@ -357,7 +342,7 @@ fn the_real_samples_animate_and_view_with_and_without_predictions() {
             continue;
         };
         let file = file.to_str().unwrap().to_string();
-        let p = predictions(&file, &dir.path().join(format!("{name}.jsonl")));
+        let p = cv_predictions(&file, &dir.path().join(format!("{name}.jsonl")));
         let scenario = common::read_all(Path::new(&file)).remove(0);
         for (k, extra) in [vec![], vec!["--predictions", p.as_str()]]
             .iter()

@@ -85,16 +85,8 @@ fn the_page_plays_in_headless_chromium() {
     };
     let dir = tempfile::tempdir().unwrap();
     let data = synth(&dir.path().join("data"), 1, 4);
-    let predictions = dir.path().join("cv.jsonl");
-    let p = predictions.to_str().unwrap();
-    ok(&recoat(&[
-        "predict",
-        &data,
-        "--baseline",
-        "constant-velocity",
-        "--out",
-        p,
-    ]));
+    let p = common::cv_predictions(&data, &dir.path().join("cv.jsonl"));
+    let p = p.as_str();
     let page = dir.path().join("page.html");
     ok(&recoat(&[
         "view",

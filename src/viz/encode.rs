@@ -168,6 +168,27 @@ fn crop(
     out
 }
 
+/// What frame `i` writes: all of the first frame, then the rectangle that changed with its
+/// unchanged pixels transparent.
+fn frame_part(
+    i: usize,
+    previous: &[u8],
+    current: &[u8],
+    width: usize,
+    transparent: u8,
+) -> ((usize, usize, usize, usize), Vec<u8>) {
+    if i == 0 {
+        let rect = (0, 0, width, current.len() / width);
+        (rect, crop(None, current, width, rect, transparent))
+    } else {
+        let rect = changed_rect(previous, current, width);
+        (
+            rect,
+            crop(Some(previous), current, width, rect, transparent),
+        )
+    }
+}
+
 /// Encodes `frames` frames of `width` x `height`, `delay_cs` hundredths of a second each, looping;
 /// `frame(i, out)` writes frame i's palette indices into `out`.
 pub fn encode(
@@ -197,11 +218,7 @@ pub fn encode(
                 .map_err(|e| encode_error(&e))?;
             for i in 0..frames {
                 frame(i, &mut current);
-                let (rect, before) = if i == 0 {
-                    ((0, 0, w, height as usize), None)
-                } else {
-                    (changed_rect(&previous, &current, w), Some(&previous[..]))
-                };
+                let (rect, part) = frame_part(i, &previous, &current, w, transparent);
                 let gif_frame = gif::Frame {
                     left: rect.0 as u16,
                     top: rect.1 as u16,
@@ -209,8 +226,8 @@ pub fn encode(
                     height: rect.3 as u16,
                     delay: delay_cs,
                     dispose: gif::DisposalMethod::Keep,
-                    transparent: before.map(|_| transparent),
-                    buffer: Cow::Owned(crop(before, &current, w, rect, transparent)),
+                    transparent: (i > 0).then_some(transparent),
+                    buffer: Cow::Owned(part),
                     ..gif::Frame::default()
                 };
                 encoder
@@ -237,11 +254,7 @@ pub fn encode(
             let mut writer = encoder.write_header().map_err(|e| encode_error(&e))?;
             for i in 0..frames {
                 frame(i, &mut current);
-                let (rect, before) = if i == 0 {
-                    ((0, 0, w, height as usize), None)
-                } else {
-                    (changed_rect(&previous, &current, w), Some(&previous[..]))
-                };
+                let (rect, part) = frame_part(i, &previous, &current, w, transparent);
                 let apng = |r: Result<(), png::EncodingError>| r.map_err(|e| encode_error(&e));
                 // Each is checked against the other's current value: move to the corner first.
                 apng(writer.reset_frame_position())?;
@@ -249,7 +262,7 @@ pub fn encode(
                 apng(writer.set_frame_position(rect.0 as u32, rect.1 as u32))?;
                 apng(writer.set_dispose_op(png::DisposeOp::None))?;
                 apng(writer.set_blend_op(png::BlendOp::Over))?;
-                apng(writer.write_image_data(&crop(before, &current, w, rect, transparent)))?;
+                apng(writer.write_image_data(&part))?;
                 std::mem::swap(&mut previous, &mut current);
             }
             writer.finish().map_err(|e| encode_error(&e))?;

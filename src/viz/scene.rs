@@ -141,6 +141,30 @@ impl WorldView {
         }
     }
 
+    /// The view of `scenario` cropped to its agents' valid states and to the predictions of
+    /// `groups`.
+    pub fn of_scenario<'g>(
+        scenario: &Scenario,
+        groups: impl Iterator<Item = &'g Group>,
+        width: u32,
+        height: u32,
+    ) -> Self {
+        let states = scenario.tracks.iter().flat_map(|t| &t.states);
+        let agents = states
+            .filter(|s| s.valid && s.is_finite())
+            .map(|s| [s.x, s.y]);
+        let predicted = groups
+            .flat_map(|g| &g.modes)
+            .flat_map(|m| &m.paths)
+            .flat_map(|(_, points)| points)
+            .map(|p| [p[0] as f64, p[1] as f64]);
+        Self::fit(
+            agents.chain(predicted).collect::<Vec<_>>().into_iter(),
+            width,
+            height,
+        )
+    }
+
     pub fn to_pixel(&self, x: f64, y: f64) -> (f32, f32) {
         (
             ((x - self.x0) * self.scale) as f32,
@@ -215,17 +239,7 @@ impl<'a> Scene<'a> {
         height: u32,
         groups: &[&Group],
     ) -> Result<Self, VizError> {
-        let states = scenario.tracks.iter().flat_map(|t| &t.states);
-        let agents = states
-            .filter(|s| s.valid && s.is_finite())
-            .map(|s| [s.x, s.y]);
-        let predicted = groups
-            .iter()
-            .flat_map(|g| &g.modes)
-            .flat_map(|m| &m.paths)
-            .flat_map(|(_, points)| points)
-            .map(|p| [p[0] as f64, p[1] as f64]);
-        let view = WorldView::fit(agents.chain(predicted), width, height);
+        let view = WorldView::of_scenario(scenario, groups.iter().copied(), width, height);
         let mut map = Pixmap::new(width, height).ok_or(VizError::FrameSize { width, height })?;
         let font = (width as f32 / 55.0).clamp(10.0, 20.0);
         draw_map(&mut map, scenario, &view);

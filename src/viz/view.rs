@@ -158,18 +158,8 @@ fn cm(v: f64) -> f64 {
 impl SceneData {
     fn new(scenario: &Scenario, methods: &[Method]) -> Self {
         let groups: Vec<&[Group]> = methods.iter().map(|m| m.groups(&scenario.id)).collect();
-        let states = scenario.tracks.iter().flat_map(|t| &t.states);
-        let agents = states
-            .filter(|s| s.valid && s.is_finite())
-            .map(|s| [s.x, s.y]);
-        let predicted = groups
-            .iter()
-            .flat_map(|g| g.iter())
-            .flat_map(|g| &g.modes)
-            .flat_map(|m| &m.paths)
-            .flat_map(|(_, points)| points)
-            .map(|p| [p[0] as f64, p[1] as f64]);
-        let fit = WorldView::fit(agents.chain(predicted), 1000, 1000);
+        let fit =
+            WorldView::of_scenario(scenario, groups.iter().flat_map(|g| g.iter()), 1000, 1000);
         let extent = 1000.0 / fit.scale;
         let origin = [
             (fit.x0 + extent / 2.0).round(),

@@ -67,6 +67,22 @@ pub fn synth(dir: &Path, n: usize, seed: u64) -> String {
     d.to_string()
 }
 
+/// Constant-velocity predictions of the scenarios in `data` (files or folder), written by
+/// `recoat predict` to `out`; the path.
+pub fn cv_predictions(data: &str, out: &Path) -> String {
+    let p = out.to_str().unwrap().to_string();
+    let args = [
+        "predict",
+        data,
+        "--baseline",
+        "constant-velocity",
+        "--out",
+        &p,
+    ];
+    ok(&recoat(&args));
+    p
+}
+
 /// `scenarios` synthetic scenarios of `seed` in `shards` files, written into `dir` by the
 /// library; the folder.
 pub fn synth_dataset(dir: &Path, scenarios: usize, seed: u64, shards: usize) -> PathBuf {
