@@ -50,6 +50,7 @@ pub struct Animation<'a> {
     scene: Scene<'a>,
     titles: Vec<String>,
     groups: Vec<&'a [Group]>,
+    backgrounds: Vec<Pixmap>,
     panel: Pixmap,
     frame: Pixmap,
 }
@@ -81,10 +82,16 @@ impl<'a> Animation<'a> {
             height: size,
         })?;
         let frame = Pixmap::new(size * groups.len() as u32, size).ok_or(too_big)?;
+        let backgrounds = titles
+            .iter()
+            .zip(&groups)
+            .map(|(title, groups)| scene.background(&Panel { title, groups }))
+            .collect();
         Ok(Self {
             scene,
             titles,
             groups,
+            backgrounds,
             panel,
             frame,
         })
@@ -111,9 +118,10 @@ impl<'a> Animation<'a> {
     pub fn draw(&mut self, step: usize) -> &Pixmap {
         let size = self.panel.width() as usize;
         let stride = self.frame.width() as usize * 4;
-        for (k, (title, groups)) in self.titles.iter().zip(&self.groups).enumerate() {
+        let panels = self.titles.iter().zip(&self.groups).zip(&self.backgrounds);
+        for (k, ((title, groups), background)) in panels.enumerate() {
             let panel = Panel { title, groups };
-            self.scene.draw(step, &panel, &mut self.panel);
+            self.scene.draw(step, &panel, background, &mut self.panel);
             let frame = self.frame.data_mut();
             for (y, row) in self.panel.data().chunks_exact(size * 4).enumerate() {
                 let start = y * stride + k * size * 4;

@@ -260,9 +260,20 @@ impl<'a> Scene<'a> {
         self.scenario.num_steps()
     }
 
-    /// Draws `step` with `panel`'s predictions into `out` (the scene's size).
-    pub fn draw(&self, step: usize, panel: &Panel, out: &mut Pixmap) {
-        out.data_mut().copy_from_slice(self.map.data());
+    /// What every frame of `panel` shares: the map, the scale bar and the legend (drawn once, the
+    /// text being the costly part).
+    pub fn background(&self, panel: &Panel) -> Pixmap {
+        let mut background = self.map.clone();
+        let h = background.height() as f32;
+        self.draw_scale_bar(&mut background, 8.0, h - 10.0);
+        self.draw_legend(&mut background, panel);
+        background
+    }
+
+    /// Draws `step` with `panel`'s predictions into `out`, over the panel's
+    /// [`background`](Self::background).
+    pub fn draw(&self, step: usize, panel: &Panel, background: &Pixmap, out: &mut Pixmap) {
+        out.data_mut().copy_from_slice(background.data());
         let s = self.scenario;
         let v = &self.view;
         let now = s.current_time_index;
@@ -327,7 +338,7 @@ impl<'a> Scene<'a> {
                 }
             }
         }
-        self.draw_hud(out, step, panel);
+        self.draw_clock(out, step, panel);
     }
 
     /// A group's modes up to `step`: each mode's whole path faint, the part travelled so far
@@ -430,10 +441,10 @@ impl<'a> Scene<'a> {
         }
     }
 
-    fn draw_hud(&self, out: &mut Pixmap, step: usize, panel: &Panel) {
+    /// The title, and the time and step of the frame, top left.
+    fn draw_clock(&self, out: &mut Pixmap, step: usize, panel: &Panel) {
         let s = self.scenario;
         let f = self.font;
-        let (w, h) = (out.width() as f32, out.height() as f32);
         let line = f * 1.5;
         let last = self.num_steps().saturating_sub(1);
         let t = s.timestamps.get(step).copied().unwrap_or(step as f64 * 0.1);
@@ -446,9 +457,13 @@ impl<'a> Scene<'a> {
         draw_label(out, 8.0, 8.0 + f, panel.title, f * 1.1, palette::TEXT);
         let clock = format!("t = {t:.1} s   step {step}/{last}   {phase}");
         draw_label(out, 8.0, 8.0 + f + line, &clock, f, palette::TEXT);
-        self.draw_scale_bar(out, 8.0, h - 10.0);
-        // Legend, bottom right: the agent types, then a row per group (the first few) with each
-        // mode's probability in the mode's colour.
+    }
+
+    /// The legend, bottom right: the agent types, then a row per group (the first few) with each
+    /// mode's probability in the mode's colour.
+    fn draw_legend(&self, out: &mut Pixmap, panel: &Panel) {
+        let f = self.font;
+        let (w, h) = (out.width() as f32, out.height() as f32);
         let swatch = |color: ColorU8, text: &str| (Some(color), text.to_string());
         let mut rows: Vec<Vec<(Option<ColorU8>, String)>> = vec![
             vec![
