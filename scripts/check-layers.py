@@ -31,7 +31,7 @@ LAYERS = [
     ["config"],
     ["checkpoint"],
     ["predict"],
-    ["plot"],
+    ["viz"],
     ["train"],
     ["demo"],
 ]
