@@ -235,14 +235,15 @@ fn eval_reports_intervals_comparisons_and_the_diagnosis() {
         serde_json::from_str(&ok(&recoat_in(dir.path(), &all))).unwrap()
     };
 
-    let bootstrapped = json(&[
+    let seeded = [
         "--predictions",
         "cv.jsonl",
         "--bootstrap",
         "100",
         "--seed",
         "4",
-    ]);
+    ];
+    let bootstrapped = json(&seeded);
     assert_eq!(bootstrapped["bootstrap"]["resamples"], 100);
     assert_eq!(bootstrapped["bootstrap"]["scenarios"], 24);
     let plain = json(&["--predictions", "cv.jsonl"]);
@@ -254,15 +255,7 @@ fn eval_reports_intervals_comparisons_and_the_diagnosis() {
     });
     let value = plain["average"]["min_ade"].as_f64().unwrap();
     assert!(low < value && value < high, "{low} {value} {high}");
-    let again = json(&[
-        "--predictions",
-        "cv.jsonl",
-        "--bootstrap",
-        "100",
-        "--seed",
-        "4",
-    ]);
-    assert_eq!(again, bootstrapped, "seeded: the same intervals");
+    assert_eq!(json(&seeded), bootstrapped, "seeded: the same intervals");
 
     let same = json(&["--compare", "cv.jsonl", "cv.jsonl"]);
     assert_eq!(same["resamples"], 1000);
