@@ -21,6 +21,7 @@ use crate::predict::submission::SubmissionMetadata;
 use crate::predict::{PredictOptions, run as predict};
 use crate::raster::save_pixmap_png;
 use crate::synth::{SynthConfig, write_dataset};
+use crate::train::charts::step_losses;
 use crate::train::{EpochLog, TrainSummary, train};
 use crate::viz::chart::{Series, line_chart};
 use crate::womd::AgentType;
@@ -549,7 +550,7 @@ fn write_loss_curves(out: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, DemoError
         let curves: Vec<(&str, Vec<(f64, f64)>)> = runs
             .iter()
             .filter(|r| r.agent_type == agent_type)
-            .map(|r| (r.variant.name(), read_step_losses(&r.dir)))
+            .map(|r| (r.variant.name(), step_losses(&r.dir)))
             .collect();
         let series: Vec<Series> = curves
             .iter()
@@ -573,29 +574,6 @@ fn write_loss_curves(out: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, DemoError
         )?);
     }
     Ok(charts)
-}
-
-/// (step, loss) from a run's `steps.csv`, smoothed over 10 steps.
-fn read_step_losses(run_dir: &Path) -> Vec<(f64, f64)> {
-    let text = std::fs::read_to_string(run_dir.join("steps.csv")).unwrap_or_default();
-    let raw: Vec<(f64, f64)> = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| {
-            let mut f = l.split(',');
-            Some((f.next()?.parse().ok()?, f.nth(1)?.parse().ok()?))
-        })
-        .collect();
-    raw.iter()
-        .enumerate()
-        .map(|(i, &(step, _))| {
-            let window = &raw[i.saturating_sub(9)..=i];
-            (
-                step,
-                window.iter().map(|p| p.1).sum::<f64>() / window.len() as f64,
-            )
-        })
-        .collect()
 }
 
 /// Test scenarios animated for the report, and the size of each panel.

@@ -87,6 +87,16 @@ fn tiny_model_loss_falls() {
     ] {
         assert!(c.training.out.join(file).is_file(), "{file}");
     }
+    // The run folder's charts, redrawn after each epoch: whole PNGs of the chart's size.
+    let log = std::fs::read_to_string(c.training.out.join("log.jsonl")).unwrap();
+    let validated = log.contains("\"min_ade\"");
+    let charts = ["loss.png", "epoch-loss.png"];
+    for chart in charts.iter().chain(validated.then_some(&"validation.png")) {
+        let png = std::fs::read(c.training.out.join("charts").join(chart)).unwrap();
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n") && png.ends_with(b"IEND\xaeB`\x82"));
+        let size = |at: usize| u32::from_be_bytes(png[at..at + 4].try_into().unwrap());
+        assert_eq!((size(16), size(20)), (800, 450), "{chart}");
+    }
 }
 
 #[test]

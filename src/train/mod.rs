@@ -2,6 +2,7 @@
 //! Checkpoints are [`crate::checkpoint`]'s, validation goes through [`crate::predict`]'s
 //! predictor and [`crate::metrics`], and nothing below depends on this module.
 
+pub mod charts;
 pub mod nadam;
 pub mod parallel;
 mod run;

@@ -424,6 +424,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         )?;
         saver.save(&model, &optimizer, &progress, "end of epoch")?;
         append_log(&t.out, &log)?;
+        super::charts::write_run_charts(&t.out);
         eprintln!("{log}");
         logs.push(log);
     }
