@@ -12,6 +12,9 @@
 //!   readers without touching anything.
 //!
 //! Temporary files are registered with [`crate::interrupt`], so that Ctrl-C removes them.
+//!
+//! Also how paths are shown in messages ([`shown`], [`shown_list`]): relative to the working
+//! directory where they lie below it.
 
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -228,4 +231,27 @@ mod tests {
         assert_eq!(version(&slot.target).as_deref(), Some("2"));
         assert!(!slot.tmp.exists());
     }
+}
+
+/// A path relative to the working directory where it lies below it.
+pub fn shown(path: &Path) -> String {
+    let cwd = std::env::current_dir().unwrap_or_default();
+    path.strip_prefix(&cwd)
+        .unwrap_or(path)
+        .display()
+        .to_string()
+}
+
+/// Up to three paths and a count of the rest.
+pub fn shown_list(paths: &[PathBuf]) -> String {
+    let mut text = paths
+        .iter()
+        .take(3)
+        .map(|p| shown(p))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if paths.len() > 3 {
+        text.push_str(&format!(" and {} more", paths.len() - 3));
+    }
+    text
 }

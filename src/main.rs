@@ -3,6 +3,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use recoat::config::{BUILT_IN_CONFIGS, ConfigSource, GradientSync, Overrides, TrainConfig};
+use recoat::files::{shown, shown_list};
 use recoat::metrics::Classifier;
 use recoat::model::{DeviceList, DeviceSpec};
 use recoat::predict::baseline::Baseline;
@@ -764,59 +765,17 @@ fn eval(args: EvalArgs) -> Result<()> {
         .iter()
         .map(|(source, _)| score(&scenarios, source, &options))
         .collect::<Result<Vec<Scored>, _>>()?;
-    let settings = recoat::metrics::BootstrapSettings {
-        resamples: args.bootstrap.unwrap_or(1000) as usize,
-        seed: args.seed,
-    };
-    let diagnoses: Vec<_> = scores.iter().filter_map(|s| s.diagnosis.clone()).collect();
-    let mut json = match &scores[..] {
-        [a, b] => {
-            let (a_metrics, b_metrics) = (a.by_scenario.as_ref(), b.by_scenario.as_ref());
-            let comparison = a_metrics
-                .zip(b_metrics)
-                .context("no per-scenario metrics to compare")?;
-            let comparison = comparison.0.compare(comparison.1, settings)?;
-            if !args.json {
-                println!("A: {}\nB: {}", names[0], names[1]);
-                print!("{}", comparison.to_table());
-            }
-            let mut json = serde_json::to_value(&comparison)?;
-            json["a_predictions"] = names[0].clone().into();
-            json["b_predictions"] = names[1].clone().into();
-            json
-        }
-        [one] => match (&one.by_scenario, args.bootstrap) {
-            (Some(by_scenario), Some(_)) => {
-                let report = by_scenario.bootstrap(settings);
-                if !args.json {
-                    print!("{}", report.to_table());
-                }
-                serde_json::to_value(&report)?
-            }
-            _ if !args.diagnose => return print_report(&one.report, args.json),
-            _ => {
-                if !args.json {
-                    print!("{}", one.report.to_table());
-                }
-                serde_json::to_value(&one.report)?
-            }
+    // Resamples for --bootstrap, and for the paired intervals of --compare.
+    let resampling = (args.bootstrap.is_some() || sources.len() == 2).then_some(
+        recoat::metrics::BootstrapSettings {
+            resamples: args.bootstrap.unwrap_or(1000) as usize,
+            seed: args.seed,
         },
-        _ => bail!("give one predictions source, or two to compare"),
-    };
-    if args.diagnose {
-        if !args.json {
-            for (name, diagnosis) in names.iter().zip(&diagnoses) {
-                println!("\nwhat makes mAP, {name}:\n{}", diagnosis.to_text());
-            }
-        }
-        json["diagnosis"] = match &diagnoses[..] {
-            [one] => serde_json::to_value(one)?,
-            many => serde_json::to_value(many)?,
-        };
-    }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&json)?);
-    }
+    );
+    print!(
+        "{}",
+        recoat::predict::eval::render(&scores, &names, resampling, args.json)?
+    );
     Ok(())
 }
 
@@ -827,27 +786,4 @@ fn print_report(report: &recoat::metrics::MetricsReport, json: bool) -> Result<(
         print!("{}", report.to_table());
     }
     Ok(())
-}
-
-/// A path relative to the working directory where it lies below it.
-fn shown(path: &Path) -> String {
-    let cwd = std::env::current_dir().unwrap_or_default();
-    path.strip_prefix(&cwd)
-        .unwrap_or(path)
-        .display()
-        .to_string()
-}
-
-/// Up to three paths and a count of the rest.
-fn shown_list(paths: &[PathBuf]) -> String {
-    let mut text = paths
-        .iter()
-        .take(3)
-        .map(|p| shown(p))
-        .collect::<Vec<_>>()
-        .join(", ");
-    if paths.len() > 3 {
-        text.push_str(&format!(" and {} more", paths.len() - 3));
-    }
-    text
 }

@@ -13,8 +13,8 @@ use super::submission::{
     SubmissionError, SubmissionMetadata, build_submission, read_submission, submission_predictions,
 };
 use crate::metrics::{
-    Classifier, DiagnosisAccumulator, DiagnosisReport, MetricsAccumulator, MetricsConfig,
-    MetricsError, MetricsReport, Predictions, ScenarioMetrics, interacting_pair,
+    BootstrapSettings, Classifier, DiagnosisAccumulator, DiagnosisReport, MetricsAccumulator,
+    MetricsConfig, MetricsError, MetricsReport, Predictions, ScenarioMetrics, interacting_pair,
 };
 use crate::womd::proto::MotionChallengeSubmission;
 use crate::womd::{Scenario, WomdError, read_scenarios};
@@ -346,4 +346,80 @@ pub(super) fn list(ids: Vec<String>) -> String {
         n if n > 10 => format!("{shown} and {} more", n - 10),
         _ => shown,
     }
+}
+
+/// What `recoat eval` prints of what it scored, as text or one JSON object: the report (with
+/// its intervals when `resampling` is given), or A - B for two sources (`names` name them),
+/// then the diagnosis where it was kept.
+pub fn render(
+    scores: &[Scored],
+    names: &[String],
+    resampling: Option<BootstrapSettings>,
+    json: bool,
+) -> Result<String, EvalError> {
+    let pretty = |value: &serde_json::Value| {
+        serde_json::to_string_pretty(value).expect("a JSON value prints") + "\n"
+    };
+    let to_value = |value: serde_json::Result<serde_json::Value>| value.expect("reports serialise");
+    let diagnoses: Vec<&DiagnosisReport> =
+        scores.iter().filter_map(|s| s.diagnosis.as_ref()).collect();
+    let (mut text, mut object) = match (scores, resampling) {
+        ([a, b], Some(settings)) => {
+            let (Some(a_metrics), Some(b_metrics)) = (&a.by_scenario, &b.by_scenario) else {
+                return Err(MetricsError::Resampling("no metrics by scenario".into()).into());
+            };
+            let comparison = a_metrics.compare(b_metrics, settings)?;
+            let text = format!(
+                "A: {}\nB: {}\n{}",
+                names[0],
+                names[1],
+                comparison.to_table()
+            );
+            let mut object = to_value(serde_json::to_value(&comparison));
+            object["a_predictions"] = names[0].clone().into();
+            object["b_predictions"] = names[1].clone().into();
+            (text, object)
+        }
+        (
+            [
+                Scored {
+                    by_scenario: Some(by_scenario),
+                    ..
+                },
+            ],
+            Some(settings),
+        ) => {
+            let report = by_scenario.bootstrap(settings);
+            (report.to_table(), to_value(serde_json::to_value(&report)))
+        }
+        // The plain report in its own field order, as before any of the above existed.
+        ([one], _) if diagnoses.is_empty() => {
+            return Ok(match json {
+                true => {
+                    serde_json::to_string_pretty(&one.report).expect("a report serialises") + "\n"
+                }
+                false => one.report.to_table(),
+            });
+        }
+        ([one], _) => (
+            one.report.to_table(),
+            to_value(serde_json::to_value(&one.report)),
+        ),
+        _ => {
+            return Err(MetricsError::Resampling(
+                "give one predictions source, or two to compare".into(),
+            )
+            .into());
+        }
+    };
+    if !diagnoses.is_empty() {
+        for (name, diagnosis) in names.iter().zip(&diagnoses) {
+            text += &format!("\nwhat makes mAP, {name}:\n{}", diagnosis.to_text());
+        }
+        object["diagnosis"] = to_value(match &diagnoses[..] {
+            [one] => serde_json::to_value(one),
+            many => serde_json::to_value(many),
+        });
+    }
+    Ok(if json { pretty(&object) } else { text })
 }
