@@ -65,8 +65,10 @@ enum Command {
         #[arg(long)]
         sheet: bool,
     },
-    /// Animate scenarios in their own (world) frame: the map, every agent as an oriented box
-    /// coloured by type, the tracks to predict (outlined, with their history and ground truth),
+    /// Animate scenarios in their own (world) frame, with predictions if given: GIF or APNG.
+    ///
+    /// The map, every agent as an oriented box coloured by type, the tracks to predict
+    /// (outlined, with their history and ground truth),
     /// the traffic lights of each step, a clock, a scale bar and, with --predictions, each
     /// predicted agent's modes fanning out from the current step (opacity by probability; one
     /// panel per predictions file, side by side). One GIF (or APNG) per scenario, 10 frames a
@@ -92,10 +94,11 @@ enum Command {
         #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(64..=4096))]
         size: u32,
     },
-    /// Write one self-contained HTML page (data and player inline, nothing fetched) to watch
-    /// scenarios in a browser: play and pause, step, scrub, speed, zoom (wheel) and pan (drag),
-    /// toggles for each predictions file and each mode, and the id, type and mode
-    /// probabilities of the agent under the pointer.
+    /// Write a self-contained HTML page to watch scenarios and predictions in a browser.
+    ///
+    /// Data and player inline, nothing fetched: play and pause, step, scrub, speed, zoom
+    /// (wheel) and pan (drag), toggles for each predictions file and each mode, and the id,
+    /// type and mode probabilities of the agent under the pointer.
     View {
         /// TFRecord files (Scenario protos or tf.Examples), directories or glob patterns.
         #[arg(required = true)]
