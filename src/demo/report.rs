@@ -126,22 +126,11 @@ impl Report<'_> {
             "## Verdicts\n\nEach claim is a paired comparison on the test scenarios ({} resamples): ReCoAt **beats** another method when the 95 % interval of the difference excludes zero in its favour, is **level (within noise)** when it holds zero, and is **behind** otherwise.\n\n",
             VERDICT_RESAMPLES.resamples
         );
-        let values = |report: &MetricsReport, row: &str| match row {
-            "average" => report.average,
-            _ => match AgentType::SCORED.iter().find(|t| t.upper_name() == row) {
-                Some(&agent_type) => report.type_average(agent_type),
-                None => report
-                    .breakdown
-                    .get(row)
-                    .copied()
-                    .unwrap_or(MetricValues::ABSENT),
-            },
-        };
         let mut claim = |what: &str,
                          row: &str,
                          metric: fn(&MetricDifferences) -> MetricDifference,
                          value: fn(&MetricValues) -> f64| {
-            let [r, l, c] = [recoat, lstm, cv].map(|report| value(&values(report, row)));
+            let [r, l, c] = [recoat, lstm, cv].map(|report| value(&report.row(row)));
             let _ = writeln!(
                 md,
                 "- {what}: ReCoAt {r:.3}, LSTM-only {l:.3}, constant velocity {c:.3}: ReCoAt {} and {}.",

@@ -186,11 +186,12 @@ impl ScenarioMetrics {
                 "no scenario was scored".to_string(),
             ));
         }
-        let mut merged = MetricsAccumulator::new(total.config.clone());
-        for (_, accumulator) in &scenarios {
-            merged.merge(accumulator)?;
-        }
-        if merged.bundles.keys().ne(total.bundles.keys()) {
+        let types: std::collections::BTreeSet<AgentType> = (scenarios.iter())
+            .flat_map(|(_, a)| a.bundles.keys().copied())
+            .collect();
+        if scenarios.iter().any(|(_, a)| a.config != total.config)
+            || !types.iter().eq(total.bundles.keys())
+        {
             return Err(MetricsError::Resampling(
                 "the scenarios' metrics are not those of the total".to_string(),
             ));
@@ -345,11 +346,7 @@ const HIGHER_IS_BETTER: [bool; 6] = [false, false, false, false, true, true];
 /// The values of a breakdown, of a type over its horizons (named by the type, e.g. `VEHICLE`)
 /// or of the average, `None` if absent.
 fn values_of(report: &MetricsReport, name: &str) -> Option<[f64; 6]> {
-    let values = match AgentType::SCORED.iter().find(|t| t.upper_name() == name) {
-        _ if name == AVERAGE => report.average,
-        Some(&agent_type) => report.type_average(agent_type),
-        None => *report.breakdown.get(name)?,
-    };
+    let values = report.row(name);
     (values != MetricValues::ABSENT).then(|| values.fields())
 }
 

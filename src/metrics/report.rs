@@ -148,6 +148,20 @@ impl MetricsReport {
         }))
     }
 
+    /// A row by name: a breakdown (`VEHICLE_5`), a type over its horizons (`VEHICLE`) or
+    /// `average`; all -1 where there is none.
+    pub fn row(&self, name: &str) -> MetricValues {
+        match AgentType::SCORED.iter().find(|t| t.upper_name() == name) {
+            _ if name == "average" => self.average,
+            Some(&agent_type) => self.type_average(agent_type),
+            None => self
+                .breakdown
+                .get(name)
+                .copied()
+                .unwrap_or(MetricValues::ABSENT),
+        }
+    }
+
     /// The breakdowns in the official order, then the average.
     pub(crate) fn ordered(&self) -> Vec<(&str, &MetricValues)> {
         let mut names: Vec<&String> = self.breakdown.keys().collect();

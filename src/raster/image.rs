@@ -38,15 +38,20 @@ pub fn rgb_to_pixmap(rgb: &[u8]) -> Result<Pixmap, RasterError> {
             actual: rgb.len(),
         });
     }
+    opaque_pixmap(rgb, RASTER_SIZE, RASTER_SIZE).ok_or(RasterError::PixmapSize {
+        width: RASTER_SIZE,
+        height: RASTER_SIZE,
+    })
+}
+
+/// Packed RGB pixels of a `width` x `height` image as an opaque pixmap; `None` if the sizes do
+/// not fit.
+pub fn opaque_pixmap(rgb: &[u8], width: u32, height: u32) -> Option<Pixmap> {
     let rgba = rgb
         .chunks_exact(3)
         .flat_map(|p| [p[0], p[1], p[2], 255])
         .collect();
-    let size = IntSize::from_wh(RASTER_SIZE, RASTER_SIZE).expect("240x240 is a valid size");
-    Pixmap::from_vec(rgba, size).ok_or(RasterError::PixmapSize {
-        width: RASTER_SIZE,
-        height: RASTER_SIZE,
-    })
+    Pixmap::from_vec(rgba, IntSize::from_wh(width, height)?)
 }
 
 /// An RGB raster as PNG bytes.

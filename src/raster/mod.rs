@@ -20,7 +20,8 @@ pub use draw::{Rasterizer, agent_color, blank, palette};
 pub use file_name::file_stem;
 pub use geometry::{AgentShape, BIKE_LANE_WIDTH_M, DEFAULT_LANE_WIDTH_M, SceneGeometry, Shape};
 pub use image::{
-    GLYPH_PX, copy_rgb, draw_text, encode_png, rgb_to_pixmap, save_pixmap_png, save_png, to_png,
+    GLYPH_PX, copy_rgb, draw_text, encode_png, opaque_pixmap, rgb_to_pixmap, save_pixmap_png,
+    save_png, to_png,
 };
 pub use render::{RenderError, RenderOptions, RenderSummary, contact_sheet, render_files};
 pub use view::{AGENT_PIXEL, RASTER_BYTES, RASTER_SIZE, RasterView, view_extent_m};

@@ -4,9 +4,10 @@
 
 use super::VizError;
 use super::text::FONT_BYTES;
+use crate::raster::opaque_pixmap;
 use plotters::prelude::*;
 use plotters::style::{Color as _, FontStyle, register_font};
-use tiny_skia::{Color, IntSize, Pixmap};
+use tiny_skia::{Color, Pixmap};
 
 pub struct Series<'a> {
     pub name: &'a str,
@@ -98,12 +99,7 @@ pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Result<Pixma
             .map_err(|e| chart_error(&e))?;
         root.present().map_err(|e| chart_error(&e))?;
     }
-    let rgba = buffer
-        .chunks_exact(3)
-        .flat_map(|p| [p[0], p[1], p[2], 255])
-        .collect();
-    let size = IntSize::from_wh(WIDTH, HEIGHT).expect("a valid size");
-    Pixmap::from_vec(rgba, size).ok_or(VizError::FrameSize {
+    opaque_pixmap(&buffer, WIDTH, HEIGHT).ok_or(VizError::FrameSize {
         width: WIDTH,
         height: HEIGHT,
     })
