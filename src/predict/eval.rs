@@ -134,6 +134,8 @@ impl Sink {
     fn add(&mut self, scenario: &Scenario, predictions: Predictions) -> Result<(), MetricsError> {
         self.metrics.add_predictions(scenario, predictions)?;
         if let Some(by_scenario) = &mut self.by_scenario {
+            // Scored again on its own rather than merged into `metrics`: a merge sums each
+            // scenario's totals first and would move the point values in the last digit.
             let mut own = MetricsAccumulator::new(self.config.clone());
             own.add_predictions(scenario, predictions)?;
             by_scenario.push((scenario.id.clone(), own));
