@@ -1,5 +1,5 @@
 //! Checkpoints and run folders: `OUT/last/` (model, optimiser, progress) after every epoch and
-//! on interruption, `OUT/best/` by validation mAP, and `OUT/config.toml` beside them; what
+//! on interruption, `OUT/best/` by the validation figure `training.best_by` names, and `OUT/config.toml` beside them; what
 //! training writes and prediction reads. A checkpoint directory is
 //! written and flushed to disk under a temporary name, then swapped into place
 //! ([`crate::files::publish_dir`]): a crash at any instant leaves the previous checkpoint or the
@@ -30,8 +30,10 @@ pub struct Progress {
     /// Batches of `epoch` already trained on.
     pub step_in_epoch: usize,
     pub global_step: usize,
-    /// Best validation mAP so far.
-    pub best_map: Option<f64>,
+    /// The best validation figure so far, of `training.best_by`'s kind (runs saved before that
+    /// key held their best mAP under the old name).
+    #[serde(alias = "best_map")]
+    pub best_validation: Option<f64>,
     pub finished: bool,
     /// Wall-clock seconds spent in the run so far (training and validation, all sessions).
     #[serde(default)]

@@ -9,8 +9,10 @@ use common::metrics::{
     BREAKDOWN_STEPS, CURRENT, assert_close, at, gt_points, object, prediction, report, report_with,
     scenario, shifted, track_step, turning_vehicle, vehicle,
 };
-use recoat::metrics::{Classifier, MetricValues, MetricsConfig, TrajectoryType, classify_track};
-use recoat::womd::{ObjectState, Track};
+use recoat::metrics::{
+    Classifier, MetricValues, MetricsAccumulator, MetricsConfig, TrajectoryType, classify_track,
+};
+use recoat::womd::{AgentType, ObjectState, Track};
 use std::f32::consts::{FRAC_PI_2, PI};
 
 /// Straight vehicles along +x, 100 m apart, predicted by modes that hit (the ground truth) or
@@ -105,6 +107,40 @@ fn map_averages_over_the_buckets_with_samples_only() {
     assert_close(build(true), 0.5);
     // Without measurable ground truth the stationary bucket stays empty and is left out.
     assert_close(build(false), 1.0);
+}
+
+#[test]
+fn object_weighted_map_weighs_each_bucket_by_its_objects() {
+    // Three straight vehicles hit (Straight AP 1), one stationary vehicle misses (Stationary
+    // AP 0), at every horizon: mAP 1/2, by objects 3/4.
+    let stationary = vehicle(4, [0.0, 300.0], 0.0);
+    let tracks = vec![
+        vehicle(1, [0.0, 0.0], 12.5),
+        vehicle(2, [0.0, 100.0], 12.5),
+        vehicle(3, [0.0, 200.0], 12.5),
+        stationary,
+    ];
+    let s = scenario("s", tracks, &[0, 1, 2, 3]);
+    let objects = s
+        .tracks
+        .iter()
+        .map(|track| {
+            let gt = gt_points(track);
+            let points = match track.id {
+                4 => shifted(&gt, 0.0, 50.0),
+                _ => gt,
+            };
+            object(track, vec![(points, 0.9)])
+        })
+        .collect();
+    let mut accumulator = MetricsAccumulator::new(MetricsConfig::default());
+    accumulator.add(&s, &prediction(&s, objects)).unwrap();
+    assert_close(accumulator.finish().row("VEHICLE").map, 0.5);
+    assert_close(
+        accumulator.object_weighted_map(AgentType::Vehicle).unwrap(),
+        0.75,
+    );
+    assert_eq!(accumulator.object_weighted_map(AgentType::Pedestrian), None);
 }
 
 #[test]

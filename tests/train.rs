@@ -5,7 +5,9 @@
 mod common;
 
 use common::{first_file, synth_dataset};
-use recoat::config::{DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection};
+use recoat::config::{
+    BestBy, DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection,
+};
 use recoat::model::{DeviceKind, LossConfig, ReCoAtConfig};
 use recoat::train::{resume, train};
 use recoat::womd::AgentType;
@@ -49,6 +51,7 @@ fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
             checkpoint_every_minutes: 30.0,
             checkpoint_every_steps: None,
             validation_classifier: Default::default(),
+            best_by: Default::default(),
         },
     }
 }
@@ -120,6 +123,44 @@ fn stopped_and_resumed_run_ends_with_the_same_weights() {
     );
     // The files differ in their random parameter ids: compare what the weights compute.
     assert_eq!(outputs(&straight, &data), outputs(&stopped, &data));
+}
+
+#[test]
+fn best_checkpoint_is_the_epoch_its_criterion_ranks_first() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let data = synth_dataset(&dir.path().join("data"), 12, 21, 1);
+    for (best_by, key, higher_is_better) in [
+        (BestBy::ObjectWeightedMap, "object_weighted_map", true),
+        (BestBy::MinAde, "min_ade", false),
+    ] {
+        let mut c = config(&data, &dir.path().join(key), 4);
+        c.data.validation = vec![data.clone()];
+        c.training.best_by = best_by;
+        train(&c).unwrap();
+        let figures: Vec<f64> = std::fs::read_to_string(c.training.out.join("log.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+            .map(|e| e["validation"][key].as_f64().unwrap())
+            .collect();
+        assert_eq!(figures.len(), 4);
+        // The first of equals wins: a later epoch must beat the best, not match it.
+        let better = |a: f64, b: f64| if higher_is_better { a > b } else { a < b };
+        let best_epoch = (1..figures.len()).fold(0, |best, e| {
+            if better(figures[e], figures[best]) {
+                e
+            } else {
+                best
+            }
+        });
+        let progress: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(c.training.out.join("best/progress.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(progress["epoch"], best_epoch + 1, "{key}: {figures:?}");
+        assert_eq!(progress["best_validation"], figures[best_epoch], "{key}");
+    }
 }
 
 /// The trajectories and probabilities the run's last checkpoint predicts for the data.

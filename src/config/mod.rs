@@ -14,5 +14,5 @@ mod validate;
 pub use builtin::{BUILT_IN_CONFIGS, ConfigSource, LOCAL_CONFIG_DIR, find_config, local_configs};
 pub use error::ConfigError;
 pub use schema::{
-    DataSection, GradientSync, OptimizerSection, Overrides, TrainConfig, TrainingSection,
+    BestBy, DataSection, GradientSync, OptimizerSection, Overrides, TrainConfig, TrainingSection,
 };

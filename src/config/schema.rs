@@ -99,6 +99,9 @@ pub struct TrainingSection {
     /// was scored under the 2021 rules).
     #[serde(default)]
     pub validation_classifier: Classifier,
+    /// The validation figure that ranks the epochs for `best/` (the paper names none).
+    #[serde(default)]
+    pub best_by: BestBy,
 }
 
 fn default_shuffle_buffer() -> usize {
@@ -121,6 +124,22 @@ fn default_beta_2() -> f64 {
 }
 fn default_epsilon() -> f64 {
     1e-7
+}
+
+/// The validation figure that chooses `best/` (`training.best_by`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BestBy {
+    /// mAP with each trajectory-type bucket weighted by its objects
+    /// ([`crate::metrics::MetricsAccumulator::object_weighted_map`]): one object counts the
+    /// same in every bucket, so a bucket of one stationary vehicle cannot pick the epoch.
+    #[default]
+    ObjectWeightedMap,
+    /// The Waymo mAP, each bucket weighted equally: what the leaderboard ranks by, but on a
+    /// validation set of hundreds of scenarios its rare buckets make it noisy.
+    Map,
+    /// The lowest minADE.
+    MinAde,
 }
 
 /// How the replicas' gradients are combined (`training.gradient_sync`, `--gradient-sync`).

@@ -539,7 +539,7 @@ fn write_validation_charts(
 fn validation_map(epochs: &[EpochLog]) -> Vec<(f64, f64)> {
     epochs
         .iter()
-        .filter_map(|e| Some((e.elapsed_s, e.validation.as_ref()?.map)))
+        .filter_map(|e| Some((e.elapsed_s, e.validation.as_ref()?.metrics.map)))
         .collect()
 }
 

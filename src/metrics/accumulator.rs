@@ -252,6 +252,35 @@ impl MetricsAccumulator {
         Ok(())
     }
 
+    /// mAP with each trajectory-type bucket's AP weighted by the objects in it instead of
+    /// equally, averaged over the horizons; `None` if no object of the type was scored.
+    ///
+    /// The equal weights of mAP let a bucket of one or two objects (a validation set's
+    /// stationary vehicles) swing it by a seventh; weighted by objects, each object counts the
+    /// same, which ranks checkpoints of one model by what a larger test set would say.
+    pub fn object_weighted_map(&self, agent_type: AgentType) -> Option<f64> {
+        let bundles = self.bundles.get(&agent_type)?;
+        let per_step = bundles.iter().map(|bundle| {
+            let (weighted, objects) = bundle
+                .buckets
+                .iter()
+                .filter(|b| !b.samples.is_empty())
+                .fold((0.0, 0), |(sum, n), b| {
+                    let objects = b.samples.objects();
+                    (
+                        sum + b.samples.average_precision() * objects as f64,
+                        n + objects,
+                    )
+                });
+            if objects == 0 {
+                0.0
+            } else {
+                weighted / objects as f64
+            }
+        });
+        Some(per_step.sum::<f64>() / bundles.len().max(1) as f64)
+    }
+
     /// The report: one breakdown per scored type and step (all present, -1 where no object of
     /// that type was predicted) and their average.
     pub fn finish(&self) -> MetricsReport {

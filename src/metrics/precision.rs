@@ -83,6 +83,11 @@ impl PrecisionSamples {
         self.num_trajectories += other.num_trajectories;
     }
 
+    /// The objects that gave samples: the ground-truth count of recall.
+    pub fn objects(&self) -> u64 {
+        self.num_trajectories
+    }
+
     pub fn is_empty(&self) -> bool {
         self.by_confidence.is_empty()
     }

@@ -1,6 +1,6 @@
 //! The charts in a run folder, redrawn after every epoch from the run's own logs (so a resumed
 //! run's charts cover all its sessions): `charts/loss.png`, the training loss per step, and
-//! `charts/validation.png`, the validation mAP and minADE per epoch.
+//! `charts/validation.png`, the validation mAP (plain and by objects) and minADE per epoch.
 
 use crate::files::write_atomically;
 use crate::raster::encode_png;
@@ -55,6 +55,7 @@ fn try_write_run_charts(run_dir: &Path) -> Result<Vec<PathBuf>, String> {
     };
     let losses = step_losses(run_dir);
     let map = per_epoch("/validation/map");
+    let weighted_map = per_epoch("/validation/object_weighted_map");
     let min_ade = per_epoch("/validation/min_ade");
     let train_loss = per_epoch("/train_loss");
     let red = Color::from_rgba8(255, 80, 80, 255);
@@ -79,6 +80,11 @@ fn try_write_run_charts(run_dir: &Path) -> Result<Vec<PathBuf>, String> {
                     name: "mAP",
                     points: &map,
                     color: red,
+                },
+                Series {
+                    name: "mAP by objects",
+                    points: &weighted_map,
+                    color: Color::from_rgba8(255, 190, 60, 255),
                 },
                 Series {
                     name: "minADE (m)",

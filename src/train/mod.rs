@@ -11,4 +11,4 @@ pub mod schedule;
 mod tests;
 
 pub use parallel::Replicas;
-pub use run::{EpochLog, TrainError, TrainSummary, resume, train, validate};
+pub use run::{EpochLog, TrainError, TrainSummary, Validation, resume, train, validate};

@@ -6,7 +6,7 @@ use super::nadam::NadamConfig;
 use super::parallel::{ParallelError, Replicas};
 use super::schedule::ExponentialLrSchedule;
 use crate::checkpoint::{self, CheckpointError, Progress};
-use crate::config::{Overrides, TrainConfig};
+use crate::config::{BestBy, Overrides, TrainConfig};
 use crate::data::{DataConfig, DataError, DataStats, TrainingData};
 use crate::metrics::{MetricValues, MetricsAccumulator, MetricsConfig, MetricsError};
 use crate::model::{ReCoAt, device, resolve};
@@ -86,8 +86,37 @@ pub struct EpochLog {
     pub step_seconds: f64,
     /// Wall-clock seconds of the run at the end of this epoch's validation (all sessions).
     pub elapsed_s: f64,
-    pub validation: Option<MetricValues>,
+    pub validation: Option<Validation>,
     pub corrupt_records: usize,
+}
+
+/// The model's metrics on the validation data for its own agent type, averaged over the three
+/// horizons, and the figure [`BestBy::ObjectWeightedMap`] ranks by.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Validation {
+    #[serde(flatten)]
+    pub metrics: MetricValues,
+    pub object_weighted_map: f64,
+}
+
+impl Validation {
+    /// The figure `by` ranks epochs by.
+    fn figure(&self, by: BestBy) -> f64 {
+        match by {
+            BestBy::ObjectWeightedMap => self.object_weighted_map,
+            BestBy::Map => self.metrics.map,
+            BestBy::MinAde => self.metrics.min_ade,
+        }
+    }
+
+    /// Whether this validation beats `best`, a figure of `by`'s kind.
+    pub(super) fn improves_on(&self, best: Option<f64>, by: BestBy) -> bool {
+        let figure = self.figure(by);
+        best.is_none_or(|best| match by {
+            BestBy::MinAde => figure < best,
+            BestBy::ObjectWeightedMap | BestBy::Map => figure > best,
+        })
+    }
 }
 
 /// How a run ended.
@@ -126,11 +155,15 @@ impl std::fmt::Display for EpochLog {
             self.samples_per_s,
             100.0 * self.data_wait_share
         )?;
-        if let Some(v) = &self.validation {
+        if let Some(Validation {
+            metrics: v,
+            object_weighted_map,
+        }) = &self.validation
+        {
             write!(
                 f,
-                "  val minADE {:.3} minFDE {:.3} miss {:.3} mAP {:.3}",
-                v.min_ade, v.min_fde, v.miss_rate, v.map
+                "  val minADE {:.3} minFDE {:.3} miss {:.3} mAP {:.3} (by objects {:.3})",
+                v.min_ade, v.min_fde, v.miss_rate, v.map, object_weighted_map
             )?;
         }
         Ok(())
@@ -464,10 +497,11 @@ fn finish_epoch(
     progress.step_in_epoch = 0;
     progress.finished = last;
     progress.elapsed_s = clock.now();
+    let best_by = config.training.best_by;
     if let Some(v) = &validation
-        && progress.best_map.is_none_or(|best| v.map > best)
+        && v.improves_on(progress.best_validation, best_by)
     {
-        progress.best_map = Some(v.map);
+        progress.best_validation = Some(v.figure(best_by));
         checkpoint::save(
             &config.training.out,
             checkpoint::BEST,
@@ -495,13 +529,12 @@ fn finish_epoch(
     })
 }
 
-/// The model's metrics on the validation data, for its own agent type only, averaged over the
-/// three horizons.
+/// The model's metrics on the validation data, for its own agent type only.
 pub fn validate(
     config: &TrainConfig,
     model: &ReCoAt,
     device: &Device,
-) -> Result<MetricValues, TrainError> {
+) -> Result<Validation, TrainError> {
     let agent_type = config.data.agent_type;
     let predictor = Predictor {
         models: BTreeMap::from([(agent_type, model.clone().folded())]),
@@ -539,7 +572,10 @@ pub fn validate(
             },
         )?;
     }
-    Ok(metrics.finish().type_average(agent_type))
+    Ok(Validation {
+        metrics: metrics.finish().type_average(agent_type),
+        object_weighted_map: metrics.object_weighted_map(agent_type).unwrap_or(0.0),
+    })
 }
 
 /// Writes `last/` (through [`checkpoint::save`], atomically) and says so on stderr, with the
@@ -694,12 +730,12 @@ fn append_log(out: &Path, log: &EpochLog) -> Result<(), TrainError> {
         .open(&csv)
         .map_err(io(&csv))?;
     if new {
-        writeln!(file, "epoch,steps,learning_rate,train_loss,train_trajectory_loss,train_score_loss,samples_per_s,data_wait_share,val_min_ade,val_min_fde,val_miss_rate,val_map").map_err(io(&csv))?;
+        writeln!(file, "epoch,steps,learning_rate,train_loss,train_trajectory_loss,train_score_loss,samples_per_s,data_wait_share,val_min_ade,val_min_fde,val_miss_rate,val_map,val_object_weighted_map").map_err(io(&csv))?;
     }
     let v = log.validation.as_ref();
-    let val = |f: fn(&MetricValues) -> f64| v.map(|v| format!("{:.6}", f(v))).unwrap_or_default();
+    let val = |f: fn(&Validation) -> f64| v.map(|v| format!("{:.6}", f(v))).unwrap_or_default();
     let line = format!(
-        "{},{},{:.6e},{:.6},{:.6},{:.6},{:.2},{:.4},{},{},{},{}\n",
+        "{},{},{:.6e},{:.6},{:.6},{:.6},{:.2},{:.4},{},{},{},{},{}\n",
         log.epoch,
         log.steps,
         log.learning_rate,
@@ -708,10 +744,11 @@ fn append_log(out: &Path, log: &EpochLog) -> Result<(), TrainError> {
         log.train_score_loss,
         log.samples_per_s,
         log.data_wait_share,
-        val(|v| v.min_ade),
-        val(|v| v.min_fde),
-        val(|v| v.miss_rate),
-        val(|v| v.map)
+        val(|v| v.metrics.min_ade),
+        val(|v| v.metrics.min_fde),
+        val(|v| v.metrics.miss_rate),
+        val(|v| v.metrics.map),
+        val(|v| v.object_weighted_map)
     );
     file.write_all(line.as_bytes()).map_err(io(&csv))
 }

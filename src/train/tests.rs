@@ -39,3 +39,30 @@ fn a_mid_epoch_checkpoint_is_due_at_multiples_of_the_steps_and_after_the_minutes
     std::thread::sleep(std::time::Duration::from_millis(650));
     assert_eq!(saver.due(1).as_deref(), Some("scheduled, every 0.01 min"));
 }
+
+#[test]
+fn each_criterion_ranks_validations_its_own_way() {
+    use super::Validation;
+    use crate::config::BestBy;
+    use crate::metrics::MetricValues;
+    let validation = |map, object_weighted_map, min_ade| Validation {
+        metrics: MetricValues {
+            map,
+            min_ade,
+            ..MetricValues::ABSENT
+        },
+        object_weighted_map,
+    };
+    // A lucky rare bucket: higher mAP, lower mAP by objects, worse minADE.
+    let lucky = validation(0.15, 0.01, 5.6);
+    let steady = validation(0.07, 0.13, 1.7);
+    assert!(lucky.improves_on(Some(steady.metrics.map), BestBy::Map));
+    assert!(!steady.improves_on(Some(lucky.metrics.map), BestBy::Map));
+    assert!(steady.improves_on(Some(lucky.object_weighted_map), BestBy::ObjectWeightedMap));
+    assert!(!lucky.improves_on(Some(steady.object_weighted_map), BestBy::ObjectWeightedMap));
+    assert!(steady.improves_on(Some(lucky.metrics.min_ade), BestBy::MinAde));
+    assert!(!lucky.improves_on(Some(steady.metrics.min_ade), BestBy::MinAde));
+    // An equal figure is no improvement; the first validation always is one.
+    assert!(!steady.improves_on(Some(0.13), BestBy::ObjectWeightedMap));
+    assert!(lucky.improves_on(None, BestBy::MinAde));
+}
