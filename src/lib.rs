@@ -14,6 +14,10 @@
 //! - [`predict`] (models and baselines to predictions, submissions, eval), [`viz`] (animations,
 //!   the HTML viewer, charts), [`train`];
 //! - [`demo`]: the whole pipeline as a user runs it.
+//!
+//! Burn enters at [`model`]; the `network` feature (on by default) gates it and the code that runs
+//! the network. Without it the library reads, synthesises, builds features and rasters, and scores
+//! and checks predictions: what the Python bindings (`python/`) use.
 
 pub mod interrupt;
 pub mod progress;
@@ -30,13 +34,18 @@ pub mod raster;
 pub mod metrics;
 
 pub mod data;
+#[cfg(feature = "network")]
 pub mod model;
 
+#[cfg(feature = "network")]
 pub mod checkpoint;
+#[cfg(feature = "network")]
 pub mod config;
 
 pub mod predict;
+#[cfg(feature = "network")]
 pub mod train;
 pub mod viz;
 
+#[cfg(feature = "network")]
 pub mod demo;

@@ -3,6 +3,7 @@
 //! the batcher into Burn tensors, and the split of batches across devices. Knows nothing of the
 //! network's layers.
 
+#[cfg(feature = "network")]
 mod batch;
 mod cache;
 mod config;
@@ -10,6 +11,7 @@ mod example;
 pub mod feed;
 mod pipeline;
 
+#[cfg(feature = "network")]
 pub use batch::{Batch, make_batch, make_input};
 pub use cache::{EpochBatches, ExampleCache, Examples, TrainingData, example_bytes};
 pub use config::{DataConfig, DataError, DataStats};

@@ -43,6 +43,7 @@ pub use diagnosis::{
     BucketDiagnosis, CalibrationBin, DiagnosisAccumulator, DiagnosisReport, StepDiagnosis,
 };
 pub use joint::{JointPrediction, JointTrajectory, interacting_pair};
+#[cfg(feature = "network")]
 pub(crate) use object::predicted_box;
 pub use prediction::{MAX_TRAJECTORIES, ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
 pub use report::{MetricValues, MetricsReport, PerMetric};

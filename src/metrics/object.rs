@@ -476,7 +476,9 @@ fn first_overlapping_point(
 }
 
 /// The box of an object of the given size at `point` of its predicted trajectory, heading
-/// along the trajectory (`PredictionToPolygon`).
+/// along the trajectory (`PredictionToPolygon`). Only the joint predictor (`network`) asks for one
+/// from outside.
+#[cfg(feature = "network")]
 pub(crate) fn predicted_box(
     points: &[[f32; 2]],
     point: usize,

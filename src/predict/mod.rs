@@ -6,14 +6,17 @@
 pub mod baseline;
 pub mod check;
 pub mod eval;
+#[cfg(feature = "network")]
 pub mod joint;
 pub mod joint_submission;
 pub mod manifest;
 pub mod merge;
 pub mod partial;
 pub mod pictures;
+#[cfg(feature = "network")]
 pub mod predictor;
 pub mod records;
+#[cfg(feature = "network")]
 mod run;
 pub mod shard;
 pub mod submission;
@@ -21,4 +24,5 @@ pub mod submission;
 pub use records::{
     AgentPrediction, InteractionPrediction, PredictionError, read_predictions_jsonl, write_jsonl,
 };
+#[cfg(feature = "network")]
 pub use run::{PredictOptions, PredictSummary, RunError, run};

@@ -2,8 +2,7 @@
 //! ground truth in white, the six predictions coloured by probability with the probability
 //! written at each end point. Joint predictions get one picture per pair, one colour per mode.
 
-use super::predictor::ScenarioOutput;
-use super::records::{AgentPrediction, InteractionPrediction};
+use super::records::{AgentPrediction, InteractionPrediction, ScenarioOutput};
 use crate::data::{Example, build_examples};
 use crate::features::{FUTURE_POINTS, FUTURE_STRIDE};
 use crate::raster::{

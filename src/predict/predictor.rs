@@ -11,6 +11,7 @@
 
 use super::AgentPrediction;
 use super::baseline::Baseline;
+use super::records::ScenarioOutput;
 use crate::data::{Example, build_examples, make_input};
 use crate::model::{FoldedReCoAt, ModelOutput};
 use crate::raster::{Rasterizer, blank};
@@ -66,12 +67,6 @@ pub enum PredictError {
         source_name: String,
         value: String,
     },
-}
-
-/// The predictions of one scenario and the examples (with rasters) they came from.
-pub struct ScenarioOutput {
-    pub predictions: Vec<AgentPrediction>,
-    pub examples: Vec<Example>,
 }
 
 /// Scenarios whose examples are built together (in parallel) while the network runs the batches

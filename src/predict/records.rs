@@ -1,7 +1,9 @@
 //! The prediction records: per-agent predictions (`predictions.jsonl`: one JSON object per line)
 //! and their grouping into the per-scenario form the metrics take, and the joint predictions of
-//! interacting pairs (`predict --joint`), in the same file format.
+//! interacting pairs (`predict --joint`), in the same file format; a scenario's predictions with the
+//! examples they came from.
 
+use crate::data::Example;
 use crate::metrics::{
     JointPrediction, JointTrajectory, ObjectPrediction, ScenarioPrediction, ScoredTrajectory,
 };
@@ -45,6 +47,12 @@ impl AgentPrediction {
                 Some(format!("trajectory {k} point {t} ({x}, {y})"))
             })
     }
+}
+
+/// The predictions of one scenario and the examples (with rasters) they came from.
+pub struct ScenarioOutput {
+    pub predictions: Vec<AgentPrediction>,
+    pub examples: Vec<Example>,
 }
 
 #[derive(Debug, thiserror::Error)]
