@@ -161,19 +161,20 @@ impl Iterator for ScenarioReader {
     }
 }
 
-/// Streams every scenario of every input (files, directories or globs), in order.
+/// Streams every scenario of every input (files, directories or globs), in order. The stream is
+/// `Send`, so that another thread (a Python iterator's caller) may go on with it.
 pub fn read_scenarios(
     inputs: &[PathBuf],
-) -> Result<impl Iterator<Item = Result<ScenarioRecord, WomdError>>, WomdError> {
+) -> Result<impl Iterator<Item = Result<ScenarioRecord, WomdError>> + Send + use<>, WomdError> {
     read_selected_scenarios(inputs, |_, _| true)
 }
 
 /// [`read_scenarios`], decoding only the records `keep(file, record index)` accepts (see
 /// [`ScenarioReader::only`]).
-pub fn read_selected_scenarios(
+pub fn read_selected_scenarios<Keep: Fn(&Path, u64) -> bool + Send + Sync + 'static>(
     inputs: &[PathBuf],
-    keep: impl Fn(&Path, u64) -> bool + Send + Sync + 'static,
-) -> Result<impl Iterator<Item = Result<ScenarioRecord, WomdError>>, WomdError> {
+    keep: Keep,
+) -> Result<impl Iterator<Item = Result<ScenarioRecord, WomdError>> + Send + use<Keep>, WomdError> {
     let files = expand_inputs(inputs)?;
     let keep = std::sync::Arc::new(keep);
     Ok(files
@@ -182,7 +183,7 @@ pub fn read_selected_scenarios(
             Ok(reader) => {
                 let keep = keep.clone();
                 Box::new(reader.only(move |index| keep(&path, index)))
-                    as Box<dyn Iterator<Item = _>>
+                    as Box<dyn Iterator<Item = _> + Send>
             }
             Err(e) => Box::new(std::iter::once(Err(e))),
         }))

@@ -162,7 +162,7 @@ impl LaneType {
         }
     }
 
-    pub(super) fn raw(self) -> i32 {
+    pub fn raw(self) -> i32 {
         match self {
             Self::Undefined => 0,
             Self::Freeway => 1,
@@ -251,7 +251,7 @@ impl RoadEdgeType {
         }
     }
 
-    pub(super) fn raw(self) -> i32 {
+    pub fn raw(self) -> i32 {
         match self {
             Self::Unknown => 0,
             Self::Boundary => 1,
