@@ -13,22 +13,36 @@ use super::submission::{
     SubmissionError, SubmissionMetadata, build_submission, read_submission, submission_predictions,
 };
 use crate::metrics::{
-    BootstrapSettings, Classifier, DiagnosisAccumulator, DiagnosisReport, MetricsAccumulator,
-    MetricsConfig, MetricsError, MetricsReport, Predictions, ScenarioMetrics, interacting_pair,
+    BootstrapSettings, Classifier, DiagnosisAccumulator, DiagnosisReport, JointPrediction,
+    MetricsAccumulator, MetricsConfig, MetricsError, MetricsReport, Predictions, ScenarioMetrics,
+    ScenarioPrediction, interacting_pair,
 };
 use crate::womd::proto::MotionChallengeSubmission;
 use crate::womd::{Scenario, WomdError, read_scenarios};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 pub enum PredictionSource {
     Submission(PathBuf),
     Jsonl(PathBuf),
+    /// Per-agent predictions held in memory (the Python bindings' arrays), by scenario, checked
+    /// and scored as the JSONL file they would make; `name` stands for the file in problems.
+    Marginal {
+        name: PathBuf,
+        by_scenario: BTreeMap<String, ScenarioPrediction>,
+    },
+    /// Joint predictions held in memory, by scenario.
+    Joint {
+        name: PathBuf,
+        by_scenario: BTreeMap<String, JointPrediction>,
+    },
 }
 
 impl PredictionSource {
     pub fn path(&self) -> &Path {
         match self {
             Self::Submission(path) | Self::Jsonl(path) => path,
+            Self::Marginal { name, .. } | Self::Joint { name, .. } => name,
         }
     }
 }
@@ -50,6 +64,8 @@ pub enum EvalError {
     },
     #[error("{0} holds joint (interaction) predictions: sharded evaluation takes marginal ones")]
     JointShard(PathBuf),
+    #[error("{0} holds per-agent predictions: joint scoring takes one per interacting pair")]
+    NotJoint(PathBuf),
     #[error("no scenarios in the given files")]
     NoScenarios,
 }
@@ -238,6 +254,12 @@ fn load_marginal(source: &PredictionSource) -> Result<Option<Loaded<'_>>, EvalEr
                 noun: "submission",
             })
         }
+        PredictionSource::Marginal { name, by_scenario } => Some(Loaded {
+            path: name,
+            submission: build_submission(by_scenario, &SubmissionMetadata::default()),
+            noun: "predictions",
+        }),
+        PredictionSource::Joint { .. } => None,
     })
 }
 
@@ -302,6 +324,8 @@ pub fn score_joint(
             let submission = read_submission(path)?;
             (path, joint_submission_predictions(path, &submission)?)
         }
+        PredictionSource::Joint { name, by_scenario } => (name, by_scenario.clone()),
+        PredictionSource::Marginal { name, .. } => return Err(EvalError::NotJoint(name.clone())),
     };
     let mut sink = Sink::new(options);
     let mut missing = Vec::new();
