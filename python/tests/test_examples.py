@@ -17,8 +17,8 @@ def all_examples(inputs, **options):
 
 
 def check_rasters_against_render(inputs, out, limit):
-    """Every example's raster (up to `limit`) equals the PNG `recoat render` wrote for its agent,
-    and recoat.render draws the same."""
+    """Every example's raster (the first `limit`; all with None) equals the PNG `recoat render`
+    wrote for its agent, and recoat.render draws the same."""
     cli("render", *inputs, "--out", out)
     scenarios = {s.scenario_id: s for path in inputs for s in recoat.read(path)}
     examples = all_examples(inputs)
@@ -31,11 +31,11 @@ def check_rasters_against_render(inputs, out, limit):
 
 
 def test_synthetic_rasters_equal_the_clis_pngs(synth, tmp_path):
-    check_rasters_against_render([synth], tmp_path, limit=6)
+    check_rasters_against_render([synth], tmp_path, limit=40)
 
 
 def test_real_rasters_equal_the_clis_pngs(real_samples, tmp_path):
-    check_rasters_against_render(real_samples, tmp_path, limit=6)
+    check_rasters_against_render(real_samples, tmp_path, limit=None)
 
 
 def to_local(frame, points):
