@@ -223,6 +223,11 @@ struct TrainArgs {
     /// Make corrupt training records fatal instead of counting and skipping them.
     #[arg(long)]
     strict_data: bool,
+    /// Train on a software rasteriser such as Mesa's llvmpipe when `--device` names one (default:
+    /// refuse; Burn's autotuning runs every candidate kernel on the CPU there, so a step of the
+    /// paper's network takes hours).
+    #[arg(long)]
+    allow_software_gpu: bool,
 }
 
 #[derive(Args)]
@@ -590,6 +595,7 @@ fn train(args: TrainArgs) -> Result<()> {
         time_limit_s: args.time_limit,
         checkpoint_every_steps: args.checkpoint_every_steps,
         strict_data: args.strict_data.then_some(true),
+        allow_software_gpu: args.allow_software_gpu.then_some(true),
     };
     let summary = match (args.config, args.resume) {
         (_, Some(dir)) => recoat::train::resume(&dir, &overrides),

@@ -42,6 +42,7 @@ fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
             seed: 3,
             device: DeviceKind::Cpu.into(),
             gradient_sync: Default::default(),
+            allow_software_gpu: false,
             out: out.to_owned(),
             max_steps_per_epoch: Some(4),
             max_steps: None,

@@ -76,6 +76,11 @@ pub struct TrainingSection {
     /// How the replicas' gradients are combined.
     #[serde(default)]
     pub gradient_sync: GradientSync,
+    /// Train on a software rasteriser (Mesa's llvmpipe) when one is named, instead of refusing:
+    /// the kernels Burn autotunes run on the CPU there, so a step of the paper's network takes
+    /// hours.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub allow_software_gpu: bool,
     /// Output directory: checkpoints, logs and this config.
     pub out: PathBuf,
     /// Stop each epoch after this many steps (None: a full pass over the data).
@@ -151,6 +156,7 @@ pub struct Overrides {
     pub time_limit_s: Option<f64>,
     pub checkpoint_every_steps: Option<usize>,
     pub strict_data: Option<bool>,
+    pub allow_software_gpu: Option<bool>,
 }
 
 impl Overrides {
@@ -197,6 +203,7 @@ impl TrainConfig {
         t.epochs = o.epochs.unwrap_or(t.epochs);
         t.device = o.device.clone().unwrap_or(t.device.clone());
         t.gradient_sync = o.gradient_sync.unwrap_or(t.gradient_sync);
+        t.allow_software_gpu = o.allow_software_gpu.unwrap_or(t.allow_software_gpu);
         t.out = o.out.clone().unwrap_or(t.out.clone());
         t.batch_size = o.batch_size.unwrap_or(t.batch_size);
         t.seed = o.seed.unwrap_or(t.seed);

@@ -281,6 +281,18 @@ pub fn resolve(spec: DeviceSpec) -> (DeviceSpec, Option<String>) {
     )
 }
 
+/// The adapter's name when `spec` (`auto` resolved) is a wgpu software rasteriser such as Mesa's
+/// llvmpipe; `None` for a card, the CPU backends, or a device that does not exist.
+pub fn software_rasteriser(spec: DeviceSpec) -> Option<String> {
+    let (spec, _) = resolve(spec);
+    if spec.kind != DeviceKind::Wgpu {
+        return None;
+    }
+    let devices = enumerate(spec.kind).ok()?;
+    let device = devices.get(spec.index.unwrap_or(0))?;
+    (!is_card(device)).then(|| gpu_name(device))
+}
+
 /// Whether a GPU device is a card rather than a CPU or a software rasteriser.
 #[cfg(any(feature = "wgpu", feature = "cuda"))]
 fn is_card(device: &Device) -> bool {

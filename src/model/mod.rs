@@ -28,7 +28,7 @@ pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderCon
 pub use dense::{Dense, DenseConfig};
 pub use device::{
     DeviceError, DeviceKind, DeviceList, DeviceListing, DeviceSpec, autodiff_device, device,
-    list_devices, nccl_available, resolve,
+    list_devices, nccl_available, resolve, software_rasteriser,
 };
 pub use encoder::{TrajectoryEncoder, TrajectoryEncoderConfig};
 pub use loss::{LossConfig, LossParts, LossTarget, recoat_loss};

@@ -9,7 +9,7 @@ use crate::checkpoint::{self, CheckpointError, Progress};
 use crate::config::{Overrides, TrainConfig};
 use crate::data::{DataConfig, DataError, DataStats, TrainingData};
 use crate::metrics::{MetricValues, MetricsAccumulator, MetricsConfig, MetricsError};
-use crate::model::{ReCoAt, device, resolve};
+use crate::model::{DeviceSpec, ReCoAt, device, resolve, software_rasteriser};
 use crate::predict::predictor::{PredictError, Predictor, predicted_ids};
 use crate::predict::records::group_by_scenario;
 use crate::womd::{Scenario, ScenarioReader, WomdError, expand_inputs};
@@ -38,6 +38,13 @@ pub enum TrainError {
     Metrics(#[from] MetricsError),
     #[error("device: {0}")]
     Device(String),
+    /// A named software rasteriser, which autotuning makes unusable for training (measured: the
+    /// paper's network at batch 8 had not finished its first step on llvmpipe after 15 minutes,
+    /// still benchmarking the first convolutions' candidate kernels).
+    #[error(
+        "{spec} is {name}, a software rasteriser: Burn autotunes every convolution there by running its candidate kernels on the CPU, so a training step of the paper's network takes hours (seconds with `--device cpu`); train on cpu or auto, or pass --allow-software-gpu to train on it anyway"
+    )]
+    SoftwareRasteriser { spec: DeviceSpec, name: String },
     #[error(transparent)]
     Parallel(#[from] ParallelError),
     #[error("{path}: {source}")]
@@ -230,6 +237,13 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     let t = &config.training;
     if let (chosen, Some(why)) = resolve(t.device.main()) {
         eprintln!("device: {chosen} ({why})");
+    }
+    if !t.allow_software_gpu {
+        for &spec in t.device.specs() {
+            if let Some(name) = software_rasteriser(spec) {
+                return Err(TrainError::SoftwareRasteriser { spec, name });
+            }
+        }
     }
     let replicas = Replicas::open(&t.device, t.gradient_sync)?;
     let device = device(t.device.main()).map_err(|e| TrainError::Device(e.to_string()))?;
