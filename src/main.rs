@@ -225,7 +225,7 @@ struct TrainArgs {
     strict_data: bool,
     /// Train on a software rasteriser such as Mesa's llvmpipe when `--device` names one (default:
     /// refuse; Burn's autotuning runs every candidate kernel on the CPU there, so a step of the
-    /// paper's network takes hours).
+    /// paper's network did not finish in 15 minutes).
     #[arg(long)]
     allow_software_gpu: bool,
 }

@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// How long the allowed step may take. Measured through the binary on the 2-core development
-/// machine at load average 4-6 (llvmpipe): 108 s, most of it compiling 409 kernels and
-/// autotuning 128 of them; a hang parks every thread instead.
+/// How long the allowed step may take. Measured on the 2-core development machine at load
+/// average 4-6 (llvmpipe): 108-124 s, most of it compiling 409 kernels and autotuning 128 of
+/// them, and 70 s once Mesa's shader cache holds the kernels; a hang parks every thread instead.
 const STEP_DEADLINE: Duration = Duration::from_secs(600);
 
 fn wgpu() -> DeviceSpec {
@@ -79,6 +79,9 @@ fn a_training_step_on_wgpu_ends_in_bounded_time() {
     let config = setup(dir.path());
     let log = dir.path().join("train.log");
     let mut child = train(&config, &["--allow-software-gpu", "--max-steps", "1"])
+        // Tune every time: cubecl's persistent cache would skip the autotuning, where the device
+        // threads wait on each other the most.
+        .env("CUBECL_AUTOTUNE_CACHE", "0")
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&log).unwrap())
         .spawn()

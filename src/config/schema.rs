@@ -77,8 +77,8 @@ pub struct TrainingSection {
     #[serde(default)]
     pub gradient_sync: GradientSync,
     /// Train on a software rasteriser (Mesa's llvmpipe) when one is named, instead of refusing:
-    /// the kernels Burn autotunes run on the CPU there, so a step of the paper's network takes
-    /// hours.
+    /// the kernels Burn autotunes run on the CPU there, so a step of the paper's network did not
+    /// finish in 15 minutes.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub allow_software_gpu: bool,
     /// Output directory: checkpoints, logs and this config.

@@ -42,7 +42,7 @@ pub enum TrainError {
     /// paper's network at batch 8 had not finished its first step on llvmpipe after 15 minutes,
     /// still benchmarking the first convolutions' candidate kernels).
     #[error(
-        "{spec} is {name}, a software rasteriser: Burn autotunes every convolution there by running its candidate kernels on the CPU, so a training step of the paper's network takes hours (seconds with `--device cpu`); train on cpu or auto, or pass --allow-software-gpu to train on it anyway"
+        "{spec} is {name}, a software rasteriser: Burn autotunes every convolution there by running its candidate kernels on the CPU, so a training step of the paper's network did not finish in 15 minutes there (about 10 s with `--device cpu`); train on cpu or auto, or pass --allow-software-gpu to train on it anyway"
     )]
     SoftwareRasteriser { spec: DeviceSpec, name: String },
     #[error(transparent)]
