@@ -15,6 +15,10 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 
 use recoat::model::{DeviceKind, LossConfig, ReCoAtConfig, autodiff_device, device, recoat_loss};
 
+// The binary's allocator, so that the network is timed as `recoat` runs it.
+#[global_allocator]
+static ALLOCATOR: recoat::hugepages::HugePageAllocator = recoat::hugepages::HugePageAllocator;
+
 fn backends() -> Vec<DeviceKind> {
     let mut kinds = vec![DeviceKind::Cpu];
     if cfg!(feature = "ndarray") {

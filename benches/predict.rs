@@ -24,6 +24,10 @@ use recoat::predict::predictor::Predictor;
 use recoat::raster::RASTER_SIZE;
 use recoat::womd::{AgentType, RequiredPrediction, Scenario};
 
+// The binary's allocator, so that the network is timed as `recoat` runs it.
+#[global_allocator]
+static ALLOCATOR: recoat::hugepages::HugePageAllocator = recoat::hugepages::HugePageAllocator;
+
 /// Agents to predict per scenario: WOMD's most.
 const AGENTS: usize = 8;
 

@@ -16,6 +16,10 @@ use recoat::train::nadam::NadamConfig;
 use recoat::womd::AgentType;
 use std::time::Instant;
 
+// The binary's allocator, so that the network is timed as `recoat` runs it.
+#[global_allocator]
+static ALLOCATOR: recoat::hugepages::HugePageAllocator = recoat::hugepages::HugePageAllocator;
+
 const BATCH: usize = 32;
 
 fn main() {

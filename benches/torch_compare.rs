@@ -32,6 +32,10 @@ use recoat::model::{DeviceKind, autodiff_device, device, recoat_loss};
 use recoat::raster::RASTER_SIZE;
 use recoat::train::nadam::NadamConfig;
 
+// The binary's allocator, so that the network is timed as `recoat` runs it.
+#[global_allocator]
+static ALLOCATOR: recoat::hugepages::HugePageAllocator = recoat::hugepages::HugePageAllocator;
+
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name)
         .ok()

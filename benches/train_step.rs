@@ -16,6 +16,10 @@ use recoat::synth::generate_scenario;
 use recoat::train::nadam::NadamConfig;
 use recoat::womd::AgentType;
 
+// The binary's allocator, so that the network is timed as `recoat` runs it.
+#[global_allocator]
+static ALLOCATOR: recoat::hugepages::HugePageAllocator = recoat::hugepages::HugePageAllocator;
+
 const BATCH: usize = 32;
 
 /// The first `BATCH` vehicle examples of synthetic scenarios (seed 5).

@@ -18,7 +18,7 @@ from pathlib import Path
 
 # Lowest first; a module may use those before it. The shared helpers sit below everything.
 LAYERS = [
-    ["interrupt", "progress", "worker"],
+    ["hugepages", "interrupt", "progress", "worker"],
     ["files"],
     ["womd"],
     ["synth"],

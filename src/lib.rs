@@ -19,6 +19,7 @@
 //! the network. Without it the library reads, synthesises, builds features and rasters, and scores
 //! and checks predictions: what the Python bindings (`python/`) use.
 
+pub mod hugepages;
 pub mod interrupt;
 pub mod progress;
 pub mod worker;

@@ -13,6 +13,9 @@ use recoat::predict::submission::SubmissionMetadata;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+#[global_allocator]
+static ALLOCATOR: recoat::hugepages::HugePageAllocator = recoat::hugepages::HugePageAllocator;
+
 #[derive(Parser)]
 #[command(name = "recoat", version, about = "ReCoAt motion prediction for the Waymo Open Motion Dataset", long_about = None)]
 struct Cli {
@@ -224,8 +227,7 @@ struct TrainArgs {
     #[arg(long)]
     strict_data: bool,
     /// Train on a software rasteriser such as Mesa's llvmpipe when `--device` names one (default:
-    /// refuse; Burn's autotuning runs every candidate kernel on the CPU there, so a step of the
-    /// paper's network did not finish in 15 minutes).
+    /// refuse: Burn's autotuning runs every candidate kernel on its CPU, too slow to train).
     #[arg(long)]
     allow_software_gpu: bool,
 }
