@@ -1,12 +1,12 @@
 //! Checkpoints and run folders: `OUT/last/` (model, optimiser, progress) after every epoch and
-//! on interruption, `OUT/best/` by the validation figure `training.best_by` names, and `OUT/config.toml` beside them; what
-//! training writes and prediction reads. A checkpoint directory is
+//! on interruption, `OUT/best/` by the validation figure `training.best_by` names, and
+//! `OUT/config.toml` beside them; what training writes and prediction reads. A checkpoint directory is
 //! written and flushed to disk under a temporary name, then swapped into place
 //! ([`crate::files::publish_dir`]): a crash at any instant leaves the previous checkpoint or the
 //! new one whole, and the next run finishes an interrupted swap. Non-finite weights are never
 //! saved, so the last good checkpoint survives a diverging run.
 
-use crate::config::TrainConfig;
+use crate::config::{BestBy, TrainConfig};
 use crate::files::{DirSlot, publish_dir, readable_dir, recover_dir, write_atomically};
 use crate::model::ReCoAt;
 use burn::module::Module;
@@ -30,10 +30,13 @@ pub struct Progress {
     /// Batches of `epoch` already trained on.
     pub step_in_epoch: usize,
     pub global_step: usize,
-    /// The best validation figure so far, of `training.best_by`'s kind (runs saved before that
-    /// key held their best mAP under the old name).
+    /// The best validation figure so far, of [`Progress::best_by`]'s kind.
     #[serde(alias = "best_map")]
     pub best_validation: Option<f64>,
+    /// The criterion `best_validation` was ranked by; `None` in runs saved before
+    /// `training.best_by`, whose figure (under the name `best_map`) is the plain mAP.
+    #[serde(default)]
+    pub best_by: Option<BestBy>,
     pub finished: bool,
     /// Wall-clock seconds spent in the run so far (training and validation, all sessions).
     #[serde(default)]

@@ -161,6 +161,7 @@ fn best_checkpoint_is_the_epoch_its_criterion_ranks_first() {
         .unwrap();
         assert_eq!(progress["epoch"], best_epoch + 1, "{key}: {figures:?}");
         assert_eq!(progress["best_validation"], figures[best_epoch], "{key}");
+        assert_eq!(progress["best_by"], key);
     }
 }
 

@@ -126,6 +126,13 @@ impl Validation {
     }
 }
 
+/// The best figure of `by`'s kind so far: none if the run ranked `best/` by another criterion
+/// until now (a resumed run whose config changed it), so the first validation of `by` wins.
+pub(super) fn best_so_far(progress: &Progress, by: BestBy) -> Option<f64> {
+    let ranked_by = progress.best_by.unwrap_or(BestBy::Map);
+    progress.best_validation.filter(|_| ranked_by == by)
+}
+
 /// How a run ended.
 #[derive(Debug, Clone)]
 pub struct TrainSummary {
@@ -513,9 +520,10 @@ fn finish_epoch(
     progress.elapsed_s = clock.now();
     let best_by = config.training.best_by;
     if let Some(v) = &validation
-        && v.improves_on(progress.best_validation, best_by)
+        && v.improves_on(best_so_far(progress, best_by), best_by)
     {
         progress.best_validation = Some(v.figure(best_by));
+        progress.best_by = Some(best_by);
         checkpoint::save(
             &config.training.out,
             checkpoint::BEST,

@@ -66,3 +66,28 @@ fn each_criterion_ranks_validations_its_own_way() {
     assert!(!steady.improves_on(Some(0.13), BestBy::ObjectWeightedMap));
     assert!(lucky.improves_on(None, BestBy::MinAde));
 }
+
+#[test]
+fn a_best_figure_of_another_criterion_does_not_count() {
+    use super::run::best_so_far;
+    use crate::checkpoint::Progress;
+    use crate::config::BestBy;
+    let weighted = Progress {
+        best_validation: Some(0.15),
+        best_by: Some(BestBy::ObjectWeightedMap),
+        ..Progress::default()
+    };
+    assert_eq!(
+        best_so_far(&weighted, BestBy::ObjectWeightedMap),
+        Some(0.15)
+    );
+    assert_eq!(best_so_far(&weighted, BestBy::MinAde), None);
+    // A run saved before `training.best_by` ranked by plain mAP (as `best_map`).
+    let old: Progress = serde_json::from_str(
+        r#"{"epoch":2,"step_in_epoch":0,"global_step":8,"best_map":0.15,"finished":false}"#,
+    )
+    .unwrap();
+    assert_eq!((old.best_validation, old.best_by), (Some(0.15), None));
+    assert_eq!(best_so_far(&old, BestBy::Map), Some(0.15));
+    assert_eq!(best_so_far(&old, BestBy::ObjectWeightedMap), None);
+}
