@@ -1,5 +1,5 @@
 //! recoat's side of `scripts/compare-torch.sh`: the paper's network (the `[model]`, `[loss]` and
-//! `[optimizer]` of `configs/vehicle.toml`) on flex, the CPU backend, timed the way
+//! `[optimizer]` of `configs/vehicle.toml`) on a CPU backend (flex, or LibTorch), timed the way
 //! `scripts/torch_reference.py` times its PyTorch twin, so that the two sets of lines compare
 //! one for one.
 //!
@@ -12,6 +12,8 @@
 //! `cargo bench --bench torch_compare` (from the workspace root). Environment:
 //! - `RECOAT_COMPARE_CONFIG`: the training config (default `configs/vehicle.toml`);
 //! - `RECOAT_COMPARE_BATCHES`: comma-separated batch sizes (default `8,32`);
+//! - `RECOAT_COMPARE_DEVICE`: the `--device` to run on (default `cpu`, i.e. flex; `libtorch`
+//!   needs this crate's `libtorch` feature);
 //! - `RECOAT_COMPARE_RUNS`: timed runs per figure (default 3), after
 //!   `RECOAT_COMPARE_WARMUP` untimed ones (default 1).
 //!
@@ -28,7 +30,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 
 use recoat::config::TrainConfig;
-use recoat::model::{DeviceKind, autodiff_device, device, recoat_loss};
+use recoat::model::{DeviceSpec, autodiff_device, device, recoat_loss};
 use recoat::raster::RASTER_SIZE;
 use recoat::train::nadam::NadamConfig;
 
@@ -91,14 +93,18 @@ fn main() {
     let runs: usize = env_or("RECOAT_COMPARE_RUNS", 3).max(1);
     let warmup: usize = env_or("RECOAT_COMPARE_WARMUP", 1);
 
-    let inference = device(DeviceKind::Cpu).unwrap();
-    let training = autodiff_device(DeviceKind::Cpu).unwrap();
+    let spec: DeviceSpec = std::env::var("RECOAT_COMPARE_DEVICE")
+        .unwrap_or_else(|_| "cpu".into())
+        .parse()
+        .expect("RECOAT_COMPARE_DEVICE: a device");
+    let inference = device(spec).unwrap_or_else(|e| panic!("{e}"));
+    let training = autodiff_device(spec).unwrap();
     let model_config = &config.model;
     // Burn's `num_params` (what `recoat model` and the submission metadata report) counts the
     // batch norms' running means and variances too, which PyTorch keeps as buffers: the PyTorch
     // side prints both counts.
     println!(
-        "params side=recoat num_params={} config={}",
+        "params side=recoat num_params={} config={} device={spec}",
         model_config.init(&inference).num_params(),
         config_path.display()
     );

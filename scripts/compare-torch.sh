@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# recoat (Burn's flex CPU backend) against PyTorch on the same machine, in one go: the paper's
+# recoat (Burn's flex CPU backend, or its LibTorch one) against PyTorch on the same machine, in one go: the paper's
 # network of configs/vehicle.toml, inference forward (eval mode, no grad), prediction forward (the
 # same with the batch norms folded into the convolutions, as `recoat predict` runs it) and
 # training step (forward, loss, backward, Nadam) at batch 8 and 32, then a table of the medians,
@@ -22,6 +22,10 @@
 #   RECOAT_COMPARE_WARMUP   untimed runs before them (default 1)
 #   RECOAT_COMPARE_CONFIG   training config both sides build the network from
 #                           (default configs/vehicle.toml)
+#   RECOAT_COMPARE_DEVICE   recoat's device: cpu (default, flex) or libtorch, which builds the
+#                           benchmark with the `libtorch` feature and so needs the PyTorch that
+#                           tch expects (README, "The LibTorch backend": LIBTORCH_USE_PYTORCH=1
+#                           and that Python first on PATH, its torch/lib on LD_LIBRARY_PATH)
 #   RECOAT_COMPARE_PASSIVE  1 (default): also time PyTorch with OMP_WAIT_POLICY=PASSIVE, a column
 #                           of its own; 0: only with libgomp's default (spinning idle threads)
 #   RECOAT_COMPARE_CRITERION=1  also run `cargo bench --bench model -- paper` (criterion; the
@@ -61,13 +65,18 @@ log=$(mktemp -d)
 trap 'rm -rf "$log"' EXIT
 load() { cut -d' ' -f1-3 /proc/loadavg; }
 
+export RECOAT_COMPARE_DEVICE=${RECOAT_COMPARE_DEVICE:-cpu}
+features=()
+[[ $RECOAT_COMPARE_DEVICE = libtorch ]] && features=(-p recoat-benches --features libtorch)
+bench() { cargo bench "${features[@]}" --bench torch_compare "$@"; }
+
 echo "building the benchmark (not timed)..." >&2
-cargo bench --bench torch_compare --no-run 2>"$log/build" || { cat "$log/build" >&2; exit 1; }
+bench --no-run 2>"$log/build" || { cat "$log/build" >&2; exit 1; }
 
 for batch in ${batches//,/ }; do
   echo "batch $batch: recoat (load $(load))..." >&2
   echo "load side=recoat batch=$batch before=\"$(load)\"" >>"$log/results"
-  RECOAT_COMPARE_BATCHES=$batch cargo bench --bench torch_compare 2>>"$log/build" \
+  RECOAT_COMPARE_BATCHES=$batch bench 2>>"$log/build" \
     | tee -a "$log/results" | grep '^result' >&2
   torch_sides=(torch)
   [[ ${RECOAT_COMPARE_PASSIVE:-1} = 1 ]] && torch_sides+=(torch_passive)
@@ -97,7 +106,9 @@ burn_version=$(sed -n '/^name = "burn"$/{n;s/^version = "\(.*\)"/\1/p}' Cargo.lo
 
 echo
 echo "machine: $cpu, $cores cores ($(uname -m)); config: $config"
-echo "recoat: Burn $burn_version, flex backend; PyTorch $torch_version (CPU)"
+backend=flex
+[[ $RECOAT_COMPARE_DEVICE = libtorch ]] && backend="LibTorch $("$(command -v python3)" -c 'import torch; print(torch.__version__)' 2>/dev/null)"
+echo "recoat: Burn $burn_version, $backend backend; PyTorch $torch_version (CPU)"
 echo "runs: median of $RECOAT_COMPARE_RUNS after $RECOAT_COMPARE_WARMUP warm-up, per figure"
 awk '
   function field(line, key,    n, parts, i) {

@@ -190,7 +190,7 @@ struct TrainArgs {
     #[arg(long)]
     epochs: Option<usize>,
     /// Device, or comma-separated devices for data-parallel training (auto, cpu, ndarray,
-    /// wgpu[:N], cuda[:N]; e.g. `--devices cuda:0,cuda:1`; default: the config's
+    /// libtorch, wgpu[:N], cuda[:N]; e.g. `--devices cuda:0,cuda:1`; default: the config's
     /// `training.device`; auto: the first hardware GPU, else the CPU).
     #[arg(long, visible_alias = "devices")]
     device: Option<DeviceList>,
@@ -248,8 +248,8 @@ struct PredictArgs {
     /// Agents whose type has no model get this baseline instead of an error (default: none).
     #[arg(long, value_enum)]
     fallback: Option<Baseline>,
-    /// Device to predict on: auto (the first hardware GPU, else the CPU), cpu, ndarray, wgpu[:N]
-    /// or cuda[:N] (`recoat devices` lists them).
+    /// Device to predict on: auto (the first hardware GPU, else the CPU), cpu, ndarray,
+    /// libtorch, wgpu[:N] or cuda[:N] (`recoat devices` lists them).
     #[arg(long, default_value = "cpu")]
     device: DeviceSpec,
     /// Agents per forward pass.

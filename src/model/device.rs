@@ -1,5 +1,5 @@
-//! The `--device` choice over Burn's backends: `auto`, `cpu`, `ndarray`, `wgpu[:N]` (alias
-//! `gpu[:N]`) and `cuda[:N]`, one device or a comma-separated list of them (`cuda:0,cuda:1`), and
+//! The `--device` choice over Burn's backends: `auto`, `cpu`, `ndarray`, `libtorch`, `wgpu[:N]`
+//! (alias `gpu[:N]`) and `cuda[:N]`, one device or a comma-separated list of them (`cuda:0,cuda:1`), and
 //! the listing `recoat devices` prints.
 //!
 //! `auto` is the first hardware GPU (CUDA, then wgpu), else the CPU: never a software rasteriser
@@ -11,7 +11,9 @@
 //! `ndarray` (deprecated by Burn) needs this crate's `ndarray` feature, `wgpu` its `wgpu`
 //! feature (on by default) and a graphics adapter (Mesa's lavapipe provides one on CPU), `cuda`
 //! its `cuda` feature and an NVIDIA driver at run time (the driver library is loaded
-//! dynamically, so the feature builds on a machine without CUDA).
+//! dynamically, so the feature builds on a machine without CUDA). `libtorch` is Burn's LibTorch
+//! backend on the CPU: PyTorch's own kernels under Burn's autodiff, for training at PyTorch's
+//! speed (its `libtorch` feature links the libtorch of a pip-installed PyTorch; README).
 
 use burn::tensor::Device;
 #[cfg(any(feature = "wgpu", feature = "cuda"))]
@@ -30,6 +32,8 @@ pub enum DeviceKind {
     Cpu,
     /// burn-ndarray on the CPU.
     Ndarray,
+    /// Burn's LibTorch backend on the CPU.
+    LibTorch,
     /// wgpu on a graphics adapter (`gpu` is accepted too).
     Wgpu,
     /// Burn's CUDA backend on an NVIDIA GPU.
@@ -43,6 +47,7 @@ impl DeviceKind {
             DeviceKind::Auto => "auto",
             DeviceKind::Cpu => "cpu",
             DeviceKind::Ndarray => "ndarray",
+            DeviceKind::LibTorch => "libtorch",
             DeviceKind::Wgpu => "wgpu",
             DeviceKind::Cuda => "cuda",
         }
@@ -92,11 +97,12 @@ impl FromStr for DeviceSpec {
             "auto" => DeviceKind::Auto,
             "cpu" => DeviceKind::Cpu,
             "ndarray" => DeviceKind::Ndarray,
+            "libtorch" => DeviceKind::LibTorch,
             "wgpu" | "gpu" => DeviceKind::Wgpu,
             "cuda" => DeviceKind::Cuda,
             _ => {
                 return Err(bad(
-                    "expected auto, cpu, ndarray, wgpu[:N], gpu[:N] or cuda[:N]",
+                    "expected auto, cpu, ndarray, libtorch, wgpu[:N], gpu[:N] or cuda[:N]",
                 ));
             }
         };
@@ -345,6 +351,7 @@ pub fn list_devices() -> Vec<DeviceListing> {
     for kind in [
         DeviceKind::Cpu,
         DeviceKind::Ndarray,
+        DeviceKind::LibTorch,
         DeviceKind::Wgpu,
         DeviceKind::Cuda,
     ] {
@@ -376,18 +383,18 @@ fn enumerate(kind: DeviceKind) -> Result<Vec<Device>, DeviceError> {
         DeviceKind::Auto => enumerate(resolve(kind.into()).0.kind),
         DeviceKind::Cpu => Ok(vec![Device::flex()]),
         DeviceKind::Ndarray => ndarray_device().map(|d| vec![d]),
+        DeviceKind::LibTorch => libtorch_device().map(|d| vec![d]),
         DeviceKind::Wgpu => wgpu_devices(),
         DeviceKind::Cuda => cuda_devices(),
     }
 }
 
 fn describe(kind: DeviceKind, device: &Device) -> String {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     match kind {
-        DeviceKind::Cpu => {
-            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-            format!("burn-flex on the CPU ({threads} threads)")
-        }
+        DeviceKind::Cpu => format!("burn-flex on the CPU ({threads} threads)"),
         DeviceKind::Ndarray => "burn-ndarray on the CPU".into(),
+        DeviceKind::LibTorch => format!("LibTorch on the CPU ({threads} threads)"),
         DeviceKind::Auto | DeviceKind::Wgpu | DeviceKind::Cuda => gpu_name(device),
     }
 }
@@ -461,6 +468,17 @@ fn ndarray_device() -> Result<Device, DeviceError> {
     Err(DeviceError::NotCompiled { kind: "ndarray" })
 }
 
+#[cfg(feature = "libtorch")]
+#[allow(deprecated)] // Burn deprecates LibTorch in favour of its CubeCL backends; it is here on request.
+fn libtorch_device() -> Result<Device, DeviceError> {
+    Ok(Device::libtorch())
+}
+
+#[cfg(not(feature = "libtorch"))]
+fn libtorch_device() -> Result<Device, DeviceError> {
+    Err(DeviceError::NotCompiled { kind: "libtorch" })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -490,7 +508,7 @@ mod tests {
         let error = |text: &str| text.parse::<DeviceList>().unwrap_err().to_string();
         assert_eq!(
             error("tpu"),
-            "device `tpu`: expected auto, cpu, ndarray, wgpu[:N], gpu[:N] or cuda[:N]"
+            "device `tpu`: expected auto, cpu, ndarray, libtorch, wgpu[:N], gpu[:N] or cuda[:N]"
         );
         assert_eq!(
             error("cpu:1"),
