@@ -366,14 +366,46 @@ trait ConvUnit {
 
 impl ConvUnit for (&Conv2d, &BatchNorm) {
     fn apply(&self, x: Tensor<4>) -> Tensor<4> {
-        self.1.forward(self.0.forward(x))
+        self.1.forward(convolve(self.0, x))
     }
 }
 
 impl ConvUnit for Conv2d {
     fn apply(&self, x: Tensor<4>) -> Tensor<4> {
-        self.forward(x)
+        convolve(self, x)
     }
+}
+
+/// `conv` applied to `x`; a 1x1 convolution (unpadded, as [`conv`] makes them) as the matrix
+/// product it is, over the input sampled at the stride. Burn's generic convolution backward
+/// computes a 1x1 kernel's gradient as a convolution of the input with the output's gradient
+/// as the kernel, which both CPU backends run far slower than the two matrix products the
+/// product's backward is.
+///
+/// # Shapes
+/// - `x`: `[batch, d_input, height, width]`
+/// - output: `[batch, d_output, height / stride, width / stride]` (rounded up)
+fn convolve(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+    let [d_output, d_input, kernel_height, kernel_width] = conv.weight.dims();
+    let unpadded = matches!(
+        conv.padding,
+        PaddingConfig2d::Valid | PaddingConfig2d::Explicit(0, 0, 0, 0)
+    );
+    if (kernel_height, kernel_width) != (1, 1) || conv.groups != 1 || !unpadded {
+        return conv.forward(x);
+    }
+    let x = match conv.stride {
+        [1, 1] => x,
+        [sh, sw] => x.slice(s![.., .., ..;sh as isize, ..;sw as isize]),
+    };
+    let [batch, _, height, width] = x.dims();
+    let weight = conv.weight.val().reshape([1, d_output, d_input]);
+    let y = weight.matmul(x.reshape([batch, d_input, height * width]));
+    let y = match &conv.bias {
+        Some(bias) => y + bias.val().reshape([1, d_output, 1]),
+        None => y,
+    };
+    y.reshape([batch, d_output, height, width])
 }
 
 /// A residual block: `units` in turn with a ReLU between them, plus the input (through
@@ -705,5 +737,69 @@ mod tests {
         let network = config.init(&device);
         let images = Tensor::<4>::random([2, 3, 60, 60], Distribution::Default, &device);
         assert_eq!(network.forward(images).dims(), [2, 5]);
+    }
+
+    /// The 1x1 convolution as a matrix product gives the convolution's output and gradients
+    /// (input, kernel and bias), at stride 1 and 2, on even and odd sides.
+    #[test]
+    fn pointwise_convolution_equals_burns_convolution() {
+        let device = Device::flex().autodiff();
+        for (stride, side, bias) in [(1, 6, false), (2, 6, false), (2, 7, true)] {
+            let mut conv = conv(5, 3, 1, stride, &device);
+            if bias {
+                conv.bias = Some(Param::from_tensor(Tensor::random(
+                    [3],
+                    Distribution::Normal(0.0, 1.0),
+                    &device,
+                )));
+            }
+            let x =
+                Tensor::<4>::random([2, 5, side, side], Distribution::Normal(0.0, 1.0), &device)
+                    .require_grad();
+            // A weighted sum, so that every output position carries its own gradient.
+            let output_weights = |dims: [usize; 4]| {
+                Tensor::<4>::random(dims, Distribution::Normal(0.0, 1.0), &Device::flex())
+            };
+            let expected = conv.forward(x.clone());
+            let weights = output_weights(expected.dims()).to_device(&device);
+            let actual = convolve(&conv, x.clone());
+            assert_eq!(actual.dims(), expected.dims());
+            let max_difference =
+                |a: Tensor<4>, b: Tensor<4>| (a - b).abs().max().into_scalar::<f32>();
+            let difference = max_difference(actual.clone(), expected.clone());
+            assert!(
+                difference < 1e-5,
+                "stride {stride}: outputs differ by {difference}"
+            );
+
+            let gradients = |output: Tensor<4>| {
+                let grads = (output * weights.clone()).sum().backward();
+                let bias = conv.bias.as_ref().map(|b| b.val().grad(&grads).unwrap());
+                (
+                    x.grad(&grads).unwrap(),
+                    conv.weight.val().grad(&grads).unwrap(),
+                    bias,
+                )
+            };
+            let (dx, dw, db) = gradients(actual);
+            let (dx_ref, dw_ref, db_ref) = gradients(expected);
+            let dx_difference = max_difference(dx, dx_ref);
+            let dw_difference = max_difference(dw, dw_ref);
+            assert!(
+                dx_difference < 1e-5,
+                "stride {stride}: input gradients differ by {dx_difference}"
+            );
+            assert!(
+                dw_difference < 1e-4,
+                "stride {stride}: kernel gradients differ by {dw_difference}"
+            );
+            if let (Some(db), Some(db_ref)) = (db, db_ref) {
+                let db_difference = (db - db_ref).abs().max().into_scalar::<f32>();
+                assert!(
+                    db_difference < 1e-4,
+                    "bias gradients differ by {db_difference}"
+                );
+            }
+        }
     }
 }
