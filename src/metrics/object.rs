@@ -158,77 +158,103 @@ pub(super) fn step_matches(config: &MetricsConfig, group: &Group) -> Vec<Vec<Opt
 
 /// What every group of one scenario reads of the other tracks: the overlap candidates (the
 /// tracks valid at the current step) at each prediction point 0..=last where they are valid.
-/// Also counts the states flagged valid with a non-finite field, reading each track once.
+/// Also counts the states flagged valid with a non-finite field.
 pub(crate) struct ScenarioTruth {
-    candidates: Vec<Vec<Candidate>>,
+    /// The candidates of all points, point after point, in one allocation: those of point p
+    /// are `candidates[starts[p]..starts[p + 1]]`.
+    candidates: Vec<Candidate>,
+    starts: Vec<usize>,
     non_finite: u64,
 }
 
 impl ScenarioTruth {
     fn new(config: &MetricsConfig, scenario: &Scenario) -> Self {
-        let mut candidates: Vec<Vec<Candidate>> = vec![Vec::new(); last_point(config) + 1];
-        let mut non_finite = 0;
-        for track in &scenario.tracks {
-            non_finite += track
-                .states
-                .iter()
-                .filter(|s| s.is_valid_but_non_finite())
-                .count() as u64;
-            if !GtState::of(track, CURRENT_TRACK_STEP).valid {
-                continue;
-            }
-            for (point, at_point) in candidates.iter_mut().enumerate() {
-                let gt = GtState::of(track, track_step(point));
-                if gt.valid {
-                    at_point.push(Candidate::new(track.id, &gt));
-                }
-            }
+        let non_finite = (scenario.tracks.iter().flat_map(|track| &track.states))
+            .filter(|s| s.is_valid_but_non_finite())
+            .count() as u64;
+        let tracks: Vec<&Track> = (scenario.tracks.iter())
+            .filter(|track| GtState::of(track, CURRENT_TRACK_STEP).valid)
+            .collect();
+        let points = last_point(config) + 1;
+        let mut candidates = Vec::with_capacity(tracks.len() * points);
+        let mut starts = Vec::with_capacity(points + 1);
+        for point in 0..points {
+            starts.push(candidates.len());
+            let step = track_step(point);
+            candidates.extend(tracks.iter().filter_map(|track| {
+                let gt = GtState::of(track, step);
+                gt.valid.then(|| Candidate::new(track.id, &gt))
+            }));
         }
+        starts.push(candidates.len());
         Self {
             candidates,
+            starts,
             non_finite,
         }
     }
+
+    fn candidates_at(&self, point: usize) -> &[Candidate] {
+        &self.candidates[self.starts[point]..self.starts[point + 1]]
+    }
 }
 
-/// A valid ground-truth state of an overlap candidate, with a bound on how far its box's
-/// corners reach from its centre along either axis.
+/// An axis-aligned box that holds the corners of every box of a given centre and size,
+/// whatever its heading: cheap to test, so that most pairs never need their exact boxes.
+#[derive(Clone, Copy)]
+struct Reach {
+    lo: [f64; 2],
+    hi: [f64; 2],
+}
+
+impl Reach {
+    /// The corners of `OrientedBox::new(center, _, length, width)` are at most `|L|/2 + |W|/2`
+    /// from the centre along either axis in exact arithmetic; the slack covers the rounding of
+    /// their computation, of these bounds and of the comparisons in [`Reach::touches`] many
+    /// times over.
+    fn new(center: [f64; 2], length: f64, width: f64) -> Self {
+        let half_extent = length.abs() / 2.0 + width.abs() / 2.0;
+        let reach =
+            half_extent * 1.001 + 1e-6 * (1.0 + center[0].abs() + center[1].abs() + half_extent);
+        Self {
+            lo: [center[0] - reach, center[1] - reach],
+            hi: [center[0] + reach, center[1] + reach],
+        }
+    }
+
+    /// False only where nothing inside this box can touch `[lo, hi]`. Evaluated without
+    /// branches: most candidates fail it, in no predictable pattern.
+    fn touches(&self, lo: [f64; 2], hi: [f64; 2]) -> bool {
+        (self.lo[0] <= hi[0])
+            & (lo[0] <= self.hi[0])
+            & (self.lo[1] <= hi[1])
+            & (lo[1] <= self.hi[1])
+    }
+}
+
+/// A valid ground-truth state of an overlap candidate, with the reach of its box.
 #[derive(Clone)]
 struct Candidate {
     id: i32,
+    reach: Reach,
     center: [f64; 2],
     heading: f64,
     length: f64,
     width: f64,
-    /// The corners lie within `center ± reach` on each axis: they are at most
-    /// `|L|/2 + |W|/2` away in exact arithmetic, and the slack covers the rounding of their
-    /// computation and of the comparisons in [`Candidate::may_touch`] many times over.
-    reach: f64,
 }
 
 impl Candidate {
     fn new(id: i32, gt: &GtState) -> Self {
         let center = gt.center();
         let (length, width) = (f64::from(gt.length), f64::from(gt.width));
-        let half_extent = length.abs() / 2.0 + width.abs() / 2.0;
-        let reach =
-            half_extent * 1.001 + 1e-6 * (1.0 + center[0].abs() + center[1].abs() + half_extent);
         Self {
             id,
+            reach: Reach::new(center, length, width),
             center,
             heading: f64::from(gt.heading),
             length,
             width,
-            reach,
         }
-    }
-
-    /// False only where the box's bounding box cannot touch `[lo, hi]`, so that
-    /// `OrientedBox::overlaps` would be false: the exact test is left to that.
-    fn may_touch(&self, lo: [f64; 2], hi: [f64; 2]) -> bool {
-        (0..2).all(|axis| {
-            self.center[axis] - self.reach <= hi[axis] && lo[axis] <= self.center[axis] + self.reach
-        })
     }
 
     fn oriented_box(&self) -> OrientedBox {
@@ -453,6 +479,9 @@ fn overlap_mode(config: &MetricsConfig, modes: &[Mode]) -> usize {
 /// overlaps the ground-truth box of another object (spec §3, overlap 3–5). Candidates are all
 /// tracks valid at the current step, compared where they are valid; the member's box takes its
 /// own ground-truth size at that step whether or not that state is valid.
+///
+/// The member's exact box (its heading costs trigonometry) is only built at points where the
+/// reach of some candidate's box touches the reach of its own: elsewhere no bounds can touch.
 fn first_overlapping_point(
     config: &MetricsConfig,
     truth: &ScenarioTruth,
@@ -465,12 +494,18 @@ fn first_overlapping_point(
         let step = track_step(point);
         group.tracks.iter().zip(&mut paths).any(|(track, path)| {
             let own = GtState::of(track, step);
-            let predicted = path.predicted_box(point, f64::from(own.length), f64::from(own.width));
-            let (lo, hi) = predicted.bounds();
-            truth.candidates[point]
-                .iter()
-                .filter(|other| other.id != track.id)
-                .any(|other| other.may_touch(lo, hi) && predicted.overlaps(&other.oriented_box()))
+            let (length, width) = (f64::from(own.length), f64::from(own.width));
+            let reach = Reach::new(path.center(point), length, width);
+            let mut predicted = None;
+            truth.candidates_at(point).iter().any(|other| {
+                ((other.id != track.id) & other.reach.touches(reach.lo, reach.hi)) && {
+                    let (predicted, (lo, hi)) = predicted.get_or_insert_with(|| {
+                        let predicted = path.predicted_box(point, length, width);
+                        (predicted, predicted.bounds())
+                    });
+                    other.reach.touches(*lo, *hi) && predicted.overlaps(&other.oriented_box())
+                }
+            })
         })
     })
 }
@@ -538,16 +573,12 @@ impl<'a> PredictedPath<'a> {
         }
     }
 
+    fn center(&self, point: usize) -> [f64; 2] {
+        self.points[point].map(f64::from)
+    }
+
     fn predicted_box(&mut self, point: usize, length: f64, width: f64) -> OrientedBox {
-        OrientedBox::new(
-            [
-                f64::from(self.points[point][0]),
-                f64::from(self.points[point][1]),
-            ],
-            self.heading(point),
-            length,
-            width,
-        )
+        OrientedBox::new(self.center(point), self.heading(point), length, width)
     }
 }
 
