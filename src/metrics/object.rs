@@ -157,45 +157,50 @@ pub(super) fn step_matches(config: &MetricsConfig, group: &Group) -> Vec<Vec<Opt
 }
 
 /// What every group of one scenario reads of the other tracks: the overlap candidates (the
-/// tracks valid at the current step) at each prediction point 0..=last where they are valid.
-/// Also counts the states flagged valid with a non-finite field.
+/// tracks valid at the current step) at each prediction point 0..=last. Also counts the states
+/// flagged valid with a non-finite field, in the same pass over each track's states.
 pub(crate) struct ScenarioTruth {
-    /// The candidates of all points, point after point, in one allocation: those of point p
-    /// are `candidates[starts[p]..starts[p + 1]]`.
     candidates: Vec<Candidate>,
-    starts: Vec<usize>,
+    /// `points` per candidate, candidate after candidate: its state at each point 0..=last.
+    states: Vec<CandidateState>,
+    points: usize,
     non_finite: u64,
 }
 
 impl ScenarioTruth {
     fn new(config: &MetricsConfig, scenario: &Scenario) -> Self {
-        let non_finite = (scenario.tracks.iter().flat_map(|track| &track.states))
-            .filter(|s| s.is_valid_but_non_finite())
-            .count() as u64;
-        let tracks: Vec<&Track> = (scenario.tracks.iter())
-            .filter(|track| GtState::of(track, CURRENT_TRACK_STEP).valid)
-            .collect();
         let points = last_point(config) + 1;
-        let mut candidates = Vec::with_capacity(tracks.len() * points);
-        let mut starts = Vec::with_capacity(points + 1);
-        for point in 0..points {
-            starts.push(candidates.len());
-            let step = track_step(point);
-            candidates.extend(tracks.iter().filter_map(|track| {
-                let gt = GtState::of(track, step);
-                gt.valid.then(|| Candidate::new(track.id, &gt))
+        let mut candidates = Vec::with_capacity(scenario.tracks.len());
+        let mut states = Vec::with_capacity(scenario.tracks.len() * points);
+        let mut non_finite = 0;
+        for track in &scenario.tracks {
+            non_finite += (track.states.iter())
+                .filter(|s| s.is_valid_but_non_finite())
+                .count() as u64;
+            if !GtState::of(track, CURRENT_TRACK_STEP).valid {
+                continue;
+            }
+            let first = states.len();
+            states.extend((0..points).map(|point| {
+                let gt = GtState::of(track, track_step(point));
+                CandidateState::new(&gt)
             }));
+            candidates.push(Candidate {
+                id: track.id,
+                reach: Reach::union(states[first..].iter().map(|s| s.reach)),
+            });
         }
-        starts.push(candidates.len());
         Self {
             candidates,
-            starts,
+            states,
+            points,
             non_finite,
         }
     }
 
-    fn candidates_at(&self, point: usize) -> &[Candidate] {
-        &self.candidates[self.starts[point]..self.starts[point + 1]]
+    /// Candidate `index`'s state at `point`.
+    fn state(&self, index: usize, point: usize) -> &CandidateState {
+        &self.states[index * self.points + point]
     }
 }
 
@@ -208,6 +213,20 @@ struct Reach {
 }
 
 impl Reach {
+    /// The reach of nothing, which touches nothing.
+    const NOWHERE: Reach = Reach {
+        lo: [f64::INFINITY; 2],
+        hi: [f64::NEG_INFINITY; 2],
+    };
+
+    /// The smallest box holding all of `reaches` (min and max round nothing).
+    fn union(reaches: impl Iterator<Item = Reach>) -> Self {
+        reaches.fold(Self::NOWHERE, |all, r| Reach {
+            lo: [all.lo[0].min(r.lo[0]), all.lo[1].min(r.lo[1])],
+            hi: [all.hi[0].max(r.hi[0]), all.hi[1].max(r.hi[1])],
+        })
+    }
+
     /// The corners of `OrientedBox::new(center, _, length, width)` are at most `|L|/2 + |W|/2`
     /// from the centre along either axis in exact arithmetic; the slack covers the rounding of
     /// their computation, of these bounds and of the comparisons in [`Reach::touches`] many
@@ -232,33 +251,46 @@ impl Reach {
     }
 }
 
-/// A valid ground-truth state of an overlap candidate, with the reach of its box.
-#[derive(Clone)]
+/// An overlap candidate: its id and the reach of its boxes at all points where it is valid.
 struct Candidate {
     id: i32,
     reach: Reach,
-    center: [f64; 2],
-    heading: f64,
-    length: f64,
-    width: f64,
 }
 
-impl Candidate {
-    fn new(id: i32, gt: &GtState) -> Self {
-        let center = gt.center();
-        let (length, width) = (f64::from(gt.length), f64::from(gt.width));
+/// An overlap candidate's ground truth at one point, as its box's reach and the f32 values of
+/// the box (`Reach::NOWHERE` where the state is invalid: it touches nothing).
+struct CandidateState {
+    reach: Reach,
+    x: f32,
+    y: f32,
+    heading: f32,
+    length: f32,
+    width: f32,
+}
+
+impl CandidateState {
+    fn new(gt: &GtState) -> Self {
+        let reach = match gt.valid {
+            true => Reach::new(gt.center(), f64::from(gt.length), f64::from(gt.width)),
+            false => Reach::NOWHERE,
+        };
         Self {
-            id,
-            reach: Reach::new(center, length, width),
-            center,
-            heading: f64::from(gt.heading),
-            length,
-            width,
+            reach,
+            x: gt.x,
+            y: gt.y,
+            heading: gt.heading,
+            length: gt.length,
+            width: gt.width,
         }
     }
 
     fn oriented_box(&self) -> OrientedBox {
-        OrientedBox::new(self.center, self.heading, self.length, self.width)
+        OrientedBox::new(
+            [f64::from(self.x), f64::from(self.y)],
+            f64::from(self.heading),
+            f64::from(self.length),
+            f64::from(self.width),
+        )
     }
 }
 
@@ -480,8 +512,9 @@ fn overlap_mode(config: &MetricsConfig, modes: &[Mode]) -> usize {
 /// tracks valid at the current step, compared where they are valid; the member's box takes its
 /// own ground-truth size at that step whether or not that state is valid.
 ///
-/// The member's exact box (its heading costs trigonometry) is only built at points where the
-/// reach of some candidate's box touches the reach of its own: elsewhere no bounds can touch.
+/// Reaches rule out most pairs before any box is built: a member is compared only with the
+/// candidates whose reach over all points touches its own, and its exact box (its heading
+/// costs trigonometry) is only built at points where one of their reaches touches its reach.
 fn first_overlapping_point(
     config: &MetricsConfig,
     truth: &ScenarioTruth,
@@ -489,18 +522,18 @@ fn first_overlapping_point(
     last: usize,
 ) -> Option<usize> {
     let mode = &group.modes[overlap_mode(config, &group.modes)];
-    let mut paths: Vec<PredictedPath> = mode.points.iter().map(|p| PredictedPath::new(p)).collect();
+    let mut members: Vec<MemberPath> = (group.tracks.iter().zip(&mode.points))
+        .map(|(track, points)| MemberPath::new(truth, track, points, last))
+        .collect();
     (0..=last).find(|&point| {
-        let step = track_step(point);
-        group.tracks.iter().zip(&mut paths).any(|(track, path)| {
-            let own = GtState::of(track, step);
-            let (length, width) = (f64::from(own.length), f64::from(own.width));
-            let reach = Reach::new(path.center(point), length, width);
+        members.iter_mut().any(|member| {
+            let (length, width, reach) = member.sizes[point];
             let mut predicted = None;
-            truth.candidates_at(point).iter().any(|other| {
-                ((other.id != track.id) & other.reach.touches(reach.lo, reach.hi)) && {
+            member.near.iter().any(|&index| {
+                let other = truth.state(index, point);
+                other.reach.touches(reach.lo, reach.hi) && {
                     let (predicted, (lo, hi)) = predicted.get_or_insert_with(|| {
-                        let predicted = path.predicted_box(point, length, width);
+                        let predicted = member.path.predicted_box(point, length, width);
                         (predicted, predicted.bounds())
                     });
                     other.reach.touches(*lo, *hi) && predicted.overlaps(&other.oriented_box())
@@ -508,6 +541,32 @@ fn first_overlapping_point(
             })
         })
     })
+}
+
+/// A member's predicted path for the overlap rate, its box's size and reach at each point
+/// 0..=last, and the candidates whose reach touches its own over all those points.
+struct MemberPath<'a> {
+    path: PredictedPath<'a>,
+    sizes: [(f64, f64, Reach); PREDICTION_POINTS],
+    near: Vec<usize>,
+}
+
+impl<'a> MemberPath<'a> {
+    fn new(truth: &ScenarioTruth, track: &Track, points: &'a [[f32; 2]], last: usize) -> Self {
+        let path = PredictedPath::new(points);
+        let mut sizes = [(0.0, 0.0, Reach::NOWHERE); PREDICTION_POINTS];
+        for (point, size) in sizes.iter_mut().enumerate().take(last + 1) {
+            let own = GtState::of(track, track_step(point));
+            let (length, width) = (f64::from(own.length), f64::from(own.width));
+            *size = (length, width, Reach::new(path.center(point), length, width));
+        }
+        let reach = Reach::union(sizes.iter().map(|s| s.2));
+        let near = (truth.candidates.iter().enumerate())
+            .filter(|(_, other)| (other.id != track.id) & other.reach.touches(reach.lo, reach.hi))
+            .map(|(index, _)| index)
+            .collect();
+        Self { path, sizes, near }
+    }
 }
 
 /// The box of an object of the given size at `point` of its predicted trajectory, heading
