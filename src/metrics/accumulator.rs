@@ -204,15 +204,13 @@ impl MetricsAccumulator {
     }
 
     fn add_groups(&mut self, scenario: &Scenario, groups: &[Group]) {
-        let (contributions, non_finite) = evaluate_groups(&self.config, scenario, groups);
-        self.non_finite_ground_truth += non_finite;
         let steps = self.config.steps.len();
-        for contribution in contributions {
-            let bundles = self
-                .bundles
+        let bundles = &mut self.bundles;
+        let non_finite = evaluate_groups(&self.config, scenario, groups, |contribution| {
+            let bundles = bundles
                 .entry(contribution.agent_type)
                 .or_insert_with(|| vec![Bundle::default(); steps]);
-            for (bundle, step) in bundles.iter_mut().zip(contribution.steps) {
+            for (bundle, step) in bundles.iter_mut().zip(&contribution.steps) {
                 bundle.min_ade.add(step.min_ade);
                 bundle.min_fde.add(step.min_fde);
                 bundle
@@ -221,13 +219,14 @@ impl MetricsAccumulator {
                 bundle
                     .overlap_rate
                     .add(Some(if step.overlapped { 1.0 } else { 0.0 }));
-                if let Some(precision) = step.precision {
-                    let bucket = &mut bundle.buckets[precision.bucket];
-                    bucket.samples.add_object(&precision.samples);
-                    bucket.soft_samples.add_object(&precision.soft_samples);
+                if let Some(bucket) = step.bucket {
+                    let bucket = &mut bundle.buckets[bucket];
+                    bucket.samples.add_object(&step.samples);
+                    bucket.soft_samples.add_object(&step.soft_samples);
                 }
             }
-        }
+        });
+        self.non_finite_ground_truth += non_finite;
     }
 
     /// Adds everything another accumulator has seen, as if its scenarios had been added here

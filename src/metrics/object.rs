@@ -31,21 +31,17 @@ pub(crate) struct Mode<'a> {
 }
 
 /// What one group adds to the bundle of its type at one measurement step.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub(crate) struct StepContribution {
     pub min_ade: Option<f64>,
     pub min_fde: Option<f64>,
     /// `None` when the ground truth at the measurement step is invalid.
     pub missed: Option<bool>,
     pub overlapped: bool,
-    /// `None` when the track is not classified.
-    pub precision: Option<PrecisionContribution>,
-}
-
-/// One object's mAP samples, (confidence, true positive), for its trajectory-type bucket.
-#[derive(Debug)]
-pub(crate) struct PrecisionContribution {
-    pub bucket: usize,
+    /// The trajectory-type bucket of the mAP samples; `None` when the track is not classified
+    /// (and the samples are empty).
+    pub bucket: Option<usize>,
+    /// The mAP and soft-mAP samples, (confidence, true positive).
     pub samples: Vec<(f32, bool)>,
     pub soft_samples: Vec<(f32, bool)>,
 }
@@ -58,20 +54,28 @@ pub(crate) struct GroupContribution {
 }
 
 /// Evaluates the validated groups of one scenario (non-empty modes of 16 finite points, 91-state
-/// tracks), sharing what they all read of the scenario. Also gives the number of the scenario's
-/// ground-truth states flagged valid with a non-finite field (read as invalid), counted in the
-/// same pass over the tracks.
+/// tracks), sharing what they all read of the scenario, and hands each group's contribution to
+/// `add` (one value, refilled per group, so that its sample lists are allocated once). Gives the
+/// number of the scenario's ground-truth states flagged valid with a non-finite field (read as
+/// invalid), counted in the same pass over the tracks.
 pub(crate) fn evaluate_groups(
     config: &MetricsConfig,
     scenario: &Scenario,
     groups: &[Group],
-) -> (Vec<GroupContribution>, u64) {
+    mut add: impl FnMut(&GroupContribution),
+) -> u64 {
     let truth = ScenarioTruth::new(config, scenario);
-    let contributions = groups
-        .iter()
-        .map(|group| evaluate(config, &truth, group))
-        .collect();
-    (contributions, truth.non_finite)
+    let mut contribution = GroupContribution {
+        agent_type: AgentType::Unset,
+        steps: (config.steps.iter())
+            .map(|_| StepContribution::default())
+            .collect(),
+    };
+    for group in groups {
+        evaluate(config, &truth, group, &mut contribution);
+        add(&contribution);
+    }
+    truth.non_finite
 }
 
 /// The last prediction point any configured step measures at.
@@ -84,8 +88,13 @@ fn last_point(config: &MetricsConfig) -> usize {
         .unwrap_or(0)
 }
 
-/// Evaluates one validated group.
-fn evaluate(config: &MetricsConfig, truth: &ScenarioTruth, group: &Group) -> GroupContribution {
+/// Evaluates one validated group into `contribution`, which has one entry per configured step.
+fn evaluate(
+    config: &MetricsConfig,
+    truth: &ScenarioTruth,
+    group: &Group,
+    contribution: &mut GroupContribution,
+) {
     let first_k = &group.modes[..group.modes.len().min(config.max_predictions)];
     let last_point = last_point(config);
     let first_overlap = first_overlapping_point(config, truth, group, last_point);
@@ -95,45 +104,50 @@ fn evaluate(config: &MetricsConfig, truth: &ScenarioTruth, group: &Group) -> Gro
         .iter()
         .map(|track| MemberTruth::new(config, track, last_point))
         .collect();
-    // Per mode of the first K, per member: its displacements, ADE as running sums.
-    let displacements: Vec<Displacements> = first_k
-        .iter()
-        .flat_map(|mode| {
-            members
-                .iter()
-                .zip(&mode.points)
-                .map(|(member, points)| Displacements::new(member, points, last_point))
-        })
-        .collect();
-    let per_mode = |mode: usize| &displacements[mode * members.len()..][..members.len()];
+    // Per mode of the first K, per member, per step: the ADE up to the step and the distance
+    // there, from the member's displacements (ADE as running sums).
+    let steps = config.steps.len();
+    let mut distances = Vec::with_capacity(first_k.len() * members.len() * steps);
+    for mode in first_k {
+        for (member, points) in members.iter().zip(&mode.points) {
+            let displacements = Displacements::new(member, points, last_point);
+            distances.extend(config.steps.iter().map(|step| {
+                let point = step.measurement_step;
+                (displacements.average(point), displacements.at[point])
+            }));
+        }
+    }
+    let (distances, count) = (&distances, members.len());
+    let per_member = |mode: usize, step: usize| {
+        (0..count).map(move |member| distances[(mode * count + member) * steps + step])
+    };
     let order = confidence_order(first_k);
-    let steps = config
-        .steps
-        .iter()
-        .enumerate()
-        .map(|(step_index, step)| {
-            let point = step.measurement_step;
-            let matches: Vec<Option<bool>> = first_k
-                .iter()
-                .map(|mode| mode_matches(step, step_index, &members, mode))
-                .collect();
-            StepContribution {
-                min_ade: min_over_modes(first_k.len(), |mode| {
-                    joint_mean(per_mode(mode), |d| d.average(point))
-                }),
-                min_fde: min_over_modes(first_k.len(), |mode| {
-                    joint_mean(per_mode(mode), |d| d.at[point])
-                }),
-                missed: missed(&matches),
-                overlapped: first_overlap.is_some_and(|first| first <= point),
-                precision: bucket
-                    .map(|bucket| precision_samples(bucket, first_k, &order, &matches)),
-            }
-        })
-        .collect();
-    GroupContribution {
-        agent_type: group_agent_type(group),
-        steps,
+    let mut matches = Vec::with_capacity(first_k.len());
+    contribution.agent_type = group_agent_type(group);
+    for (step_index, (step, out)) in (config.steps.iter().zip(&mut contribution.steps)).enumerate()
+    {
+        matches.clear();
+        matches.extend((first_k.iter()).map(|mode| mode_matches(step, step_index, &members, mode)));
+        out.min_ade = min_over_modes(first_k.len(), |mode| {
+            joint_mean(per_member(mode, step_index).map(|d| d.0), count)
+        });
+        out.min_fde = min_over_modes(first_k.len(), |mode| {
+            joint_mean(per_member(mode, step_index).map(|d| d.1), count)
+        });
+        out.missed = missed(&matches);
+        out.overlapped = first_overlap.is_some_and(|first| first <= step.measurement_step);
+        out.bucket = bucket;
+        out.samples.clear();
+        out.soft_samples.clear();
+        if bucket.is_some() {
+            precision_samples(
+                first_k,
+                &order,
+                &matches,
+                &mut out.samples,
+                &mut out.soft_samples,
+            );
+        }
     }
 }
 
@@ -415,13 +429,10 @@ fn min_over_modes(modes: usize, value: impl Fn(usize) -> Option<f64>) -> Option<
     (0..modes).filter_map(value).reduce(f64::min)
 }
 
-/// The mean of a per-member value, or `None` if any member has none (spec §3, minADE).
-fn joint_mean(
-    members: &[Displacements],
-    value: impl Fn(&Displacements) -> Option<f64>,
-) -> Option<f64> {
-    let total = members.iter().map(value).sum::<Option<f64>>()?;
-    Some(total / members.len() as f64)
+/// The mean of the members' values, or `None` if any member has none (spec §3, minADE).
+fn joint_mean(values: impl Iterator<Item = Option<f64>>, members: usize) -> Option<f64> {
+    let total = values.sum::<Option<f64>>()?;
+    Some(total / members as f64)
 }
 
 /// A joint mode matches when every member does; undefined if any member is, even after a
@@ -460,12 +471,12 @@ fn confidence_order(modes: &[Mode]) -> Vec<usize> {
 /// Equal confidences may come in any order (the C++ `std::sort` is unstable) without changing
 /// the samples, since at most the tie's first match can be the TP.
 fn precision_samples(
-    bucket: usize,
     modes: &[Mode],
     order: &[usize],
     matches: &[Option<bool>],
-) -> PrecisionContribution {
-    let (mut samples, mut soft_samples) = (Vec::new(), Vec::new());
+    samples: &mut Vec<(f32, bool)>,
+    soft_samples: &mut Vec<(f32, bool)>,
+) {
     let mut found = false;
     for &index in order {
         let Some(is_match) = matches[index] else {
@@ -477,11 +488,6 @@ fn precision_samples(
             soft_samples.push((confidence, is_match));
         }
         found |= is_match;
-    }
-    PrecisionContribution {
-        bucket,
-        samples,
-        soft_samples,
     }
 }
 
@@ -693,9 +699,11 @@ mod tests {
     fn later_matches_are_false_positives_for_map_and_dropped_for_soft_map() {
         let modes = modes(&[0.1, 0.5, 0.3, 0.2]);
         let matches = [Some(true), Some(true), None, Some(false)];
-        let p = precision_samples(3, &modes, &confidence_order(&modes), &matches);
-        assert_eq!(p.samples, [(0.5, true), (0.2, false), (0.1, false)]);
-        assert_eq!(p.soft_samples, [(0.5, true), (0.2, false)]);
+        let (mut samples, mut soft_samples) = (Vec::new(), Vec::new());
+        let order = confidence_order(&modes);
+        precision_samples(&modes, &order, &matches, &mut samples, &mut soft_samples);
+        assert_eq!(samples, [(0.5, true), (0.2, false), (0.1, false)]);
+        assert_eq!(soft_samples, [(0.5, true), (0.2, false)]);
     }
 
     #[test]
