@@ -169,7 +169,7 @@ impl StepDiagnosis {
         self.top_mode_matches += u64::from(order.first().is_some_and(|&i| matches[i]));
         let point = step_config.measurement_step;
         let distance = |a: usize, b: usize| {
-            let members = modes[a].points.iter().zip(&modes[b].points);
+            let members = modes[a].points.iter().zip(modes[b].points);
             let total: f64 = members
                 .map(|(p, q)| {
                     let (p, q) = (p[point].map(f64::from), q[point].map(f64::from));

@@ -105,7 +105,7 @@ pub(crate) fn validate_joint<'a>(
             .iter()
             .map(|mode| Mode {
                 confidence: mode.confidence,
-                points: mode.trajectories.iter().map(Vec::as_slice).collect(),
+                points: &mode.trajectories,
             })
             .collect(),
     })

@@ -24,10 +24,11 @@ pub(crate) struct Group<'a> {
     pub modes: Vec<Mode<'a>>,
 }
 
-/// One mode: a confidence and, per member in `Group::tracks` order, its 16 points.
+/// One mode: a confidence and, per member in `Group::tracks` order, its 16 points (borrowed
+/// as the predictions hold them, so that building a group allocates nothing per mode).
 pub(crate) struct Mode<'a> {
     pub confidence: f32,
-    pub points: Vec<&'a [[f32; 2]]>,
+    pub points: &'a [Vec<[f32; 2]>],
 }
 
 /// What one group adds to the bundle of its type at one measurement step.
@@ -109,7 +110,7 @@ fn evaluate(
     let steps = config.steps.len();
     let mut distances = Vec::with_capacity(first_k.len() * members.len() * steps);
     for mode in first_k {
-        for (member, points) in members.iter().zip(&mode.points) {
+        for (member, points) in members.iter().zip(mode.points) {
             let displacements = Displacements::new(member, points, last_point);
             distances.extend(config.steps.iter().map(|step| {
                 let point = step.measurement_step;
@@ -446,7 +447,7 @@ fn mode_matches(
 ) -> Option<bool> {
     members
         .iter()
-        .zip(&mode.points)
+        .zip(mode.points)
         .map(|(member, points)| member.matches(step, step_index, points))
         .try_fold(true, |all, m| Some(m? && all))
 }
@@ -528,7 +529,7 @@ fn first_overlapping_point(
     last: usize,
 ) -> Option<usize> {
     let mode = &group.modes[overlap_mode(config, &group.modes)];
-    let mut members: Vec<MemberPath> = (group.tracks.iter().zip(&mode.points))
+    let mut members: Vec<MemberPath> = (group.tracks.iter().zip(mode.points))
         .map(|(track, points)| MemberPath::new(truth, track, points, last))
         .collect();
     (0..=last).find(|&point| {
@@ -669,7 +670,7 @@ mod tests {
             .iter()
             .map(|&confidence| Mode {
                 confidence,
-                points: vec![],
+                points: &[],
             })
             .collect()
     }

@@ -96,7 +96,7 @@ pub(crate) fn validate<'a>(
                     .iter()
                     .map(|t| Mode {
                         confidence: t.confidence,
-                        points: vec![t.points.as_slice()],
+                        points: std::slice::from_ref(&t.points),
                     })
                     .collect(),
             })
