@@ -24,28 +24,25 @@ pub(crate) struct Group<'a> {
     pub modes: Vec<Mode<'a>>,
 }
 
-/// One mode: a confidence and, per member in `Group::tracks` order, its 16 points.
+/// One mode: a confidence and, per member in `Group::tracks` order, its 16 points (borrowed
+/// as the predictions hold them, so that building a group allocates nothing per mode).
 pub(crate) struct Mode<'a> {
     pub confidence: f32,
-    pub points: Vec<&'a [[f32; 2]]>,
+    pub points: &'a [Vec<[f32; 2]>],
 }
 
 /// What one group adds to the bundle of its type at one measurement step.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub(crate) struct StepContribution {
     pub min_ade: Option<f64>,
     pub min_fde: Option<f64>,
     /// `None` when the ground truth at the measurement step is invalid.
     pub missed: Option<bool>,
     pub overlapped: bool,
-    /// `None` when the track is not classified.
-    pub precision: Option<PrecisionContribution>,
-}
-
-/// One object's mAP samples, (confidence, true positive), for its trajectory-type bucket.
-#[derive(Debug)]
-pub(crate) struct PrecisionContribution {
-    pub bucket: usize,
+    /// The trajectory-type bucket of the mAP samples; `None` when the track is not classified
+    /// (and the samples are empty).
+    pub bucket: Option<usize>,
+    /// The mAP and soft-mAP samples, (confidence, true positive).
     pub samples: Vec<(f32, bool)>,
     pub soft_samples: Vec<(f32, bool)>,
 }
@@ -58,20 +55,28 @@ pub(crate) struct GroupContribution {
 }
 
 /// Evaluates the validated groups of one scenario (non-empty modes of 16 finite points, 91-state
-/// tracks), sharing what they all read of the scenario. Also gives the number of the scenario's
-/// ground-truth states flagged valid with a non-finite field (read as invalid), counted in the
-/// same pass over the tracks.
+/// tracks), sharing what they all read of the scenario, and hands each group's contribution to
+/// `add` (one value, refilled per group, so that its sample lists are allocated once). Gives the
+/// number of the scenario's ground-truth states flagged valid with a non-finite field (read as
+/// invalid), counted in the same pass over the tracks.
 pub(crate) fn evaluate_groups(
     config: &MetricsConfig,
     scenario: &Scenario,
     groups: &[Group],
-) -> (Vec<GroupContribution>, u64) {
+    mut add: impl FnMut(&GroupContribution),
+) -> u64 {
     let truth = ScenarioTruth::new(config, scenario);
-    let contributions = groups
-        .iter()
-        .map(|group| evaluate(config, &truth, group))
-        .collect();
-    (contributions, truth.non_finite)
+    let mut contribution = GroupContribution {
+        agent_type: AgentType::Unset,
+        steps: (config.steps.iter())
+            .map(|_| StepContribution::default())
+            .collect(),
+    };
+    for group in groups {
+        evaluate(config, &truth, group, &mut contribution);
+        add(&contribution);
+    }
+    truth.non_finite
 }
 
 /// The last prediction point any configured step measures at.
@@ -84,8 +89,13 @@ fn last_point(config: &MetricsConfig) -> usize {
         .unwrap_or(0)
 }
 
-/// Evaluates one validated group.
-fn evaluate(config: &MetricsConfig, truth: &ScenarioTruth, group: &Group) -> GroupContribution {
+/// Evaluates one validated group into `contribution`, which has one entry per configured step.
+fn evaluate(
+    config: &MetricsConfig,
+    truth: &ScenarioTruth,
+    group: &Group,
+    contribution: &mut GroupContribution,
+) {
     let first_k = &group.modes[..group.modes.len().min(config.max_predictions)];
     let last_point = last_point(config);
     let first_overlap = first_overlapping_point(config, truth, group, last_point);
@@ -95,45 +105,50 @@ fn evaluate(config: &MetricsConfig, truth: &ScenarioTruth, group: &Group) -> Gro
         .iter()
         .map(|track| MemberTruth::new(config, track, last_point))
         .collect();
-    // Per mode of the first K, per member: its displacements, ADE as running sums.
-    let displacements: Vec<Displacements> = first_k
-        .iter()
-        .flat_map(|mode| {
-            members
-                .iter()
-                .zip(&mode.points)
-                .map(|(member, points)| Displacements::new(member, points, last_point))
-        })
-        .collect();
-    let per_mode = |mode: usize| &displacements[mode * members.len()..][..members.len()];
+    // Per mode of the first K, per member, per step: the ADE up to the step and the distance
+    // there, from the member's displacements (ADE as running sums).
+    let steps = config.steps.len();
+    let mut distances = Vec::with_capacity(first_k.len() * members.len() * steps);
+    for mode in first_k {
+        for (member, points) in members.iter().zip(mode.points) {
+            let displacements = Displacements::new(member, points, last_point);
+            distances.extend(config.steps.iter().map(|step| {
+                let point = step.measurement_step;
+                (displacements.average(point), displacements.at[point])
+            }));
+        }
+    }
+    let (distances, count) = (&distances, members.len());
+    let per_member = |mode: usize, step: usize| {
+        (0..count).map(move |member| distances[(mode * count + member) * steps + step])
+    };
     let order = confidence_order(first_k);
-    let steps = config
-        .steps
-        .iter()
-        .enumerate()
-        .map(|(step_index, step)| {
-            let point = step.measurement_step;
-            let matches: Vec<Option<bool>> = first_k
-                .iter()
-                .map(|mode| mode_matches(step, step_index, &members, mode))
-                .collect();
-            StepContribution {
-                min_ade: min_over_modes(first_k.len(), |mode| {
-                    joint_mean(per_mode(mode), |d| d.average(point))
-                }),
-                min_fde: min_over_modes(first_k.len(), |mode| {
-                    joint_mean(per_mode(mode), |d| d.at[point])
-                }),
-                missed: missed(&matches),
-                overlapped: first_overlap.is_some_and(|first| first <= point),
-                precision: bucket
-                    .map(|bucket| precision_samples(bucket, first_k, &order, &matches)),
-            }
-        })
-        .collect();
-    GroupContribution {
-        agent_type: group_agent_type(group),
-        steps,
+    let mut matches = Vec::with_capacity(first_k.len());
+    contribution.agent_type = group_agent_type(group);
+    for (step_index, (step, out)) in (config.steps.iter().zip(&mut contribution.steps)).enumerate()
+    {
+        matches.clear();
+        matches.extend((first_k.iter()).map(|mode| mode_matches(step, step_index, &members, mode)));
+        out.min_ade = min_over_modes(first_k.len(), |mode| {
+            joint_mean(per_member(mode, step_index).map(|d| d.0), count)
+        });
+        out.min_fde = min_over_modes(first_k.len(), |mode| {
+            joint_mean(per_member(mode, step_index).map(|d| d.1), count)
+        });
+        out.missed = missed(&matches);
+        out.overlapped = first_overlap.is_some_and(|first| first <= step.measurement_step);
+        out.bucket = bucket;
+        out.samples.clear();
+        out.soft_samples.clear();
+        if bucket.is_some() {
+            precision_samples(
+                first_k,
+                &order,
+                &matches,
+                &mut out.samples,
+                &mut out.soft_samples,
+            );
+        }
     }
 }
 
@@ -157,82 +172,140 @@ pub(super) fn step_matches(config: &MetricsConfig, group: &Group) -> Vec<Vec<Opt
 }
 
 /// What every group of one scenario reads of the other tracks: the overlap candidates (the
-/// tracks valid at the current step) at each prediction point 0..=last where they are valid.
-/// Also counts the states flagged valid with a non-finite field, reading each track once.
+/// tracks valid at the current step) at each prediction point 0..=last. Also counts the states
+/// flagged valid with a non-finite field, in the same pass over each track's states.
 pub(crate) struct ScenarioTruth {
-    candidates: Vec<Vec<Candidate>>,
+    candidates: Vec<Candidate>,
+    /// `points` per candidate, candidate after candidate: its state at each point 0..=last.
+    states: Vec<CandidateState>,
+    points: usize,
     non_finite: u64,
 }
 
 impl ScenarioTruth {
     fn new(config: &MetricsConfig, scenario: &Scenario) -> Self {
-        let mut candidates: Vec<Vec<Candidate>> = vec![Vec::new(); last_point(config) + 1];
+        let points = last_point(config) + 1;
+        let mut candidates = Vec::with_capacity(scenario.tracks.len());
+        let mut states = Vec::with_capacity(scenario.tracks.len() * points);
         let mut non_finite = 0;
         for track in &scenario.tracks {
-            non_finite += track
-                .states
-                .iter()
+            non_finite += (track.states.iter())
                 .filter(|s| s.is_valid_but_non_finite())
                 .count() as u64;
             if !GtState::of(track, CURRENT_TRACK_STEP).valid {
                 continue;
             }
-            for (point, at_point) in candidates.iter_mut().enumerate() {
+            let first = states.len();
+            states.extend((0..points).map(|point| {
                 let gt = GtState::of(track, track_step(point));
-                if gt.valid {
-                    at_point.push(Candidate::new(track.id, &gt));
-                }
-            }
+                CandidateState::new(&gt)
+            }));
+            candidates.push(Candidate {
+                id: track.id,
+                reach: Reach::union(states[first..].iter().map(|s| s.reach)),
+            });
         }
         Self {
             candidates,
+            states,
+            points,
             non_finite,
         }
     }
+
+    /// Candidate `index`'s state at `point`.
+    fn state(&self, index: usize, point: usize) -> &CandidateState {
+        &self.states[index * self.points + point]
+    }
 }
 
-/// A valid ground-truth state of an overlap candidate, with a bound on how far its box's
-/// corners reach from its centre along either axis.
-#[derive(Clone)]
-struct Candidate {
-    id: i32,
-    center: [f64; 2],
-    heading: f64,
-    length: f64,
-    width: f64,
-    /// The corners lie within `center ± reach` on each axis: they are at most
-    /// `|L|/2 + |W|/2` away in exact arithmetic, and the slack covers the rounding of their
-    /// computation and of the comparisons in [`Candidate::may_touch`] many times over.
-    reach: f64,
+/// An axis-aligned box that holds the corners of every box of a given centre and size,
+/// whatever its heading: cheap to test, so that most pairs never need their exact boxes.
+#[derive(Clone, Copy)]
+struct Reach {
+    lo: [f64; 2],
+    hi: [f64; 2],
 }
 
-impl Candidate {
-    fn new(id: i32, gt: &GtState) -> Self {
-        let center = gt.center();
-        let (length, width) = (f64::from(gt.length), f64::from(gt.width));
+impl Reach {
+    /// The reach of nothing, which touches nothing.
+    const NOWHERE: Reach = Reach {
+        lo: [f64::INFINITY; 2],
+        hi: [f64::NEG_INFINITY; 2],
+    };
+
+    /// The smallest box holding all of `reaches` (min and max round nothing).
+    fn union(reaches: impl Iterator<Item = Reach>) -> Self {
+        reaches.fold(Self::NOWHERE, |all, r| Reach {
+            lo: [all.lo[0].min(r.lo[0]), all.lo[1].min(r.lo[1])],
+            hi: [all.hi[0].max(r.hi[0]), all.hi[1].max(r.hi[1])],
+        })
+    }
+
+    /// The corners of `OrientedBox::new(center, _, length, width)` are at most `|L|/2 + |W|/2`
+    /// from the centre along either axis in exact arithmetic; the slack covers the rounding of
+    /// their computation, of these bounds and of the comparisons in [`Reach::touches`] many
+    /// times over.
+    fn new(center: [f64; 2], length: f64, width: f64) -> Self {
         let half_extent = length.abs() / 2.0 + width.abs() / 2.0;
         let reach =
             half_extent * 1.001 + 1e-6 * (1.0 + center[0].abs() + center[1].abs() + half_extent);
         Self {
-            id,
-            center,
-            heading: f64::from(gt.heading),
-            length,
-            width,
-            reach,
+            lo: [center[0] - reach, center[1] - reach],
+            hi: [center[0] + reach, center[1] + reach],
         }
     }
 
-    /// False only where the box's bounding box cannot touch `[lo, hi]`, so that
-    /// `OrientedBox::overlaps` would be false: the exact test is left to that.
-    fn may_touch(&self, lo: [f64; 2], hi: [f64; 2]) -> bool {
-        (0..2).all(|axis| {
-            self.center[axis] - self.reach <= hi[axis] && lo[axis] <= self.center[axis] + self.reach
-        })
+    /// False only where nothing inside this box can touch `[lo, hi]`. Evaluated without
+    /// branches: most candidates fail it, in no predictable pattern.
+    fn touches(&self, lo: [f64; 2], hi: [f64; 2]) -> bool {
+        (self.lo[0] <= hi[0])
+            & (lo[0] <= self.hi[0])
+            & (self.lo[1] <= hi[1])
+            & (lo[1] <= self.hi[1])
+    }
+}
+
+/// An overlap candidate: its id and the reach of its boxes at all points where it is valid.
+struct Candidate {
+    id: i32,
+    reach: Reach,
+}
+
+/// An overlap candidate's ground truth at one point, as its box's reach and the f32 values of
+/// the box (`Reach::NOWHERE` where the state is invalid: it touches nothing).
+struct CandidateState {
+    reach: Reach,
+    x: f32,
+    y: f32,
+    heading: f32,
+    length: f32,
+    width: f32,
+}
+
+impl CandidateState {
+    fn new(gt: &GtState) -> Self {
+        let reach = match gt.valid {
+            true => Reach::new(gt.center(), f64::from(gt.length), f64::from(gt.width)),
+            false => Reach::NOWHERE,
+        };
+        Self {
+            reach,
+            x: gt.x,
+            y: gt.y,
+            heading: gt.heading,
+            length: gt.length,
+            width: gt.width,
+        }
     }
 
     fn oriented_box(&self) -> OrientedBox {
-        OrientedBox::new(self.center, self.heading, self.length, self.width)
+        OrientedBox::new(
+            [f64::from(self.x), f64::from(self.y)],
+            f64::from(self.heading),
+            f64::from(self.length),
+            f64::from(self.width),
+        )
     }
 }
 
@@ -357,13 +430,10 @@ fn min_over_modes(modes: usize, value: impl Fn(usize) -> Option<f64>) -> Option<
     (0..modes).filter_map(value).reduce(f64::min)
 }
 
-/// The mean of a per-member value, or `None` if any member has none (spec §3, minADE).
-fn joint_mean(
-    members: &[Displacements],
-    value: impl Fn(&Displacements) -> Option<f64>,
-) -> Option<f64> {
-    let total = members.iter().map(value).sum::<Option<f64>>()?;
-    Some(total / members.len() as f64)
+/// The mean of the members' values, or `None` if any member has none (spec §3, minADE).
+fn joint_mean(values: impl Iterator<Item = Option<f64>>, members: usize) -> Option<f64> {
+    let total = values.sum::<Option<f64>>()?;
+    Some(total / members as f64)
 }
 
 /// A joint mode matches when every member does; undefined if any member is, even after a
@@ -377,7 +447,7 @@ fn mode_matches(
 ) -> Option<bool> {
     members
         .iter()
-        .zip(&mode.points)
+        .zip(mode.points)
         .map(|(member, points)| member.matches(step, step_index, points))
         .try_fold(true, |all, m| Some(m? && all))
 }
@@ -402,12 +472,12 @@ fn confidence_order(modes: &[Mode]) -> Vec<usize> {
 /// Equal confidences may come in any order (the C++ `std::sort` is unstable) without changing
 /// the samples, since at most the tie's first match can be the TP.
 fn precision_samples(
-    bucket: usize,
     modes: &[Mode],
     order: &[usize],
     matches: &[Option<bool>],
-) -> PrecisionContribution {
-    let (mut samples, mut soft_samples) = (Vec::new(), Vec::new());
+    samples: &mut Vec<(f32, bool)>,
+    soft_samples: &mut Vec<(f32, bool)>,
+) {
     let mut found = false;
     for &index in order {
         let Some(is_match) = matches[index] else {
@@ -419,11 +489,6 @@ fn precision_samples(
             soft_samples.push((confidence, is_match));
         }
         found |= is_match;
-    }
-    PrecisionContribution {
-        bucket,
-        samples,
-        soft_samples,
     }
 }
 
@@ -453,6 +518,10 @@ fn overlap_mode(config: &MetricsConfig, modes: &[Mode]) -> usize {
 /// overlaps the ground-truth box of another object (spec §3, overlap 3–5). Candidates are all
 /// tracks valid at the current step, compared where they are valid; the member's box takes its
 /// own ground-truth size at that step whether or not that state is valid.
+///
+/// Reaches rule out most pairs before any box is built: a member is compared only with the
+/// candidates whose reach over all points touches its own, and its exact box (its heading
+/// costs trigonometry) is only built at points where one of their reaches touches its reach.
 fn first_overlapping_point(
     config: &MetricsConfig,
     truth: &ScenarioTruth,
@@ -460,19 +529,51 @@ fn first_overlapping_point(
     last: usize,
 ) -> Option<usize> {
     let mode = &group.modes[overlap_mode(config, &group.modes)];
-    let mut paths: Vec<PredictedPath> = mode.points.iter().map(|p| PredictedPath::new(p)).collect();
+    let mut members: Vec<MemberPath> = (group.tracks.iter().zip(mode.points))
+        .map(|(track, points)| MemberPath::new(truth, track, points, last))
+        .collect();
     (0..=last).find(|&point| {
-        let step = track_step(point);
-        group.tracks.iter().zip(&mut paths).any(|(track, path)| {
-            let own = GtState::of(track, step);
-            let predicted = path.predicted_box(point, f64::from(own.length), f64::from(own.width));
-            let (lo, hi) = predicted.bounds();
-            truth.candidates[point]
-                .iter()
-                .filter(|other| other.id != track.id)
-                .any(|other| other.may_touch(lo, hi) && predicted.overlaps(&other.oriented_box()))
+        members.iter_mut().any(|member| {
+            let (length, width, reach) = member.sizes[point];
+            let mut predicted = None;
+            member.near.iter().any(|&index| {
+                let other = truth.state(index, point);
+                other.reach.touches(reach.lo, reach.hi) && {
+                    let (predicted, (lo, hi)) = predicted.get_or_insert_with(|| {
+                        let predicted = member.path.predicted_box(point, length, width);
+                        (predicted, predicted.bounds())
+                    });
+                    other.reach.touches(*lo, *hi) && predicted.overlaps(&other.oriented_box())
+                }
+            })
         })
     })
+}
+
+/// A member's predicted path for the overlap rate, its box's size and reach at each point
+/// 0..=last, and the candidates whose reach touches its own over all those points.
+struct MemberPath<'a> {
+    path: PredictedPath<'a>,
+    sizes: [(f64, f64, Reach); PREDICTION_POINTS],
+    near: Vec<usize>,
+}
+
+impl<'a> MemberPath<'a> {
+    fn new(truth: &ScenarioTruth, track: &Track, points: &'a [[f32; 2]], last: usize) -> Self {
+        let path = PredictedPath::new(points);
+        let mut sizes = [(0.0, 0.0, Reach::NOWHERE); PREDICTION_POINTS];
+        for (point, size) in sizes.iter_mut().enumerate().take(last + 1) {
+            let own = GtState::of(track, track_step(point));
+            let (length, width) = (f64::from(own.length), f64::from(own.width));
+            *size = (length, width, Reach::new(path.center(point), length, width));
+        }
+        let reach = Reach::union(sizes.iter().map(|s| s.2));
+        let near = (truth.candidates.iter().enumerate())
+            .filter(|(_, other)| (other.id != track.id) & other.reach.touches(reach.lo, reach.hi))
+            .map(|(index, _)| index)
+            .collect();
+        Self { path, sizes, near }
+    }
 }
 
 /// The box of an object of the given size at `point` of its predicted trajectory, heading
@@ -538,16 +639,12 @@ impl<'a> PredictedPath<'a> {
         }
     }
 
+    fn center(&self, point: usize) -> [f64; 2] {
+        self.points[point].map(f64::from)
+    }
+
     fn predicted_box(&mut self, point: usize, length: f64, width: f64) -> OrientedBox {
-        OrientedBox::new(
-            [
-                f64::from(self.points[point][0]),
-                f64::from(self.points[point][1]),
-            ],
-            self.heading(point),
-            length,
-            width,
-        )
+        OrientedBox::new(self.center(point), self.heading(point), length, width)
     }
 }
 
@@ -573,7 +670,7 @@ mod tests {
             .iter()
             .map(|&confidence| Mode {
                 confidence,
-                points: vec![],
+                points: &[],
             })
             .collect()
     }
@@ -603,9 +700,11 @@ mod tests {
     fn later_matches_are_false_positives_for_map_and_dropped_for_soft_map() {
         let modes = modes(&[0.1, 0.5, 0.3, 0.2]);
         let matches = [Some(true), Some(true), None, Some(false)];
-        let p = precision_samples(3, &modes, &confidence_order(&modes), &matches);
-        assert_eq!(p.samples, [(0.5, true), (0.2, false), (0.1, false)]);
-        assert_eq!(p.soft_samples, [(0.5, true), (0.2, false)]);
+        let (mut samples, mut soft_samples) = (Vec::new(), Vec::new());
+        let order = confidence_order(&modes);
+        precision_samples(&modes, &order, &matches, &mut samples, &mut soft_samples);
+        assert_eq!(samples, [(0.5, true), (0.2, false), (0.1, false)]);
+        assert_eq!(soft_samples, [(0.5, true), (0.2, false)]);
     }
 
     #[test]
