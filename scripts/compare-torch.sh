@@ -24,8 +24,8 @@
 #                           (default configs/vehicle.toml)
 #   RECOAT_COMPARE_DEVICE   recoat's device: cpu (default, flex) or libtorch, which builds the
 #                           benchmark with the `libtorch` feature and so needs the PyTorch that
-#                           tch expects (README, "The LibTorch backend": LIBTORCH_USE_PYTORCH=1
-#                           and that Python first on PATH, its torch/lib on LD_LIBRARY_PATH)
+#                           tch expects (`source scripts/libtorch-env.sh VENV` first; the PyTorch
+#                           side then defaults to that venv's Python, the same libtorch)
 #   RECOAT_COMPARE_PASSIVE  1 (default): also time PyTorch with OMP_WAIT_POLICY=PASSIVE, a column
 #                           of its own; 0: only with libgomp's default (spinning idle threads)
 #   RECOAT_COMPARE_CRITERION=1  also run `cargo bench --bench model -- paper` (criterion; the
@@ -45,6 +45,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 python=${RECOAT_TORCH_PYTHON:-}
+[[ -z $python && ${RECOAT_COMPARE_DEVICE:-cpu} = libtorch ]] && python=$(command -v python3)
 if [[ -z $python ]]; then
   python=/work/venv-torch/bin/python
   [[ -x $python ]] || python=python3
@@ -107,7 +108,7 @@ burn_version=$(sed -n '/^name = "burn"$/{n;s/^version = "\(.*\)"/\1/p}' Cargo.lo
 echo
 echo "machine: $cpu, $cores cores ($(uname -m)); config: $config"
 backend=flex
-[[ $RECOAT_COMPARE_DEVICE = libtorch ]] && backend="LibTorch $("$(command -v python3)" -c 'import torch; print(torch.__version__)' 2>/dev/null)"
+[[ $RECOAT_COMPARE_DEVICE = libtorch ]] && backend="LibTorch $(python3 -c 'import torch; print(torch.__version__)' 2>/dev/null)"
 echo "recoat: Burn $burn_version, $backend backend; PyTorch $torch_version (CPU)"
 echo "runs: median of $RECOAT_COMPARE_RUNS after $RECOAT_COMPARE_WARMUP warm-up, per figure"
 awk '
