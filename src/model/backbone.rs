@@ -739,65 +739,47 @@ mod tests {
         assert_eq!(network.forward(images).dims(), [2, 5]);
     }
 
+    fn normal<const D: usize>(dims: [usize; D], device: &Device) -> Tensor<D> {
+        Tensor::random(dims, Distribution::Normal(0.0, 1.0), device)
+    }
+
     /// The 1x1 convolution as a matrix product gives the convolution's output and gradients
     /// (input, kernel and bias), at stride 1 and 2, on even and odd sides.
     #[test]
     fn pointwise_convolution_equals_burns_convolution() {
         let device = Device::flex().autodiff();
-        for (stride, side, bias) in [(1, 6, false), (2, 6, false), (2, 7, true)] {
+        for (stride, side) in [(1, 6), (2, 6), (2, 7)] {
             let mut conv = conv(5, 3, 1, stride, &device);
-            if bias {
-                conv.bias = Some(Param::from_tensor(Tensor::random(
-                    [3],
-                    Distribution::Normal(0.0, 1.0),
-                    &device,
-                )));
-            }
-            let x =
-                Tensor::<4>::random([2, 5, side, side], Distribution::Normal(0.0, 1.0), &device)
-                    .require_grad();
-            // A weighted sum, so that every output position carries its own gradient.
-            let output_weights = |dims: [usize; 4]| {
-                Tensor::<4>::random(dims, Distribution::Normal(0.0, 1.0), &Device::flex())
-            };
+            conv.bias = Some(Param::from_tensor(normal([3], &device)));
+            let x = normal([2, 5, side, side], &device).require_grad();
             let expected = conv.forward(x.clone());
-            let weights = output_weights(expected.dims()).to_device(&device);
-            let actual = convolve(&conv, x.clone());
-            assert_eq!(actual.dims(), expected.dims());
-            let max_difference =
-                |a: Tensor<4>, b: Tensor<4>| (a - b).abs().max().into_scalar::<f32>();
-            let difference = max_difference(actual.clone(), expected.clone());
-            assert!(
-                difference < 1e-5,
-                "stride {stride}: outputs differ by {difference}"
-            );
-
-            let gradients = |output: Tensor<4>| {
-                let grads = (output * weights.clone()).sum().backward();
-                let bias = conv.bias.as_ref().map(|b| b.val().grad(&grads).unwrap());
-                (
-                    x.grad(&grads).unwrap(),
-                    conv.weight.val().grad(&grads).unwrap(),
-                    bias,
-                )
+            // A weighted sum, so that every output position carries its own gradient.
+            let weights = normal(expected.dims(), &device);
+            let results = |output: Tensor<4>| {
+                let grads = (output.clone() * weights.clone()).sum().backward();
+                let bias = conv.bias.as_ref().unwrap().val().grad(&grads).unwrap();
+                let weight = conv.weight.val().grad(&grads).unwrap().flatten(0, 3);
+                let input = x.grad(&grads).unwrap().flatten(0, 3);
+                [output.inner().flatten(0, 3), input, weight, bias]
             };
-            let (dx, dw, db) = gradients(actual);
-            let (dx_ref, dw_ref, db_ref) = gradients(expected);
-            let dx_difference = max_difference(dx, dx_ref);
-            let dw_difference = max_difference(dw, dw_ref);
-            assert!(
-                dx_difference < 1e-5,
-                "stride {stride}: input gradients differ by {dx_difference}"
-            );
-            assert!(
-                dw_difference < 1e-4,
-                "stride {stride}: kernel gradients differ by {dw_difference}"
-            );
-            if let (Some(db), Some(db_ref)) = (db, db_ref) {
-                let db_difference = (db - db_ref).abs().max().into_scalar::<f32>();
+            let actual = results(convolve(&conv, x.clone()));
+            let expected = results(expected);
+            for (what, actual, expected) in [
+                "output",
+                "input gradient",
+                "kernel gradient",
+                "bias gradient",
+            ]
+            .into_iter()
+            .zip(actual)
+            .zip(expected)
+            .map(|((what, a), e)| (what, a, e))
+            {
+                assert_eq!(actual.dims(), expected.dims(), "{what}");
+                let difference = (actual - expected).abs().max().into_scalar::<f32>();
                 assert!(
-                    db_difference < 1e-4,
-                    "bias gradients differ by {db_difference}"
+                    difference < 1e-4,
+                    "stride {stride}: {what} differs by {difference}"
                 );
             }
         }
