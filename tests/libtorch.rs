@@ -202,9 +202,8 @@ fn a_run_trained_on_libtorch_predicts_on_flex() {
     std::fs::write(&config, text).unwrap();
     let listing = ok(&recoat(&["devices"]));
     assert!(
-        listing
-            .lines()
-            .any(|l| l.starts_with("libtorch") && l.contains("LibTorch on the CPU")),
+        listing.lines().any(|l| l.starts_with("libtorch")
+            && l.contains("LibTorch (PyTorch's C++ library) on the CPU")),
         "{listing}"
     );
     ok(&recoat(&[

@@ -1,6 +1,6 @@
 //! The `--device` choice over Burn's backends: `auto`, `cpu`, `ndarray`, `libtorch`, `wgpu[:N]`
-//! (alias `gpu[:N]`) and `cuda[:N]`, one device or a comma-separated list of them (`cuda:0,cuda:1`), and
-//! the listing `recoat devices` prints.
+//! (alias `gpu[:N]`) and `cuda[:N]`, one device or a comma-separated list of them
+//! (`cuda:0,cuda:1`), and the listing `recoat devices` prints.
 //!
 //! `auto` is the first hardware GPU (CUDA, then wgpu), else the CPU: never a software rasteriser
 //! such as Mesa's llvmpipe, which wgpu offers on a machine without GPU and which runs the paper
@@ -12,8 +12,8 @@
 //! feature (on by default) and a graphics adapter (Mesa's lavapipe provides one on CPU), `cuda`
 //! its `cuda` feature and an NVIDIA driver at run time (the driver library is loaded
 //! dynamically, so the feature builds on a machine without CUDA). `libtorch` is Burn's LibTorch
-//! backend on the CPU: PyTorch's own kernels under Burn's autodiff, for training at PyTorch's
-//! speed (its `libtorch` feature links the libtorch of a pip-installed PyTorch; README).
+//! backend on the CPU: PyTorch's own kernels under Burn's autodiff, the faster trainer at small
+//! batches (its `libtorch` feature links the libtorch of a pip-installed PyTorch; README).
 
 use burn::tensor::Device;
 #[cfg(any(feature = "wgpu", feature = "cuda"))]
@@ -390,11 +390,13 @@ fn enumerate(kind: DeviceKind) -> Result<Vec<Device>, DeviceError> {
 }
 
 fn describe(kind: DeviceKind, device: &Device) -> String {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     match kind {
-        DeviceKind::Cpu => format!("burn-flex on the CPU ({threads} threads)"),
+        DeviceKind::Cpu => {
+            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+            format!("burn-flex on the CPU ({threads} threads)")
+        }
         DeviceKind::Ndarray => "burn-ndarray on the CPU".into(),
-        DeviceKind::LibTorch => format!("LibTorch on the CPU ({threads} threads)"),
+        DeviceKind::LibTorch => "LibTorch (PyTorch's C++ library) on the CPU".into(),
         DeviceKind::Auto | DeviceKind::Wgpu | DeviceKind::Cuda => gpu_name(device),
     }
 }
