@@ -11,7 +11,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::Distribution;
 
-use common::{max_abs_difference, ok, recoat, synth_dataset};
+use common::{input_on, max_abs_difference, ok, recoat, synth_dataset, tiny_without_dropout};
 use recoat::features::{
     FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
 };
@@ -21,13 +21,6 @@ use recoat::model::{
 };
 use recoat::raster::RASTER_SIZE;
 use recoat::train::nadam::NadamConfig;
-
-fn tiny_without_dropout() -> ReCoAtConfig {
-    let config = ReCoAtConfig::tiny();
-    let backbone = config.backbone.clone().with_dropout(0.0);
-    let decoder = config.decoder.clone().with_dropout(0.0);
-    config.with_backbone(backbone).with_decoder(decoder)
-}
 
 /// Random inputs in realistic ranges, drawn on flex (so that both backends see the same
 /// numbers), with some neighbours, paths and history steps masked out.
@@ -81,18 +74,6 @@ fn batch(size: usize, image_side: usize) -> (ModelInput, LossTarget) {
         speed: uniform(vec![size], 0.0, 15.0),
     };
     (input, target)
-}
-
-fn input_on(input: &ModelInput, device: &Device) -> ModelInput {
-    ModelInput {
-        images: input.images.clone().to_device(device),
-        history: input.history.clone().to_device(device),
-        history_mask: input.history_mask.clone().to_device(device),
-        neighbors: input.neighbors.clone().to_device(device),
-        neighbor_mask: input.neighbor_mask.clone().to_device(device),
-        paths: input.paths.clone().to_device(device),
-        path_mask: input.path_mask.clone().to_device(device),
-    }
 }
 
 fn target_on(target: &LossTarget, device: &Device) -> LossTarget {

@@ -11,7 +11,7 @@ use burn::tensor::activation::softmax;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use common::max_abs_difference;
+use common::{input_on, max_abs_difference, tiny_without_dropout};
 use recoat::features::{
     FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
 };
@@ -123,13 +123,6 @@ fn assert_output_shapes(output: &ModelOutput, batch: usize, modes: usize) {
     for row in values(&output.probabilities).chunks(modes) {
         assert!((row.iter().sum::<f32>() - 1.0).abs() < 1e-5);
     }
-}
-
-fn tiny_without_dropout() -> ReCoAtConfig {
-    let config = ReCoAtConfig::tiny();
-    let backbone = config.backbone.clone().with_dropout(0.0);
-    let decoder = config.decoder.clone().with_dropout(0.0);
-    config.with_backbone(backbone).with_decoder(decoder)
 }
 
 #[test]
@@ -426,16 +419,7 @@ fn burnpack_checkpoint_round_trips_and_moves_between_backends() {
     };
     eprintln!("wgpu device: {:?}", wgpu.identity());
     let on_wgpu = config.init(&wgpu).try_load_file(&path).unwrap();
-    let wgpu_input = ModelInput {
-        images: input.images.to_device(&wgpu),
-        history: input.history.to_device(&wgpu),
-        history_mask: input.history_mask.to_device(&wgpu),
-        neighbors: input.neighbors.to_device(&wgpu),
-        neighbor_mask: input.neighbor_mask.to_device(&wgpu),
-        paths: input.paths.to_device(&wgpu),
-        path_mask: input.path_mask.to_device(&wgpu),
-    };
-    let actual = outputs(&on_wgpu, wgpu_input);
+    let actual = outputs(&on_wgpu, input_on(&input, &wgpu));
     for (actual, expected) in actual.iter().zip(&expected) {
         let difference = max_abs_difference(actual, expected);
         assert!(difference < 1e-4, "wgpu differs from flex by {difference}");

@@ -9,7 +9,9 @@
 pub mod metrics;
 pub mod synth_sample;
 
+use burn::prelude::*;
 use recoat::config::TrainConfig;
+use recoat::model::{ModelInput, ReCoAtConfig};
 use recoat::synth::{SynthConfig, write_dataset};
 use recoat::womd::{Scenario, ScenarioReader};
 use std::path::{Path, PathBuf};
@@ -170,4 +172,25 @@ pub fn tiny_config(
 /// Trains the tiny vehicle model for two steps on `data`, into `out`.
 pub fn tiny_vehicle_model(data: &Path, out: &Path) {
     recoat::train::train(&tiny_config(data, out, 1, 2)).unwrap();
+}
+
+/// The tiny network without dropout, so that two forward passes in training mode agree.
+pub fn tiny_without_dropout() -> ReCoAtConfig {
+    let config = ReCoAtConfig::tiny();
+    let backbone = config.backbone.clone().with_dropout(0.0);
+    let decoder = config.decoder.clone().with_dropout(0.0);
+    config.with_backbone(backbone).with_decoder(decoder)
+}
+
+/// The same network input on another device (another backend).
+pub fn input_on(input: &ModelInput, device: &Device) -> ModelInput {
+    ModelInput {
+        images: input.images.clone().to_device(device),
+        history: input.history.clone().to_device(device),
+        history_mask: input.history_mask.clone().to_device(device),
+        neighbors: input.neighbors.clone().to_device(device),
+        neighbor_mask: input.neighbor_mask.clone().to_device(device),
+        paths: input.paths.clone().to_device(device),
+        path_mask: input.path_mask.clone().to_device(device),
+    }
 }
