@@ -1,5 +1,6 @@
-//! Checkpoints and run folders: `OUT/last/` (model, optimiser, progress) after every epoch and
-//! on interruption, `OUT/best/` by the validation figure `training.best_by` names, and
+//! Checkpoints and run folders: `OUT/last/` (model, optimiser, progress, and the running average
+//! of the weights where the run keeps one) after every epoch and on interruption, `OUT/best/` by
+//! the validation figure `training.best_by` names, and
 //! `OUT/config.toml` beside them; what training writes and prediction reads. A checkpoint directory is
 //! written and flushed to disk under a temporary name, then swapped into place
 //! ([`crate::files::publish_dir`]): a crash at any instant leaves the previous checkpoint or the
@@ -18,6 +19,8 @@ use std::path::{Path, PathBuf};
 pub const CONFIG_FILE: &str = "config.toml";
 pub const MODEL_FILE: &str = "model.bpk";
 pub const OPTIMIZER_FILE: &str = "optimizer.bpk";
+/// The running average of the weights (`training.average_half_life_epochs`), in `last/`.
+pub const AVERAGED_FILE: &str = "averaged.bpk";
 pub const PROGRESS_FILE: &str = "progress.json";
 pub const LAST: &str = "last";
 pub const BEST: &str = "best";
@@ -150,30 +153,42 @@ fn non_finite_weights(model: &ReCoAt) -> Option<String> {
     finder.0
 }
 
+/// What a checkpoint holds besides the model and the progress.
+#[derive(Clone, Copy, Default)]
+pub struct Extras<'a> {
+    pub optimizer: Option<&'a ModuleOptimizer>,
+    pub averaged: Option<&'a ReCoAt>,
+}
+
 /// Saves `name` (last or best) atomically (see the module documentation); refuses weights with
 /// a non-finite value, so that the previous checkpoint stays the last good one.
 pub fn save(
     out: &Path,
     name: &str,
     model: &ReCoAt,
-    optimizer: Option<&ModuleOptimizer>,
+    extras: Extras,
     progress: &Progress,
 ) -> Result<(), CheckpointError> {
     // `valid()` first folds pending BatchNorm running-statistics updates into the saved values
     // (a plain save would store them one update behind, and a resumed run would drift).
-    let model = model.valid();
-    if let Some(reason) = non_finite_weights(&model) {
-        return Err(CheckpointError::NonFiniteWeights {
-            path: out.join(name),
-            reason,
-        });
+    let models: Vec<(&str, ReCoAt)> = std::iter::once((MODEL_FILE, model))
+        .chain(extras.averaged.map(|a| (AVERAGED_FILE, a)))
+        .map(|(file, model)| (file, model.valid()))
+        .collect();
+    for (_, model) in &models {
+        if let Some(reason) = non_finite_weights(model) {
+            return Err(CheckpointError::NonFiniteWeights {
+                path: out.join(name),
+                reason,
+            });
+        }
     }
     publish_dir(&DirSlot::new(out, name), |tmp| {
-        let model_path = tmp.join(MODEL_FILE);
-        model
-            .save_file(&model_path)
-            .map_err(|e| format(&model_path, e))?;
-        if let Some(optimizer) = optimizer {
+        for (file, model) in models {
+            let path = tmp.join(file);
+            model.save_file(&path).map_err(|e| format(&path, e))?;
+        }
+        if let Some(optimizer) = extras.optimizer {
             let path = tmp.join(OPTIMIZER_FILE);
             optimizer.save(&path).map_err(|e| format(&path, e))?;
         }
@@ -232,12 +247,31 @@ pub fn load_model(
     config: &TrainConfig,
     device: &Device,
 ) -> Result<ReCoAt, CheckpointError> {
-    let path = checkpoint.join(MODEL_FILE);
+    load_weights(&checkpoint.join(MODEL_FILE), config, device)
+}
+
+fn load_weights(
+    path: &Path,
+    config: &TrainConfig,
+    device: &Device,
+) -> Result<ReCoAt, CheckpointError> {
     config
         .model
         .init(device)
-        .try_load_file(&path)
-        .map_err(|e| format(&path, e))
+        .try_load_file(path)
+        .map_err(|e| format(path, e))
+}
+
+/// The running average of the weights saved in `checkpoint`, if it holds one.
+pub fn load_averaged(
+    checkpoint: &Path,
+    config: &TrainConfig,
+    device: &Device,
+) -> Result<Option<ReCoAt>, CheckpointError> {
+    let path = checkpoint.join(AVERAGED_FILE);
+    path.is_file()
+        .then(|| load_weights(&path, config, device))
+        .transpose()
 }
 
 pub fn load_optimizer(
@@ -272,13 +306,13 @@ pub(crate) mod tests {
             global_step: 7,
             ..Progress::default()
         };
-        save(dir.path(), LAST, &model, None, &good).unwrap();
+        save(dir.path(), LAST, &model, Extras::default(), &good).unwrap();
         let poisoned = model.map(&mut Poison);
         let later = Progress {
             global_step: 8,
             ..Progress::default()
         };
-        let error = save(dir.path(), LAST, &poisoned, None, &later).unwrap_err();
+        let error = save(dir.path(), LAST, &poisoned, Extras::default(), &later).unwrap_err();
         assert!(
             matches!(error, CheckpointError::NonFiniteWeights { .. }),
             "{error}"

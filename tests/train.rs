@@ -4,11 +4,12 @@
 
 mod common;
 
+use burn::module::Module;
 use common::{first_file, synth_dataset};
 use recoat::config::{
     BestBy, DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection,
 };
-use recoat::model::{DeviceKind, LossConfig, ReCoAtConfig};
+use recoat::model::{DeviceKind, LossConfig, ReCoAt, ReCoAtConfig};
 use recoat::train::{resume, train};
 use recoat::womd::AgentType;
 use std::path::{Path, PathBuf};
@@ -53,6 +54,7 @@ fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
             checkpoint_every_steps: None,
             validation_classifier: Default::default(),
             best_by: Default::default(),
+            average_half_life_epochs: None,
         },
     }
 }
@@ -127,6 +129,73 @@ fn stopped_and_resumed_run_ends_with_the_same_weights() {
 }
 
 #[test]
+fn the_running_average_is_what_best_keeps_and_a_resumed_run_continues_it_exactly() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let data = synth_dataset(&dir.path().join("data"), 16, 5, 1);
+    let averaging = |name: &str| {
+        let mut c = config(&data, &dir.path().join(name), 3);
+        c.data.validation = vec![data.clone()];
+        c.training.average_half_life_epochs = Some(0.5);
+        c
+    };
+    let straight = averaging("straight");
+    train(&straight).unwrap();
+    let mut stopped = averaging("stopped");
+    stopped.training.max_steps = Some(5);
+    assert!(train(&stopped).unwrap().interrupted);
+    resume(&stopped.training.out, &Overrides::default()).unwrap();
+
+    let device = recoat::model::device(DeviceKind::Cpu).unwrap();
+    let load = |run: &TrainConfig, checkpoint: &str| {
+        let dir = run.training.out.join(checkpoint);
+        let averaged = recoat::checkpoint::load_averaged(&dir, run, &device).unwrap();
+        let model = recoat::checkpoint::load_model(&dir, run, &device).unwrap();
+        (model, averaged)
+    };
+    let (last, average) = load(&straight, "last");
+    let average = average.expect("last/ keeps the running average");
+    let (best, none) = load(&straight, "best");
+    assert!(none.is_none(), "best/ holds one model");
+    let best_epoch: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(straight.training.out.join("best/progress.json")).unwrap(),
+    )
+    .unwrap();
+    // The average lags the last step's weights; best/ is an epoch's average, the last one's
+    // when the last epoch validated best.
+    assert_ne!(
+        predicted(&average, &straight, &data),
+        predicted(&last, &straight, &data)
+    );
+    if best_epoch["epoch"] == 3 {
+        assert_eq!(
+            predicted(&best, &straight, &data),
+            predicted(&average, &straight, &data)
+        );
+    }
+    // Validation scored the average: what best/ keeps scores the figure it was kept for.
+    let rescored = recoat::train::validate(&straight, &best.valid(), &device).unwrap();
+    assert_eq!(
+        best_epoch["best_validation"].as_f64(),
+        Some(rescored.object_weighted_map)
+    );
+
+    let (stopped_last, stopped_average) = load(&stopped, "last");
+    assert_eq!(
+        predicted(&stopped_average.unwrap(), &stopped, &data),
+        predicted(&average, &straight, &data)
+    );
+    assert_eq!(
+        predicted(&stopped_last, &stopped, &data),
+        predicted(&last, &straight, &data)
+    );
+    assert_eq!(
+        predicted(&load(&stopped, "best").0, &stopped, &data),
+        predicted(&best, &straight, &data)
+    );
+}
+
+#[test]
 fn best_checkpoint_is_the_epoch_its_criterion_ranks_first() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
@@ -170,6 +239,12 @@ fn outputs(run: &TrainConfig, data: &Path) -> (Vec<f32>, Vec<f32>) {
     let device = recoat::model::device(DeviceKind::Cpu).unwrap();
     let model =
         recoat::checkpoint::load_model(&run.training.out.join("last"), run, &device).unwrap();
+    predicted(&model, run, data)
+}
+
+/// What `model` (of `run`'s config) predicts for the data's first scenario.
+fn predicted(model: &ReCoAt, run: &TrainConfig, data: &Path) -> (Vec<f32>, Vec<f32>) {
+    let device = recoat::model::device(DeviceKind::Cpu).unwrap();
     let scenario = recoat::womd::read_scenarios(&[data.to_owned()])
         .unwrap()
         .next()
@@ -184,7 +259,7 @@ fn outputs(run: &TrainConfig, data: &Path) -> (Vec<f32>, Vec<f32>) {
     let pool = run.model.image_pool().unwrap_or(1);
     let examples: Vec<_> = examples.into_iter().map(|e| e.pooled(pool)).collect();
     let batch = recoat::data::make_batch(&examples.iter().collect::<Vec<_>>(), &device);
-    let out = burn::module::Module::valid(&model).forward(batch.input);
+    let out = model.valid().forward(batch.input);
     (
         out.trajectories.to_data().try_to_vec::<f32>().unwrap(),
         out.probabilities.to_data().try_to_vec::<f32>().unwrap(),
@@ -228,6 +303,10 @@ fn shipped_configs_hold_the_papers_settings() {
             (3e-4, 0.9)
         );
         assert_eq!(c.loss.trajectory_weight, 0.2);
+        assert_eq!(
+            c.training.average_half_life_epochs, None,
+            "not in the paper"
+        );
     }
 }
 

@@ -107,6 +107,11 @@ pub struct TrainingSection {
     /// The validation figure that ranks the epochs for `best/` (the paper names none).
     #[serde(default)]
     pub best_by: BestBy,
+    /// Validate, and keep as `best/`, a running average of the weights whose memory of a step
+    /// halves every this many epochs, instead of the last step's weights (see
+    /// [`crate::train`]'s `average`). Not in the paper: off (None) in its configs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub average_half_life_epochs: Option<f64>,
 }
 
 fn default_shuffle_buffer() -> usize {

@@ -69,6 +69,8 @@ pub(crate) const BAD_VALUES: &[(&str, &str)] = &[
     ("training.checkpoint_every_minutes", "nan"),
     ("training.checkpoint_every_minutes", "inf"),
     ("training.checkpoint_every_steps", "0"),
+    ("training.average_half_life_epochs", "0.0"),
+    ("training.average_half_life_epochs", "nan"),
 ];
 
 /// The tiny config as a TOML table with `value` at the dotted `key`.

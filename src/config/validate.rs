@@ -208,6 +208,9 @@ impl TrainConfig {
         if let Some(steps) = t.checkpoint_every_steps {
             count("training.checkpoint_every_steps", steps, 1, usize::MAX)?;
         }
+        if let Some(epochs) = t.average_half_life_epochs {
+            positive("training.average_half_life_epochs", epochs)?;
+        }
         Ok(())
     }
 

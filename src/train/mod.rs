@@ -2,10 +2,12 @@
 //! Checkpoints are [`crate::checkpoint`]'s, validation goes through [`crate::predict`]'s
 //! predictor and [`crate::metrics`], and nothing below depends on this module.
 
+mod average;
 pub mod charts;
 pub mod nadam;
 pub mod parallel;
 mod run;
+mod saver;
 pub mod schedule;
 #[cfg(test)]
 mod tests;

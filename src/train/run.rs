@@ -2,10 +2,12 @@
 //! decay, validation through the shared prediction and metrics code, logs and checkpoints, and
 //! exact resumption.
 
+use super::average::WeightAverage;
 use super::nadam::NadamConfig;
 use super::parallel::{ParallelError, Replicas};
+use super::saver::LastSaver;
 use super::schedule::ExponentialLrSchedule;
-use crate::checkpoint::{self, CheckpointError, Progress};
+use crate::checkpoint::{self, CheckpointError, Extras, Progress};
 use crate::config::{BestBy, Overrides, TrainConfig};
 use crate::data::{DataConfig, DataError, DataStats, TrainingData};
 use crate::metrics::{MetricValues, MetricsAccumulator, MetricsConfig, MetricsError};
@@ -20,7 +22,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -331,6 +333,20 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     let steps_per_epoch = (agents / t.batch_size)
         .max(1)
         .min(t.max_steps_per_epoch.unwrap_or(usize::MAX));
+    let mut average = match t.average_half_life_epochs {
+        None => None,
+        Some(epochs) => {
+            let half_life_steps = epochs * steps_per_epoch as f64;
+            let saved = match &resume_from {
+                Some(dir) => checkpoint::load_averaged(dir, config, &device)?,
+                None => None,
+            };
+            Some(match saved {
+                Some(averaged) => WeightAverage::resumed(averaged, half_life_steps),
+                None => WeightAverage::new(&model, half_life_steps),
+            })
+        }
+    };
     let _listening = crate::interrupt::Listening::start();
     if resume_from.is_none() {
         checkpoint::recover(&t.out)?;
@@ -351,8 +367,11 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             config.data.cache_budget_mib
         ),
     };
+    let averaging = t.average_half_life_epochs.map_or(String::new(), |epochs| {
+        format!(", validating the running average of the weights (half-life {epochs} epochs)")
+    });
     eprintln!(
-        "training {} model on {agents} agents, {held}, {steps_per_epoch} steps per epoch, {}",
+        "training {} model on {agents} agents, {held}, {steps_per_epoch} steps per epoch, {}{averaging}",
         config.data.agent_type.name(),
         replicas.describe()
     );
@@ -413,6 +432,9 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 })?;
             lr = schedule.lr(epoch, progress.global_step);
             model = optimizer.step(lr, step.model, step.grads);
+            if let Some(average) = &mut average {
+                average.update(&model, progress.global_step);
+            }
             batch_index += 1;
             progress.step_in_epoch = batch_index;
             progress.global_step += 1;
@@ -437,7 +459,9 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             // Mid-epoch, on the configured schedule (the epoch's end saves anyway).
             if let Some(why) = saver.due(progress.global_step) {
                 progress.elapsed_s = clock.now();
-                bar.suspend(|| saver.save(&model, &optimizer, &progress, &why))?;
+                bar.suspend(|| {
+                    saver.save(&model, last_extras(&optimizer, &average), &progress, &why)
+                })?;
             }
         }
         let stats = stream.stats().clone();
@@ -454,7 +478,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
                 Some(signal) => format!("stopped by {}", signal.name()),
                 None => "step limit".into(),
             };
-            saver.save(&model, &optimizer, &progress, &why)?;
+            saver.save(&model, last_extras(&optimizer, &average), &progress, &why)?;
             return Ok(TrainSummary {
                 out: t.out.clone(),
                 epochs: logs,
@@ -465,7 +489,7 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
         // A time budget ends the run as finished, with a validated last epoch.
         let log = finish_epoch(
             config,
-            &model,
+            average.as_ref().map_or(&model, WeightAverage::model),
             &device,
             &mut progress,
             &sums,
@@ -476,14 +500,24 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
             out_of_time,
             &clock,
         )?;
-        saver.save(&model, &optimizer, &progress, "end of epoch")?;
+        saver.save(
+            &model,
+            last_extras(&optimizer, &average),
+            &progress,
+            "end of epoch",
+        )?;
         append_log(&t.out, &log)?;
         super::charts::write_run_charts(&t.out);
         eprintln!("{log}");
         logs.push(log);
     }
     progress.finished = true;
-    saver.save(&model, &optimizer, &progress, "finished")?;
+    saver.save(
+        &model,
+        last_extras(&optimizer, &average),
+        &progress,
+        "finished",
+    )?;
     Ok(TrainSummary {
         out: t.out.clone(),
         epochs: logs,
@@ -492,11 +526,23 @@ fn run(config: &TrainConfig, resume_from: Option<PathBuf>) -> Result<TrainSummar
     })
 }
 
-/// Validates, updates `best`, and moves `progress` to the next epoch.
+/// What `last/` holds besides the model.
+fn last_extras<'a>(
+    optimizer: &'a ModuleOptimizer,
+    average: &'a Option<WeightAverage>,
+) -> Extras<'a> {
+    Extras {
+        optimizer: Some(optimizer),
+        averaged: average.as_ref().map(WeightAverage::model),
+    }
+}
+
+/// Validates `scored` (the model, or the running average of its weights), keeps it as `best` if
+/// it ranks first, and moves `progress` to the next epoch.
 #[allow(clippy::too_many_arguments)]
 fn finish_epoch(
     config: &TrainConfig,
-    model: &ReCoAt,
+    scored: &ReCoAt,
     device: &Device,
     progress: &mut Progress,
     sums: &LossSums,
@@ -511,7 +557,7 @@ fn finish_epoch(
     let validation = if config.data.validation.is_empty() {
         None
     } else {
-        Some(validate(config, &model.valid(), device)?)
+        Some(validate(config, &scored.valid(), device)?)
     };
     let epoch = progress.epoch;
     progress.epoch += 1;
@@ -527,8 +573,8 @@ fn finish_epoch(
         checkpoint::save(
             &config.training.out,
             checkpoint::BEST,
-            model,
-            None,
+            scored,
+            Extras::default(),
             progress,
         )?;
     }
@@ -598,82 +644,6 @@ pub fn validate(
         metrics: metrics.finish().type_average(agent_type),
         object_weighted_map: metrics.object_weighted_map(agent_type).unwrap_or(0.0),
     })
-}
-
-/// Writes `last/` (through [`checkpoint::save`], atomically) and says so on stderr, with the
-/// time the save took; knows when the next mid-epoch save is due: every
-/// `training.checkpoint_every_minutes` since the last save, and at every multiple of
-/// `training.checkpoint_every_steps` steps.
-pub(super) struct LastSaver {
-    out: PathBuf,
-    minutes: f64,
-    every: Duration,
-    every_steps: Option<usize>,
-    steps_per_epoch: usize,
-    /// When `last/` was last written (or this session began).
-    saved: Instant,
-}
-
-impl LastSaver {
-    pub(super) fn new(t: &crate::config::TrainingSection, steps_per_epoch: usize) -> Self {
-        Self {
-            out: t.out.clone(),
-            minutes: t.checkpoint_every_minutes,
-            every: Duration::try_from_secs_f64(t.checkpoint_every_minutes * 60.0)
-                .unwrap_or(Duration::MAX),
-            every_steps: t.checkpoint_every_steps,
-            steps_per_epoch,
-            saved: Instant::now(),
-        }
-    }
-
-    /// Why a mid-epoch save is due after `global_step` steps, if one is.
-    pub(super) fn due(&self, global_step: usize) -> Option<String> {
-        if let Some(n) = self.every_steps
-            && global_step % n == 0
-        {
-            let every = match n {
-                1 => "every step".into(),
-                n => format!("every {n} steps"),
-            };
-            return Some(format!("scheduled, {every}"));
-        }
-        (self.saved.elapsed() >= self.every)
-            .then(|| format!("scheduled, every {} min", self.minutes))
-    }
-
-    fn save(
-        &mut self,
-        model: &ReCoAt,
-        optimizer: &ModuleOptimizer,
-        progress: &Progress,
-        why: &str,
-    ) -> Result<(), TrainError> {
-        let started = Instant::now();
-        checkpoint::save(
-            &self.out,
-            checkpoint::LAST,
-            model,
-            Some(optimizer),
-            progress,
-        )?;
-        self.saved = Instant::now();
-        let place = match progress.step_in_epoch {
-            _ if progress.finished => "the run's end".into(),
-            0 => format!("the start of epoch {}", progress.epoch),
-            step => format!(
-                "epoch {}, step {step} of {}",
-                progress.epoch, self.steps_per_epoch
-            ),
-        };
-        eprintln!(
-            "checkpoint: {} written in {:.2} s, step {} ({place}; {why})",
-            self.out.join(checkpoint::LAST).display(),
-            started.elapsed().as_secs_f64(),
-            progress.global_step,
-        );
-        Ok(())
-    }
 }
 
 /// The run's wall clock across sessions: what earlier sessions spent, plus this one.

@@ -1,4 +1,4 @@
-use super::run::LastSaver;
+use super::saver::LastSaver;
 use crate::config::TrainConfig;
 use crate::config::tests::{BAD_VALUES, spoilt, tiny};
 
