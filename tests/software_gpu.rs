@@ -1,5 +1,6 @@
 //! Training on wgpu where its adapter may be a software rasteriser (Mesa's llvmpipe, as in CI):
-//! `train` refuses one it is pointed at, at once and in one line, unless `--allow-software-gpu`;
+//! `train` refuses one it is pointed at, at once and in one line, unless `--allow-software-gpu`
+//! (`predict` warns);
 //! and a training step on wgpu ends within a bounded time, in a child process killed at the
 //! deadline, so that a hang in the GPU stack fails the test instead of stalling the suite.
 
@@ -66,6 +67,47 @@ fn a_named_software_rasteriser_is_refused_at_once() {
         started.elapsed()
     );
     assert!(!dir.path().join("run/steps.csv").exists());
+}
+
+/// Prediction there is only warned about (a forward pass per batch shape is slow, not endless),
+/// before anything is loaded.
+#[test]
+fn predicting_on_a_named_software_rasteriser_warns_at_once() {
+    let Some(name) = software_rasteriser(wgpu()) else {
+        eprintln!("skipping: wgpu's first adapter is not a software rasteriser (or there is none)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let config = setup(dir.path());
+    let trained = Command::new(env!("CARGO_BIN_EXE_recoat"))
+        .args(["train", "--config", config.to_str().unwrap()])
+        .args(["--device", "cpu", "--max-steps", "1"])
+        .output()
+        .unwrap();
+    assert!(trained.status.success(), "{}", stderr(&trained));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_recoat"))
+        .arg("predict")
+        .arg(dir.path().join("data"))
+        .arg("--models")
+        .arg(dir.path().join("run"))
+        .args(["--device", "wgpu", "--out"])
+        .arg(dir.path().join("predictions.jsonl"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let warning = std::io::BufRead::lines(stderr)
+        .map(Result::unwrap)
+        .find(|line| line.contains("software rasteriser"));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let warning = warning.expect("a warning before the end of stderr");
+    assert!(
+        warning.starts_with(&format!("warning: wgpu is {name}, a software rasteriser"))
+            && warning.contains("--device cpu"),
+        "{warning}"
+    );
 }
 
 /// The step a CPU-only machine runs on llvmpipe when allowed, or on the card where there is one.
