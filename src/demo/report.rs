@@ -61,7 +61,7 @@ impl Report<'_> {
         let mut md = String::from("# recoat demo report\n\n");
         let _ = writeln!(
             md,
-            "Synthetic WOMD-format scenarios ({} for training, {} for validation, {} for testing, of three different seeds), tiny models trained on the CPU; whole demo: {:.0} s. Every number below is on the **test** set: scenarios of a seed no model was trained on and no choice was made on (validation only picks each run's `best/` checkpoint, by mAP with each trajectory-type bucket weighted by its objects). ReCoAt and its LSTM-only ablation train for the same number of epochs on the same data.\n",
+            "Synthetic WOMD-format scenarios ({} for training, {} for validation, {} for testing, of three different seeds), tiny models trained on the CPU; whole demo: {:.0} s. Every number below is on the **test** set: scenarios of a seed no model was trained on and no choice was made on (validation only picks each run's `best/` checkpoint, an epoch's running average of the weights, by mAP with each trajectory-type bucket weighted by its objects). ReCoAt and its LSTM-only ablation train for the same number of epochs on the same data.\n",
             self.train_scenarios, self.sets.held_out, self.sets.held_out, self.seconds
         );
         md += &self.verdicts();
