@@ -262,6 +262,19 @@ fn load_weights(
         .map_err(|e| format(path, e))
 }
 
+/// The weights to predict with: the running average where the checkpoint keeps one (`last/` of
+/// a run with `training.average_half_life_epochs`), else its model.
+pub fn load_predicting_model(
+    checkpoint: &Path,
+    config: &TrainConfig,
+    device: &Device,
+) -> Result<ReCoAt, CheckpointError> {
+    match load_averaged(checkpoint, config, device)? {
+        Some(averaged) => Ok(averaged),
+        None => load_model(checkpoint, config, device),
+    }
+}
+
 /// The running average of the weights saved in `checkpoint`, if it holds one.
 pub fn load_averaged(
     checkpoint: &Path,

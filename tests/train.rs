@@ -155,6 +155,17 @@ fn the_running_average_is_what_best_keeps_and_a_resumed_run_continues_it_exactly
     };
     let (last, average) = load(&straight, "last");
     let average = average.expect("last/ keeps the running average");
+    let predicting = recoat::checkpoint::load_predicting_model(
+        &straight.training.out.join("last"),
+        &straight,
+        &device,
+    )
+    .unwrap();
+    assert_eq!(
+        predicted(&predicting, &straight, &data),
+        predicted(&average, &straight, &data),
+        "prediction from last/ uses the average"
+    );
     let (best, none) = load(&straight, "best");
     assert!(none.is_none(), "best/ holds one model");
     let best_epoch: serde_json::Value = serde_json::from_str(

@@ -182,7 +182,7 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
                 agent_type.name(),
             ));
         }
-        let model = checkpoint::load_model(&dir, &config, &device)?;
+        let model = checkpoint::load_predicting_model(&dir, &config, &device)?;
         parameters += model.num_params();
         models.insert(agent_type, model.folded());
     }
