@@ -378,7 +378,10 @@ impl Displacements {
         let (mut total, mut count) = (0.0, 0usize);
         for point in 0..=last {
             at[point] = member.centers[point].map(|[x, y]| {
-                let (dx, dy) = (f64::from(points[point][0]) - x, f64::from(points[point][1]) - y);
+                let (dx, dy) = (
+                    f64::from(points[point][0]) - x,
+                    f64::from(points[point][1]) - y,
+                );
                 // Not `hypot`, which guards against an overflow that metres cannot reach and
                 // took 12-19 % of eval's time; the two differ by at most an ulp.
                 (dx * dx + dy * dy).sqrt()
