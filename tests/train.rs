@@ -172,24 +172,27 @@ fn the_running_average_is_what_best_keeps_and_a_resumed_run_continues_it_exactly
         &std::fs::read_to_string(straight.training.out.join("best/progress.json")).unwrap(),
     )
     .unwrap();
-    // The average lags the last step's weights; best/ is an epoch's average, the last one's
-    // when the last epoch validated best.
+    // The average lags the last step's weights, and validation scored it: the last epoch's
+    // logged figure is the final average's, not the last step's weights'.
     assert_ne!(
         predicted(&average, &straight, &data),
         predicted(&last, &straight, &data)
     );
-    if best_epoch["epoch"] == 3 {
-        assert_eq!(
-            predicted(&best, &straight, &data),
-            predicted(&average, &straight, &data)
-        );
-    }
-    // Validation scored the average: what best/ keeps scores the figure it was kept for.
-    let rescored = recoat::train::validate(&straight, &best.valid(), &device).unwrap();
-    assert_eq!(
-        best_epoch["best_validation"].as_f64(),
-        Some(rescored.object_weighted_map)
-    );
+    let logged: Vec<f64> = std::fs::read_to_string(straight.training.out.join("log.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .map(|e| e["validation"]["object_weighted_map"].as_f64().unwrap())
+        .collect();
+    let figure = |model: &ReCoAt| {
+        recoat::train::validate(&straight, &model.valid(), &device)
+            .unwrap()
+            .object_weighted_map
+    };
+    assert_eq!(logged.last().copied(), Some(figure(&average)));
+    assert_ne!(logged.last().copied(), Some(figure(&last)));
+    // best/ keeps the average of the epoch it was kept for.
+    assert_eq!(best_epoch["best_validation"].as_f64(), Some(figure(&best)));
 
     let (stopped_last, stopped_average) = load(&stopped, "last");
     assert_eq!(
