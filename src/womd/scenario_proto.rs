@@ -211,7 +211,7 @@ pub(super) fn track_from_proto(t: proto::Track) -> Track {
     }
 }
 
-fn state_from_proto(s: &proto::ObjectState) -> ObjectState {
+pub(super) fn state_from_proto(s: &proto::ObjectState) -> ObjectState {
     ObjectState {
         x: s.center_x(),
         y: s.center_y(),
@@ -255,7 +255,7 @@ fn state_to_proto(s: &ObjectState) -> proto::ObjectState {
     }
 }
 
-fn point_from_proto(p: Option<&proto::MapPoint>) -> MapPoint {
+pub(super) fn point_from_proto(p: Option<&proto::MapPoint>) -> MapPoint {
     p.map(|p| MapPoint {
         x: p.x(),
         y: p.y(),

@@ -278,18 +278,71 @@ fn points_capacity(bytes: &[u8]) -> Vec<MapPoint> {
     Vec::with_capacity(bytes.len() / (POINT_BYTES + 2))
 }
 
-/// A `MapPoint` with all three fields, in order: key and value of x, y and z.
+/// A `MapPoint` with all three fields: key and value of x, y and z.
 const POINT_BYTES: usize = 27;
+
+/// One fixed layout of a message whose fields all have one-byte keys and fixed-size values (a
+/// one-byte varint at most): its length and, per field, where the value starts, with the key in
+/// the byte before; 0 where the field is absent. The fields present tile the message exactly
+/// (tested), so where the keys are in place the field loop would read the same values.
+struct Layout<const FIELDS: usize> {
+    len: usize,
+    at: [usize; FIELDS],
+}
+
+impl<const FIELDS: usize> Layout<FIELDS> {
+    fn matches(&self, bytes: &[u8], keys: &[u8; FIELDS]) -> bool {
+        bytes.len() == self.len
+            && (self.at.iter().zip(keys)).all(|(&at, &key)| at == 0 || bytes[at - 1] == key)
+    }
+
+    /// Field `field` as a little-endian value, 0 where absent.
+    fn read<const BYTES: usize>(&self, bytes: &[u8], field: usize) -> [u8; BYTES] {
+        match self.at[field] {
+            0 => [0; BYTES],
+            at => bytes[at..at + BYTES].try_into().expect("in the layout"),
+        }
+    }
+}
+
+/// `MapPoint` keys: doubles x (1), y (2), z (3).
+const POINT_KEYS: [u8; 3] = [0x09, 0x11, 0x19];
+/// The points of Waymo's files: x, y, z in field order, or in reverse (as in
+/// `womd_scenario_input`, from Waymo's test data).
+const POINT_LAYOUTS: [Layout<3>; 2] = [
+    Layout {
+        len: POINT_BYTES,
+        at: [1, 10, 19],
+    },
+    Layout {
+        len: POINT_BYTES,
+        at: [19, 10, 1],
+    },
+];
+
+/// The point in `layout`, if its keys are in place.
+#[inline(always)]
+fn fixed_point(bytes: &[u8], layout: &Layout<3>) -> Option<MapPoint> {
+    if !layout.matches(bytes, &POINT_KEYS) {
+        return None;
+    }
+    let coordinate = |field| f64::from_le_bytes(layout.read(bytes, field));
+    Some(MapPoint {
+        x: coordinate(0),
+        y: coordinate(1),
+        z: coordinate(2),
+    })
+}
 
 /// A `MapPoint`: doubles x (1), y (2), z (3), absent ones 0.
 fn decode_point(bytes: &[u8]) -> Option<MapPoint> {
-    // As Waymo writes every point: x, y, z in order, read without the field loop.
-    if has_keys(bytes, POINT_BYTES, &[(0, 0x09), (9, 0x11), (18, 0x19)]) {
-        return Some(MapPoint {
-            x: f64_at(bytes, 1),
-            y: f64_at(bytes, 10),
-            z: f64_at(bytes, 19),
-        });
+    let fixed = match bytes.first() {
+        Some(0x09) => fixed_point(bytes, &POINT_LAYOUTS[0]),
+        Some(0x19) => fixed_point(bytes, &POINT_LAYOUTS[1]),
+        _ => None,
+    };
+    if fixed.is_some() {
+        return fixed;
     }
     let mut p = MapPoint::default();
     for_each_field(bytes, |key, wire| {
@@ -304,62 +357,76 @@ fn decode_point(bytes: &[u8]) -> Option<MapPoint> {
     Some(p)
 }
 
-/// Whether `bytes` is `len` long with these one-byte keys at these offsets: one of the fixed
-/// layouts that the field loop would read in the same way, read directly instead.
-fn has_keys(bytes: &[u8], len: usize, keys: &[(usize, u8)]) -> bool {
-    bytes.len() == len && keys.iter().all(|&(at, key)| bytes[at] == key)
-}
-
-fn f64_at(bytes: &[u8], at: usize) -> f64 {
-    f64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"))
-}
-
-fn f32_at(bytes: &[u8], at: usize) -> f32 {
-    f32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes"))
-}
-
-/// An `ObjectState` with all ten fields in order (the flag a one-byte varint).
-const FULL_STATE_KEYS: [(usize, u8); 10] = [
-    (0, 0x11),
-    (9, 0x19),
-    (18, 0x21),
-    (27, 0x2d),
-    (32, 0x35),
-    (37, 0x3d),
-    (42, 0x45),
-    (47, 0x4d),
-    (52, 0x55),
-    (57, 0x58),
-];
+/// `ObjectState` keys: doubles x, y, z (2-4), floats length, width, height, heading, vx, vy
+/// (5-10) and the bool `valid` (11).
+const STATE_KEYS: [u8; 10] = [0x11, 0x19, 0x21, 0x2d, 0x35, 0x3d, 0x45, 0x4d, 0x55, 0x58];
+/// Index of `valid` in [`STATE_KEYS`]: every layout below has it.
+const VALID: usize = 9;
 const FULL_STATE_BYTES: usize = 59;
-/// An invalid `ObjectState` as Waymo writes most: only z and the flag.
-const BARE_STATE_KEYS: [(usize, u8); 2] = [(0, 0x21), (9, 0x58)];
 const BARE_STATE_BYTES: usize = 11;
+/// All ten fields in field order, as Waymo's released files hold valid states.
+const FULL_STATE: Layout<10> = Layout {
+    len: FULL_STATE_BYTES,
+    at: [1, 10, 19, 28, 33, 38, 43, 48, 53, 58],
+};
+/// All ten in reverse, as `womd_scenario_input` (Waymo's test data) holds them.
+const FULL_STATE_REVERSED: Layout<10> = Layout {
+    len: FULL_STATE_BYTES,
+    at: [51, 42, 33, 28, 23, 18, 13, 8, 3, 1],
+};
+/// Only z and the flag, as Waymo writes most invalid states, in either order.
+const BARE_STATE: Layout<10> = Layout {
+    len: BARE_STATE_BYTES,
+    at: [0, 0, 1, 0, 0, 0, 0, 0, 0, 10],
+};
+const BARE_STATE_REVERSED: Layout<10> = Layout {
+    len: BARE_STATE_BYTES,
+    at: [0, 0, 3, 0, 0, 0, 0, 0, 0, 1],
+};
+/// The flag alone (invalid states in files rebuilt from other formats).
+const FLAG_ONLY_STATE: Layout<10> = Layout {
+    len: 2,
+    at: [0, 0, 0, 0, 0, 0, 0, 0, 0, 1],
+};
+
+/// The state in `layout`, if its keys are in place and the flag is a one-byte varint.
+#[inline(always)]
+fn fixed_state(bytes: &[u8], layout: &Layout<10>) -> Option<ObjectState> {
+    let valid = bytes[layout.at[VALID]];
+    if !layout.matches(bytes, &STATE_KEYS) || valid >= 0x80 {
+        return None;
+    }
+    let double = |field| f64::from_le_bytes(layout.read(bytes, field));
+    let float = |field| f32::from_le_bytes(layout.read(bytes, field));
+    Some(ObjectState {
+        x: double(0),
+        y: double(1),
+        z: double(2),
+        length: float(3),
+        width: float(4),
+        height: float(5),
+        heading: float(6),
+        vx: float(7),
+        vy: float(8),
+        valid: valid != 0,
+    })
+}
 
 /// An `ObjectState`: doubles 2–4, floats 5–10 and the bool 11; absent fields read as their
 /// defaults (0 and false), a field given twice as its last value, as prost reads them.
 fn decode_state(bytes: &[u8]) -> Option<ObjectState> {
-    // The two layouts of nearly every state, read without the field loop.
-    if has_keys(bytes, FULL_STATE_BYTES, &FULL_STATE_KEYS) && bytes[58] < 0x80 {
-        return Some(ObjectState {
-            x: f64_at(bytes, 1),
-            y: f64_at(bytes, 10),
-            z: f64_at(bytes, 19),
-            length: f32_at(bytes, 28),
-            width: f32_at(bytes, 33),
-            height: f32_at(bytes, 38),
-            heading: f32_at(bytes, 43),
-            vx: f32_at(bytes, 48),
-            vy: f32_at(bytes, 53),
-            valid: bytes[58] != 0,
-        });
-    }
-    if has_keys(bytes, BARE_STATE_BYTES, &BARE_STATE_KEYS) && bytes[10] < 0x80 {
-        return Some(ObjectState {
-            z: f64_at(bytes, 1),
-            valid: bytes[10] != 0,
-            ..ObjectState::default()
-        });
+    // The layouts of nearly every state, told apart by length and first byte and read without
+    // the field loop; each arm is compiled for its own layout.
+    let fixed = match (bytes.len(), bytes.first()) {
+        (FULL_STATE_BYTES, Some(0x11)) => fixed_state(bytes, &FULL_STATE),
+        (FULL_STATE_BYTES, Some(0x58)) => fixed_state(bytes, &FULL_STATE_REVERSED),
+        (BARE_STATE_BYTES, Some(0x21)) => fixed_state(bytes, &BARE_STATE),
+        (BARE_STATE_BYTES, Some(0x58)) => fixed_state(bytes, &BARE_STATE_REVERSED),
+        (2, Some(0x58)) => fixed_state(bytes, &FLAG_ONLY_STATE),
+        _ => None,
+    };
+    if fixed.is_some() {
+        return fixed;
     }
     let mut s = ObjectState::default();
     for_each_field(bytes, |key, wire| {
@@ -450,5 +517,101 @@ impl<'a> Wire<'a> {
             5 => self.fixed::<4>().map(drop),
             _ => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::scenario_proto::{point_from_proto, state_from_proto};
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A message in `layout`: each present field's key, then random value bytes (a flag of 0
+    /// or 1); asserts that the fields cover every byte exactly once.
+    fn encode<const FIELDS: usize>(
+        layout: &Layout<FIELDS>,
+        keys: &[u8; FIELDS],
+        sizes: &[usize; FIELDS],
+        rng: &mut impl Rng,
+    ) -> Vec<u8> {
+        let mut bytes = vec![0u8; layout.len];
+        let mut written = vec![0; layout.len];
+        for field in (0..FIELDS).filter(|&f| layout.at[f] != 0) {
+            let at = layout.at[field];
+            bytes[at - 1] = keys[field];
+            for byte in &mut bytes[at..at + sizes[field]] {
+                *byte = if sizes[field] == 1 {
+                    rng.random_range(0..2)
+                } else {
+                    rng.random()
+                };
+            }
+            (written[at - 1..at + sizes[field]].iter_mut()).for_each(|w| *w += 1);
+        }
+        assert!(written.iter().all(|&w| w == 1), "{:?}", layout.at);
+        bytes
+    }
+
+    /// Each fixed layout tiles its message and is read as prost reads it; so is every message a
+    /// changed byte away whose keys still fit the layout.
+    fn check_layouts<const FIELDS: usize, T: std::fmt::Debug>(
+        layouts: &[&Layout<FIELDS>],
+        keys: &[u8; FIELDS],
+        sizes: &[usize; FIELDS],
+        fixed: impl Fn(&[u8], &Layout<FIELDS>) -> Option<T>,
+        decode: impl Fn(&[u8]) -> Option<T>,
+        by_prost: impl Fn(&[u8]) -> T,
+    ) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for layout in layouts {
+            for _ in 0..20 {
+                let bytes = encode(layout, keys, sizes, &mut rng);
+                let read = fixed(&bytes, layout).expect("the keys are in place");
+                assert_eq!(format!("{read:?}"), format!("{:?}", by_prost(&bytes)));
+                assert_eq!(
+                    format!("{read:?}"),
+                    format!("{:?}", decode(&bytes).unwrap())
+                );
+                for at in 0..bytes.len() {
+                    let mut changed = bytes.clone();
+                    changed[at] = rng.random();
+                    if let Some(read) = fixed(&changed, layout) {
+                        assert_eq!(format!("{read:?}"), format!("{:?}", by_prost(&changed)));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fixed_state_layouts_read_as_prost() {
+        use super::proto::ObjectState as Proto;
+        check_layouts(
+            &[
+                &FULL_STATE,
+                &FULL_STATE_REVERSED,
+                &BARE_STATE,
+                &BARE_STATE_REVERSED,
+                &FLAG_ONLY_STATE,
+            ],
+            &STATE_KEYS,
+            &[8, 8, 8, 4, 4, 4, 4, 4, 4, 1],
+            fixed_state,
+            decode_state,
+            |bytes| state_from_proto(&Proto::decode(bytes).unwrap()),
+        );
+    }
+
+    #[test]
+    fn fixed_point_layouts_read_as_prost() {
+        use super::proto::MapPoint as Proto;
+        check_layouts(
+            &[&POINT_LAYOUTS[0], &POINT_LAYOUTS[1]],
+            &POINT_KEYS,
+            &[8, 8, 8],
+            fixed_point,
+            decode_point,
+            |bytes| point_from_proto(Some(&Proto::decode(bytes).unwrap())),
+        );
     }
 }
