@@ -275,11 +275,8 @@ fn decode_polygon(bytes: &[u8]) -> Option<Vec<MapPoint>> {
 /// Room for the points a message of this size holds at most if they are all full ones (a guess
 /// for the capacity, not a limit).
 fn points_capacity(bytes: &[u8]) -> Vec<MapPoint> {
-    Vec::with_capacity(bytes.len() / (POINT_BYTES + 2))
+    Vec::with_capacity(bytes.len() / (POINT_LAYOUTS[0].len + 2))
 }
-
-/// A `MapPoint` with all three fields: key and value of x, y and z.
-const POINT_BYTES: usize = 27;
 
 /// One fixed layout of a message whose fields all have one-byte keys and fixed-size values (a
 /// one-byte varint at most): its length and, per field, where the value starts, with the key in
@@ -291,6 +288,18 @@ struct Layout<const FIELDS: usize> {
 }
 
 impl<const FIELDS: usize> Layout<FIELDS> {
+    /// The layout with the values of these sizes at `at`: as long as its furthest value reaches.
+    const fn new(at: [usize; FIELDS], sizes: &[usize; FIELDS]) -> Self {
+        let (mut len, mut field) = (0, 0);
+        while field < FIELDS {
+            if at[field] != 0 && at[field] + sizes[field] > len {
+                len = at[field] + sizes[field];
+            }
+            field += 1;
+        }
+        Self { len, at }
+    }
+
     fn matches(&self, bytes: &[u8], keys: &[u8; FIELDS]) -> bool {
         bytes.len() == self.len
             && (self.at.iter().zip(keys)).all(|(&at, &key)| at == 0 || bytes[at - 1] == key)
@@ -305,19 +314,14 @@ impl<const FIELDS: usize> Layout<FIELDS> {
     }
 }
 
-/// `MapPoint` keys: doubles x (1), y (2), z (3).
+/// `MapPoint` keys and value sizes: doubles x (1), y (2), z (3).
 const POINT_KEYS: [u8; 3] = [0x09, 0x11, 0x19];
+const POINT_SIZES: [usize; 3] = [8; 3];
 /// The points of Waymo's files: x, y, z in field order, or in reverse (as in
 /// `womd_scenario_input`, from Waymo's test data).
 const POINT_LAYOUTS: [Layout<3>; 2] = [
-    Layout {
-        len: POINT_BYTES,
-        at: [1, 10, 19],
-    },
-    Layout {
-        len: POINT_BYTES,
-        at: [19, 10, 1],
-    },
+    Layout::new([1, 10, 19], &POINT_SIZES),
+    Layout::new([19, 10, 1], &POINT_SIZES),
 ];
 
 /// The point in `layout`, if its keys are in place.
@@ -357,37 +361,25 @@ fn decode_point(bytes: &[u8]) -> Option<MapPoint> {
     Some(p)
 }
 
-/// `ObjectState` keys: doubles x, y, z (2-4), floats length, width, height, heading, vx, vy
-/// (5-10) and the bool `valid` (11).
+/// `ObjectState` keys and value sizes: doubles x, y, z (2-4), floats length, width, height,
+/// heading, vx, vy (5-10) and the bool `valid` (11), a one-byte varint in the layouts below.
 const STATE_KEYS: [u8; 10] = [0x11, 0x19, 0x21, 0x2d, 0x35, 0x3d, 0x45, 0x4d, 0x55, 0x58];
+const STATE_SIZES: [usize; 10] = [8, 8, 8, 4, 4, 4, 4, 4, 4, 1];
 /// Index of `valid` in [`STATE_KEYS`]: every layout below has it.
 const VALID: usize = 9;
-const FULL_STATE_BYTES: usize = 59;
-const BARE_STATE_BYTES: usize = 11;
-/// All ten fields in field order, as Waymo's released files hold valid states.
-const FULL_STATE: Layout<10> = Layout {
-    len: FULL_STATE_BYTES,
-    at: [1, 10, 19, 28, 33, 38, 43, 48, 53, 58],
-};
-/// All ten in reverse, as `womd_scenario_input` (Waymo's test data) holds them.
-const FULL_STATE_REVERSED: Layout<10> = Layout {
-    len: FULL_STATE_BYTES,
-    at: [51, 42, 33, 28, 23, 18, 13, 8, 3, 1],
-};
+/// All ten fields in field order, as Waymo's released files hold valid states, and in reverse,
+/// as `womd_scenario_input` (Waymo's test data) holds them.
+const FULL_STATE: Layout<10> = Layout::new([1, 10, 19, 28, 33, 38, 43, 48, 53, 58], &STATE_SIZES);
+const FULL_STATE_REVERSED: Layout<10> =
+    Layout::new([51, 42, 33, 28, 23, 18, 13, 8, 3, 1], &STATE_SIZES);
 /// Only z and the flag, as Waymo writes most invalid states, in either order.
-const BARE_STATE: Layout<10> = Layout {
-    len: BARE_STATE_BYTES,
-    at: [0, 0, 1, 0, 0, 0, 0, 0, 0, 10],
-};
-const BARE_STATE_REVERSED: Layout<10> = Layout {
-    len: BARE_STATE_BYTES,
-    at: [0, 0, 3, 0, 0, 0, 0, 0, 0, 1],
-};
+const BARE_STATE: Layout<10> = Layout::new([0, 0, 1, 0, 0, 0, 0, 0, 0, 10], &STATE_SIZES);
+const BARE_STATE_REVERSED: Layout<10> = Layout::new([0, 0, 3, 0, 0, 0, 0, 0, 0, 1], &STATE_SIZES);
 /// The flag alone (invalid states in files rebuilt from other formats).
-const FLAG_ONLY_STATE: Layout<10> = Layout {
-    len: 2,
-    at: [0, 0, 0, 0, 0, 0, 0, 0, 0, 1],
-};
+const FLAG_ONLY_STATE: Layout<10> = Layout::new([0, 0, 0, 0, 0, 0, 0, 0, 0, 1], &STATE_SIZES);
+const FULL_STATE_BYTES: usize = FULL_STATE.len;
+const BARE_STATE_BYTES: usize = BARE_STATE.len;
+const FLAG_ONLY_STATE_BYTES: usize = FLAG_ONLY_STATE.len;
 
 /// The state in `layout`, if its keys are in place and the flag is a one-byte varint.
 #[inline(always)]
@@ -422,7 +414,7 @@ fn decode_state(bytes: &[u8]) -> Option<ObjectState> {
         (FULL_STATE_BYTES, Some(0x58)) => fixed_state(bytes, &FULL_STATE_REVERSED),
         (BARE_STATE_BYTES, Some(0x21)) => fixed_state(bytes, &BARE_STATE),
         (BARE_STATE_BYTES, Some(0x58)) => fixed_state(bytes, &BARE_STATE_REVERSED),
-        (2, Some(0x58)) => fixed_state(bytes, &FLAG_ONLY_STATE),
+        (FLAG_ONLY_STATE_BYTES, Some(0x58)) => fixed_state(bytes, &FLAG_ONLY_STATE),
         _ => None,
     };
     if fixed.is_some() {
@@ -595,7 +587,7 @@ mod tests {
                 &FLAG_ONLY_STATE,
             ],
             &STATE_KEYS,
-            &[8, 8, 8, 4, 4, 4, 4, 4, 4, 1],
+            &STATE_SIZES,
             fixed_state,
             decode_state,
             |bytes| state_from_proto(&Proto::decode(bytes).unwrap()),
@@ -608,7 +600,7 @@ mod tests {
         check_layouts(
             &[&POINT_LAYOUTS[0], &POINT_LAYOUTS[1]],
             &POINT_KEYS,
-            &[8, 8, 8],
+            &POINT_SIZES,
             fixed_point,
             decode_point,
             |bytes| point_from_proto(Some(&Proto::decode(bytes).unwrap())),
