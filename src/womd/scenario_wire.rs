@@ -384,8 +384,7 @@ const FLAG_ONLY_STATE_BYTES: usize = FLAG_ONLY_STATE.len;
 /// The state in `layout`, if its keys are in place and the flag is a one-byte varint.
 #[inline(always)]
 fn fixed_state(bytes: &[u8], layout: &Layout<10>) -> Option<ObjectState> {
-    let valid = bytes[layout.at[VALID]];
-    if !layout.matches(bytes, &STATE_KEYS) || valid >= 0x80 {
+    if !layout.matches(bytes, &STATE_KEYS) || bytes[layout.at[VALID]] >= 0x80 {
         return None;
     }
     let double = |field| f64::from_le_bytes(layout.read(bytes, field));
@@ -400,7 +399,7 @@ fn fixed_state(bytes: &[u8], layout: &Layout<10>) -> Option<ObjectState> {
         heading: float(6),
         vx: float(7),
         vy: float(8),
-        valid: valid != 0,
+        valid: bytes[layout.at[VALID]] != 0,
     })
 }
 
