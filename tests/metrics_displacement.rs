@@ -96,8 +96,10 @@ fn non_finite_ground_truth_is_invalid_and_counted_never_a_hit_or_a_nan() {
     // a number, A's NaN would be a hit (NaN compares as within the thresholds) and a NaN minADE.
     let mut a = vehicle(1, [0.0, 0.0], 12.5);
     a.states[40].x = f64::NAN;
-    // Finite in f64, infinite in the op's f32: just as invalid.
-    a.states[41].y = 1e300;
+    // Finite in f64, infinite in the op's f32: just as invalid (track step 45, point 6).
+    a.states[45].y = 1e300;
+    // No metric reads step 41 (not a point, and A is valid at the last step): not counted.
+    a.states[41].vx = f32::NAN;
     let b = vehicle(2, [0.0, 100.0], 12.5);
     let s = scenario("s", vec![a, b], &[0, 1]);
     let a_points = moved_at(&gt_points(&vehicle(1, [0.0, 0.0], 12.5)), 5, 100.0, 0.0);
@@ -117,7 +119,7 @@ fn non_finite_ground_truth_is_invalid_and_counted_never_a_hit_or_a_nan() {
     assert_eq!(r.non_finite_ground_truth, 2);
     assert!(
         r.to_table()
-            .contains("2 ground-truth states flagged valid have a non-finite field"),
+            .contains("2 ground-truth states the metrics read are flagged valid with a non-finite"),
         "{}",
         r.to_table()
     );
@@ -128,6 +130,60 @@ fn non_finite_ground_truth_is_invalid_and_counted_never_a_hit_or_a_nan() {
     let off = moved_at(&gt_points(&s.tracks[0]), 5, 50.0, 0.0);
     let p = prediction(&s, vec![object(&s.tracks[0], vec![(off, 1.0)])]);
     assert_close(at(&report(&s, &p), "VEHICLE_5").miss_rate, 1.0);
+}
+
+#[test]
+fn only_the_ground_truth_states_the_metrics_read_are_counted_as_non_finite() {
+    let nan_at = |track: &mut Track, step: usize| track.states[step].x = f64::NAN;
+    // Predicted, invalid after step 80 but for a NaN flagged valid at step 87, which the
+    // trajectory-type classification reads on its way back from the last step: counted. The NaN
+    // at step 88 is flagged invalid, so it is no valid-but-non-finite state.
+    let mut scanned = vehicle(1, [0.0, 0.0], 12.5);
+    for state in &mut scanned.states[81..] {
+        state.valid = false;
+    }
+    nan_at(&mut scanned, 87);
+    scanned.states[87].valid = true;
+    nan_at(&mut scanned, 88);
+    // Not predicted and invalid at the current step: no overlap candidate, so its states at the
+    // points are not read.
+    let mut absent = vehicle(2, [0.0, 50.0], 12.5);
+    absent.states[CURRENT].valid = false;
+    nan_at(&mut absent, 20);
+    // Not predicted, NaN at the current step (read to tell candidates): counted, and then no
+    // candidate, so the NaN at point step 50 is not read.
+    let mut broken = vehicle(3, [0.0, -50.0], 12.5);
+    nan_at(&mut broken, CURRENT);
+    nan_at(&mut broken, 50);
+    // Predicted though invalid at the current step: its own metrics read its points, so the NaN
+    // at point step 30 counts; step 31 is no point and the track is valid at the last step.
+    let mut late = vehicle(4, [0.0, 100.0], 12.5);
+    late.states[CURRENT].valid = false;
+    nan_at(&mut late, 30);
+    nan_at(&mut late, 31);
+    let s = scenario("s", vec![scanned, absent, broken, late], &[0, 3]);
+    let flagged: usize = (s.tracks.iter())
+        .map(|t| {
+            (t.states.iter())
+                .filter(|s| s.is_valid_but_non_finite())
+                .count()
+        })
+        .sum();
+    assert_eq!(flagged, 6, "all of them, as `inspect` counts");
+    let p = prediction(
+        &s,
+        vec![
+            object(
+                &s.tracks[0],
+                vec![(gt_points(&vehicle(1, [0.0, 0.0], 12.5)), 1.0)],
+            ),
+            object(
+                &s.tracks[3],
+                vec![(gt_points(&vehicle(4, [0.0, 100.0], 12.5)), 1.0)],
+            ),
+        ],
+    );
+    assert_eq!(report(&s, &p).non_finite_ground_truth, 3);
 }
 
 #[test]

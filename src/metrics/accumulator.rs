@@ -156,7 +156,8 @@ pub struct MetricsAccumulator {
     /// Per object type, one bundle per configured step. A type appears as soon as one object of
     /// that type was predicted (spec §4).
     pub(super) bundles: BTreeMap<AgentType, Vec<Bundle>>,
-    /// Ground-truth states flagged valid but with a non-finite field, read as invalid.
+    /// Ground-truth states the metrics read that are flagged valid but have a non-finite field,
+    /// read as invalid.
     non_finite_ground_truth: u64,
 }
 

@@ -79,15 +79,21 @@ const V2021: Thresholds = Thresholds {
 /// `M_PI / 6.0` stored as a float.
 const MAX_ABS_HEADING_DIFF_FOR_STRAIGHT: f32 = (std::f64::consts::PI / 6.0) as f32;
 
+/// The last track step after the current one with a valid state, found from the end (as
+/// `ClassifyTrack` reads the track); `None` if no future state is valid.
+pub(super) fn last_valid_future_step(track: &Track) -> Option<usize> {
+    (CURRENT_TRACK_STEP + 1..track.states.len())
+        .rev()
+        .find(|&i| GtState::of(track, i).valid)
+}
+
 /// Classifies the ground truth from the current step to its last valid state, or `None` when the
 /// current state is invalid or no later state is valid (no mAP samples then). Arithmetic follows
 /// the C++ types: displacements in double, heading difference, speeds and the rotated deltas'
 /// signs in float. The track must have all 91 states.
 pub fn classify_track(track: &Track, classifier: Classifier) -> Option<TrajectoryType> {
     use TrajectoryType::*;
-    let last = (CURRENT_TRACK_STEP + 1..track.states.len())
-        .rev()
-        .find(|&i| GtState::of(track, i).valid)?;
+    let last = last_valid_future_step(track)?;
     let start = GtState::of(track, CURRENT_TRACK_STEP);
     if !start.valid {
         return None;

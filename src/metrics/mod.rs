@@ -13,6 +13,7 @@
 //! - `object`: what one predicted object adds (ADE/FDE, matches, overlap, mAP samples).
 //! - `joint`: joint predictions of an interacting pair, scored as one group.
 //! - `classify`, `geometry`, `precision`: trajectory types, box overlap, VOC AP.
+//! - `reads`: which ground-truth states the metrics read (for the count of non-finite ones).
 //! - `accumulator`, `report`: streaming aggregation and the report.
 //! - `bootstrap`: intervals by resampling scenarios, and paired comparisons.
 //! - `diagnosis`: what makes mAP: ranks, matches per object, mode spread, calibration.
@@ -30,6 +31,7 @@ mod joint;
 mod object;
 mod precision;
 mod prediction;
+mod reads;
 mod report;
 
 pub use accumulator::{MetricsAccumulator, Predictions};

@@ -15,6 +15,7 @@ use super::classify::{TrajectoryType, classify_track};
 use super::config::{CURRENT_TRACK_STEP, MetricsConfig, PREDICTION_POINTS, StepConfig, track_step};
 use super::geometry::OrientedBox;
 use super::ground_truth::GtState;
+use super::reads::{Steps, member_reads, scenario_reads};
 use crate::womd::{AgentType, Scenario, Track};
 
 /// Objects predicted together, with their modes in submission order.
@@ -57,8 +58,8 @@ pub(crate) struct GroupContribution {
 /// Evaluates the validated groups of one scenario (non-empty modes of 16 finite points, 91-state
 /// tracks), sharing what they all read of the scenario, and hands each group's contribution to
 /// `add` (one value, refilled per group, so that its sample lists are allocated once). Gives the
-/// number of the scenario's ground-truth states flagged valid with a non-finite field (read as
-/// invalid), counted in the same pass over the tracks.
+/// number of ground-truth states the metrics read that are flagged valid with a non-finite field
+/// (read as invalid; see the `reads` module).
 pub(crate) fn evaluate_groups(
     config: &MetricsConfig,
     scenario: &Scenario,
@@ -66,6 +67,7 @@ pub(crate) fn evaluate_groups(
     mut add: impl FnMut(&GroupContribution),
 ) -> u64 {
     let truth = ScenarioTruth::new(config, scenario);
+    let mut non_finite = truth.non_finite;
     let mut contribution = GroupContribution {
         agent_type: AgentType::Unset,
         steps: (config.steps.iter())
@@ -75,8 +77,11 @@ pub(crate) fn evaluate_groups(
     for group in groups {
         evaluate(config, &truth, group, &mut contribution);
         add(&contribution);
+        non_finite += (group.tracks.iter())
+            .map(|track| member_reads(track, truth.read_points).flagged_non_finite(track))
+            .sum::<u64>();
     }
-    truth.non_finite
+    non_finite
 }
 
 /// The last prediction point any configured step measures at.
@@ -173,26 +178,28 @@ pub(super) fn step_matches(config: &MetricsConfig, group: &Group) -> Vec<Vec<Opt
 
 /// What every group of one scenario reads of the other tracks: the overlap candidates (the
 /// tracks valid at the current step) at each prediction point 0..=last. Also counts the states
-/// flagged valid with a non-finite field, in the same pass over each track's states.
+/// it reads that are flagged valid with a non-finite field.
 pub(crate) struct ScenarioTruth {
     candidates: Vec<Candidate>,
     /// `points` per candidate, candidate after candidate: its state at each point 0..=last.
     states: Vec<CandidateState>,
     points: usize,
+    /// The track steps of points 0..=last.
+    read_points: Steps,
     non_finite: u64,
 }
 
 impl ScenarioTruth {
     fn new(config: &MetricsConfig, scenario: &Scenario) -> Self {
         let points = last_point(config) + 1;
+        let read_points = Steps::points(points - 1);
         let mut candidates = Vec::with_capacity(scenario.tracks.len());
         let mut states = Vec::with_capacity(scenario.tracks.len() * points);
         let mut non_finite = 0;
         for track in &scenario.tracks {
-            non_finite += (track.states.iter())
-                .filter(|s| s.is_valid_but_non_finite())
-                .count() as u64;
-            if !GtState::of(track, CURRENT_TRACK_STEP).valid {
+            let candidate = GtState::of(track, CURRENT_TRACK_STEP).valid;
+            non_finite += scenario_reads(candidate, read_points).flagged_non_finite(track);
+            if !candidate {
                 continue;
             }
             let first = states.len();
@@ -209,6 +216,7 @@ impl ScenarioTruth {
             candidates,
             states,
             points,
+            read_points,
             non_finite,
         }
     }

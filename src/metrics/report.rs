@@ -75,7 +75,8 @@ pub struct MetricsReport {
     /// over the 3 horizons and then over the 3 types, which with all 9 present is this mean of 9;
     /// with some types absent it is the mean over the present ones. -1 if none exists.
     pub average: MetricValues,
-    /// Ground-truth states flagged valid but with a non-finite field, scored as invalid.
+    /// Ground-truth states the metrics read that are flagged valid but have a non-finite field,
+    /// scored as invalid (states no metric reads are not counted).
     #[serde(default)]
     pub non_finite_ground_truth: u64,
 }
@@ -126,7 +127,7 @@ impl MetricsReport {
         if self.non_finite_ground_truth > 0 {
             let _ = writeln!(
                 table,
-                "{} ground-truth states flagged valid have a non-finite field: scored as invalid",
+                "{} ground-truth states the metrics read are flagged valid with a non-finite field: scored as invalid",
                 self.non_finite_ground_truth
             );
         }
