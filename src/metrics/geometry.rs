@@ -1,6 +1,8 @@
 //! Oriented boxes and whether two of them overlap with positive area, as the overlap rate needs
 //! (`Polygon2d::ComputeIntersectionArea(other) > 0` after an AABB pre-check; spec §3 step 4).
 
+use arrayvec::ArrayVec;
+
 type Point = [f64; 2];
 
 /// `Polygon2d::kEpsilon`: twice-areas at or below it count as zero, so touching boxes whose
@@ -86,33 +88,42 @@ fn twice_area(points: &[Point]) -> f64 {
     }
 }
 
+/// A clipped polygon's vertices, on the stack: a clipping pass emits at most two per vertex (a
+/// crossing and the vertex itself), so four passes over a quadrilateral emit at most 4 · 2⁴
+/// (a convex pair gives at most 8 in exact arithmetic; the bound holds whatever the rounding).
+type Polygon = ArrayVec<Point, 64>;
+
 /// Sutherland–Hodgman: the part of convex `subject` inside convex counter-clockwise `clipper`.
 /// Points on a clipping edge count as inside, so touching boxes leave a zero-area sliver.
-fn clip(subject: &[Point], clipper: &[Point; 4]) -> Vec<Point> {
-    let mut polygon = subject.to_vec();
+fn clip(subject: &[Point; 4], clipper: &[Point; 4]) -> Polygon {
+    let (mut first, mut second) = (subject.iter().copied().collect(), Polygon::new());
+    // Each pass reads one buffer and fills the other (swapping the references, not the 1 KiB
+    // buffers).
+    let (mut input, mut output): (&mut Polygon, &mut Polygon) = (&mut first, &mut second);
     for (i, &edge_start) in clipper.iter().enumerate() {
         let edge_end = clipper[(i + 1) % clipper.len()];
         let side = |p: Point| cross(edge_start, edge_end, p);
-        let input = std::mem::take(&mut polygon);
+        output.clear();
         for (j, &current) in input.iter().enumerate() {
             let previous = input[(j + input.len() - 1) % input.len()];
             let (side_current, side_previous) = (side(current), side(previous));
             if (side_current >= 0.0) != (side_previous >= 0.0) {
                 let t = side_previous / (side_previous - side_current);
-                polygon.push([
+                output.push([
                     previous[0] + t * (current[0] - previous[0]),
                     previous[1] + t * (current[1] - previous[1]),
                 ]);
             }
             if side_current >= 0.0 {
-                polygon.push(current);
+                output.push(current);
             }
         }
-        if polygon.is_empty() {
+        std::mem::swap(&mut input, &mut output);
+        if input.is_empty() {
             break;
         }
     }
-    polygon
+    input.clone()
 }
 
 #[cfg(test)]
