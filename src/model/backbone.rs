@@ -18,6 +18,7 @@ use burn::tensor::activation::relu;
 
 use super::dense::{Dense, DenseConfig};
 use super::init::{self, KERAS_BATCH_NORM_MOMENTUM, KERAS_RESNET_BATCH_NORM_EPSILON};
+use super::norm;
 use crate::raster::RASTER_SIZE;
 
 /// The residual block of a ResNet.
@@ -366,7 +367,7 @@ trait ConvUnit {
 
 impl ConvUnit for (&Conv2d, &BatchNorm) {
     fn apply(&self, x: Tensor<4>) -> Tensor<4> {
-        self.1.forward(convolve(self.0, x))
+        norm::batch_norm(self.1, convolve(self.0, x))
     }
 }
 

@@ -8,6 +8,20 @@
 //! The target and the neighbours have separate encoders, as in the paper, which only says that
 //! the neighbours' encoders share their weights.
 
+/// Implements a backend extension of this module (its trait's default bodies: Burn's own
+/// operations) for every backend but flex and autodiff, which have their own implementations.
+macro_rules! burn_backends_keep_burns_operations {
+    ($extension:ident) => {
+        #[cfg(any(feature = "wgpu", feature = "cuda"))]
+        impl $extension for burn::backend::Cube {}
+        #[cfg(feature = "ndarray")]
+        #[allow(deprecated)]
+        impl $extension for burn::backend::NdArray {}
+        #[cfg(feature = "libtorch")]
+        impl $extension for burn::backend::LibTorch {}
+    };
+}
+
 mod attention;
 mod backbone;
 mod decoder;
@@ -17,6 +31,7 @@ mod encoder;
 pub mod init;
 mod loss;
 mod lstm;
+mod norm;
 mod path;
 
 pub use attention::{DistanceAttention, DistanceAttentionConfig};
@@ -33,6 +48,7 @@ pub use device::{
 pub use encoder::{TrajectoryEncoder, TrajectoryEncoderConfig};
 pub use loss::{LossConfig, LossParts, LossTarget, recoat_loss};
 pub use lstm::{Lstm, LstmConfig};
+pub use norm::batch_norm;
 pub use path::{PathEncoder, PathEncoderConfig};
 
 use std::fmt::Write;

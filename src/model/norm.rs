@@ -1,0 +1,646 @@
+//! The backbone's batch norms through a Burn backend extension ([`NormBackend`]): on flex, fused
+//! per-channel loops; on every other backend, Burn's own operations.
+//!
+//! Burn 0.22's batch norm is generic: its training forward swaps the batch and channel axes twice
+//! to reduce per channel (two layout copies of the activation) and makes about ten passes over it,
+//! its backward as many again, and its inference four. On flex that was about 7 % of the paper's
+//! training step plus part of its 9.9 % of layout copies. Here flex reads the activation twice and
+//! writes it once in the training forward and backward, and reads and writes it once in
+//! inference. Written by hand because no crate runs kernels on Burn's tensors; the formulas are
+//! Burn's (biased batch variance, its running-statistics update), checked against it in the tests.
+
+use burn::backend::autodiff::NodeId;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::flex::FlexTensor;
+use burn::backend::ops::ModuleOps;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{
+    Autodiff, AutodiffBackend, Backend, Dispatch, ExtensionType, Flex, TensorMetadata,
+    backend_extension,
+};
+use burn::nn::BatchNorm;
+use burn::prelude::*;
+use burn::tensor::{DType, TensorData};
+use rayon::prelude::*;
+
+/// A training batch norm's output and the batch statistics it used.
+#[derive(ExtensionType)]
+pub struct Normalized<B: Backend> {
+    /// As the input.
+    pub output: FloatTensor<B>,
+    /// `[channels]`
+    pub mean: FloatTensor<B>,
+    /// `[channels]` the biased variance.
+    pub variance: FloatTensor<B>,
+}
+
+/// The gradients of a training batch norm's inputs.
+#[derive(ExtensionType)]
+pub struct NormGradients<B: Backend> {
+    /// As the input.
+    pub x: FloatTensor<B>,
+    /// `[channels]`
+    pub gamma: FloatTensor<B>,
+    /// `[channels]`
+    pub beta: FloatTensor<B>,
+}
+
+/// Batch normalisation as one operation per direction. Shapes: `x` and `output_grad`
+/// `[batch, channels, ...]`, every other tensor `[channels]`.
+#[backend_extension(
+    Flex,
+    Autodiff,
+    Cube: cfg(any(feature = "wgpu", feature = "cuda")),
+    NdArray: cfg(feature = "ndarray"),
+    LibTorch: cfg(feature = "libtorch")
+)]
+pub trait NormBackend: Backend {
+    /// `x` normalised with its own per-channel statistics, and those statistics.
+    fn norm_train(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> Normalized<Self> {
+        burn_norm_train::<Self>(x, gamma, beta, epsilon)
+    }
+
+    /// The gradients of [`NormBackend::norm_train`]'s inputs, given its output's.
+    fn norm_train_backward(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        mean: FloatTensor<Self>,
+        variance: FloatTensor<Self>,
+        epsilon: f64,
+        output_grad: FloatTensor<Self>,
+    ) -> NormGradients<Self> {
+        burn_norm_train_backward::<Self>(x, gamma, mean, variance, epsilon, output_grad)
+    }
+
+    /// `x` normalised with given statistics (the running ones).
+    fn norm_inference(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        mean: FloatTensor<Self>,
+        variance: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> FloatTensor<Self> {
+        Self::batch_norm(x, gamma, beta, mean, variance, epsilon)
+    }
+}
+
+fn burn_norm_train<B: Backend>(
+    x: FloatTensor<B>,
+    gamma: FloatTensor<B>,
+    beta: FloatTensor<B>,
+    epsilon: f64,
+) -> Normalized<B> {
+    let result = B::batch_norm_train(x, gamma, beta, epsilon);
+    Normalized {
+        output: result.output,
+        mean: result.mean,
+        variance: result.variance,
+    }
+}
+
+fn burn_norm_train_backward<B: Backend>(
+    x: FloatTensor<B>,
+    gamma: FloatTensor<B>,
+    mean: FloatTensor<B>,
+    variance: FloatTensor<B>,
+    epsilon: f64,
+    output_grad: FloatTensor<B>,
+) -> NormGradients<B> {
+    let result = B::batch_norm_train_backward(x, gamma, mean, variance, epsilon, output_grad);
+    NormGradients {
+        x: result.x_grad,
+        gamma: result.gamma_grad,
+        beta: result.beta_grad,
+    }
+}
+
+burn_backends_keep_burns_operations!(NormBackend);
+
+/// `norm` applied to `x` as [`BatchNorm::forward`] applies it: with the batch's statistics, which
+/// then update the running ones, when it trains on an autodiff device; with the running
+/// statistics otherwise.
+///
+/// # Shapes
+/// - `x`, output: `[batch, channels, height, width]`
+pub fn batch_norm(norm: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
+    let device = x.device();
+    if !(device.is_autodiff() && norm.training.is_enabled()) {
+        let output = <Dispatch as NormBackend>::norm_inference(
+            x.into_dispatch(),
+            norm.gamma.val().into_dispatch(),
+            norm.beta.val().into_dispatch(),
+            norm.running_mean.value().to_device(&device).into_dispatch(),
+            norm.running_var.value().to_device(&device).into_dispatch(),
+            norm.epsilon,
+        );
+        return Tensor::from_dispatch(output);
+    }
+    let result = <Dispatch as NormBackend>::norm_train(
+        x.into_dispatch(),
+        norm.gamma.val().into_dispatch(),
+        norm.beta.val().into_dispatch(),
+        norm.epsilon,
+    );
+    let update = |running: Tensor<1>, batch: FloatTensor<Dispatch>| {
+        running
+            .to_device(&device)
+            .mul_scalar(1.0 - norm.momentum)
+            .add(
+                Tensor::<1>::from_dispatch(batch)
+                    .detach()
+                    .mul_scalar(norm.momentum),
+            )
+            .detach()
+    };
+    norm.running_mean
+        .update(update(norm.running_mean.value_sync(), result.mean));
+    norm.running_var
+        .update(update(norm.running_var.value_sync(), result.variance));
+    Tensor::from_dispatch(result.output)
+}
+
+/// The autodiff step of [`NormBackend::norm_train`]: the input and gamma are checkpointed, the
+/// batch statistics kept as the forward computed them (Burn's own batch norm does the same).
+#[derive(Debug)]
+struct NormTrainStep;
+
+impl<B: NormBackend> Backward<B, 3> for NormTrainStep {
+    type State = (NodeId, NodeId, FloatTensor<B>, FloatTensor<B>, f64);
+
+    fn backward(
+        self,
+        ops: Ops<Self::State, 3>,
+        grads: &mut Gradients,
+        checkpointer: &mut Checkpointer,
+    ) {
+        let [node_x, node_gamma, node_beta] = ops.parents;
+        let output_grad = grads.consume::<B>(&ops.node);
+        let (x_state, gamma_state, mean, variance, epsilon) = ops.state;
+        let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
+        let gamma = checkpointer.retrieve_node_output::<FloatTensor<B>>(gamma_state);
+        let gradients = B::norm_train_backward(x, gamma, mean, variance, epsilon, output_grad);
+        for (node, grad) in [
+            (node_x, gradients.x),
+            (node_gamma, gradients.gamma),
+            (node_beta, gradients.beta),
+        ] {
+            if let Some(node) = node {
+                grads.register::<B>(node.id, grad);
+            }
+        }
+    }
+}
+
+impl<B: NormBackend, C: CheckpointStrategy> NormBackend for Autodiff<B, C> {
+    fn norm_train(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> Normalized<Self> {
+        let prepared = NormTrainStep
+            .prepare::<C>([x.node(), gamma.node(), beta.node()])
+            .compute_bound()
+            .stateful();
+        let (output, mean, variance) = match prepared {
+            OpsKind::Tracked(mut prep) => {
+                let x_state = prep.checkpoint(&x);
+                let gamma_state = prep.checkpoint(&gamma);
+                let inner = B::norm_train(
+                    x.into_primitive(),
+                    gamma.into_primitive(),
+                    beta.into_primitive(),
+                    epsilon,
+                );
+                let state = (
+                    x_state,
+                    gamma_state,
+                    inner.mean.clone(),
+                    inner.variance.clone(),
+                    epsilon,
+                );
+                (prep.finish(state, inner.output), inner.mean, inner.variance)
+            }
+            OpsKind::UnTracked(prep) => {
+                let inner = B::norm_train(
+                    x.into_primitive(),
+                    gamma.into_primitive(),
+                    beta.into_primitive(),
+                    epsilon,
+                );
+                (prep.finish(inner.output), inner.mean, inner.variance)
+            }
+        };
+        Normalized {
+            output,
+            mean: Self::from_inner(mean),
+            variance: Self::from_inner(variance),
+        }
+    }
+}
+
+impl NormBackend for Flex {
+    fn norm_train(
+        x: FlexTensor,
+        gamma: FlexTensor,
+        beta: FlexTensor,
+        epsilon: f64,
+    ) -> Normalized<Self> {
+        let Some(planes) = Planes::of(&x) else {
+            return burn_norm_train::<Self>(x, gamma, beta, epsilon);
+        };
+        let (gamma, beta) = (values(&gamma), values(&beta));
+        let statistics = planes.statistics();
+        let affine = affine(&gamma, &beta, statistics.iter().copied(), epsilon);
+        let channels = [planes.channels];
+        let (mean, variance): (Vec<f32>, Vec<f32>) = statistics
+            .iter()
+            .map(|&(mean, variance)| (mean as f32, variance as f32))
+            .unzip();
+        Normalized {
+            output: planes.map(&affine),
+            mean: flex_tensor(mean, &channels),
+            variance: flex_tensor(variance, &channels),
+        }
+    }
+
+    fn norm_train_backward(
+        x: FlexTensor,
+        gamma: FlexTensor,
+        mean: FlexTensor,
+        variance: FlexTensor,
+        epsilon: f64,
+        output_grad: FlexTensor,
+    ) -> NormGradients<Self> {
+        let (Some(planes), Some(grad_planes)) = (Planes::of(&x), Planes::of(&output_grad)) else {
+            return burn_norm_train_backward::<Self>(
+                x,
+                gamma,
+                mean,
+                variance,
+                epsilon,
+                output_grad,
+            );
+        };
+        let (gamma, mean, variance) = (values(&gamma), values(&mean), values(&variance));
+        let count = planes.per_channel() as f64;
+        let sums = planes.gradient_sums(&grad_planes, &mean);
+        let mut coefficients = Vec::with_capacity(planes.channels);
+        let mut gamma_grad = Vec::with_capacity(planes.channels);
+        let mut beta_grad = Vec::with_capacity(planes.channels);
+        for channel in 0..planes.channels {
+            let (grad_sum, grad_centred_sum) = sums[channel];
+            let inv_std = 1.0 / (variance[channel] as f64 + epsilon).sqrt();
+            let mean = mean[channel] as f64;
+            // xhat = (x - mean) * inv_std; with k = gamma * inv_std,
+            // dx = k * (dy - sum(dy) / n - xhat * sum(dy * xhat) / n)
+            //    = k * dy - k * b * x + k * (b * mean - sum(dy) / n), b = inv_std^2 * sum(dy * (x - mean)) / n.
+            let k = gamma[channel] as f64 * inv_std;
+            let b = inv_std * inv_std * grad_centred_sum / count;
+            coefficients.push((
+                k as f32,
+                (-k * b) as f32,
+                (k * (b * mean - grad_sum / count)) as f32,
+            ));
+            gamma_grad.push((grad_centred_sum * inv_std) as f32);
+            beta_grad.push(grad_sum as f32);
+        }
+        let channels = [planes.channels];
+        NormGradients {
+            x: grad_planes.combine(&planes, &coefficients),
+            gamma: flex_tensor(gamma_grad, &channels),
+            beta: flex_tensor(beta_grad, &channels),
+        }
+    }
+
+    fn norm_inference(
+        x: FlexTensor,
+        gamma: FlexTensor,
+        beta: FlexTensor,
+        mean: FlexTensor,
+        variance: FlexTensor,
+        epsilon: f64,
+    ) -> FlexTensor {
+        let Some(planes) = Planes::of(&x) else {
+            return Self::batch_norm(x, gamma, beta, mean, variance, epsilon);
+        };
+        let (mean, variance) = (values(&mean), values(&variance));
+        let statistics = mean.iter().zip(&variance);
+        let statistics = statistics.map(|(&mean, &variance)| (mean as f64, variance as f64));
+        let affine = affine(&values(&gamma), &values(&beta), statistics, epsilon);
+        planes.map(&affine)
+    }
+}
+
+/// Each channel's `(scale, shift)` that normalises with its `(mean, variance)` and then applies
+/// `gamma` and `beta`: `scale = gamma / sqrt(variance + epsilon)`, `shift = beta - mean * scale`.
+fn affine(
+    gamma: &[f32],
+    beta: &[f32],
+    statistics: impl Iterator<Item = (f64, f64)>,
+    epsilon: f64,
+) -> Vec<(f32, f32)> {
+    statistics
+        .zip(gamma.iter().zip(beta))
+        .map(|((mean, variance), (&gamma, &beta))| {
+            let scale = gamma as f64 / (variance + epsilon).sqrt();
+            (scale as f32, (beta as f64 - mean * scale) as f32)
+        })
+        .collect()
+}
+
+/// A contiguous f32 activation `[batch, channels, ...]` as `batch * channels` planes of the
+/// trailing axes' values, channel fastest.
+struct Planes {
+    tensor: FlexTensor,
+    shape: Vec<usize>,
+    channels: usize,
+    plane: usize,
+}
+
+/// Values per rayon task at least, so that a task outweighs its scheduling.
+const VALUES_PER_TASK: usize = 16_384;
+
+impl Planes {
+    /// `None` for anything but a non-empty f32 tensor of rank 2 or more (Burn's operations take
+    /// those).
+    fn of(tensor: &FlexTensor) -> Option<Self> {
+        let shape = tensor.shape().to_vec();
+        if tensor.dtype() != DType::F32 || shape.len() < 2 || shape.iter().product::<usize>() == 0 {
+            return None;
+        }
+        let tensor = match tensor.as_slice::<f32>() {
+            Some(_) => tensor.clone(),
+            None => tensor.to_contiguous(),
+        };
+        Some(Self {
+            channels: shape[1],
+            plane: shape[2..].iter().product(),
+            shape,
+            tensor,
+        })
+    }
+
+    fn values(&self) -> &[f32] {
+        self.tensor
+            .as_slice()
+            .expect("made contiguous f32 in Planes::of")
+    }
+
+    /// Values per channel: batch times plane.
+    fn per_channel(&self) -> usize {
+        self.values().len() / self.channels
+    }
+
+    /// The planes of `channel`, one per sample.
+    fn channel(&self, channel: usize) -> impl Iterator<Item = &[f32]> + Clone {
+        let (plane, sample) = (self.plane, self.channels * self.plane);
+        self.values()
+            .chunks_exact(sample)
+            .map(move |sample| &sample[channel * plane..(channel + 1) * plane])
+    }
+
+    /// Each channel's mean and biased variance, in two passes (the variance of the centred
+    /// values, which keeps its precision where the mean is large against the spread).
+    fn statistics(&self) -> Vec<(f64, f64)> {
+        let count = self.per_channel() as f64;
+        (0..self.channels)
+            .into_par_iter()
+            .map(|channel| {
+                let planes = self.channel(channel);
+                let mean = planes
+                    .clone()
+                    .map(|plane| lane_sum(plane, |x| x))
+                    .sum::<f64>()
+                    / count;
+                let centre = mean as f32;
+                let variance = planes
+                    .map(|plane| lane_sum(plane, |x| (x - centre) * (x - centre)))
+                    .sum::<f64>()
+                    / count;
+                (mean, variance)
+            })
+            .collect()
+    }
+
+    /// Each channel's sum of `grads` and of `grads * (x - mean)`, `self` being `x`.
+    fn gradient_sums(&self, grads: &Planes, mean: &[f32]) -> Vec<(f64, f64)> {
+        (0..self.channels)
+            .into_par_iter()
+            .map(|channel| {
+                let centre = mean[channel];
+                self.channel(channel)
+                    .zip(grads.channel(channel))
+                    .map(|(x, grad)| lane_sum_pair(grad, x, |grad, x| (grad, grad * (x - centre))))
+                    .fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d))
+            })
+            .collect()
+    }
+
+    /// A new tensor of this shape holding `scale * x + shift` with each channel's
+    /// `(scale, shift)`.
+    fn map(&self, affine: &[(f32, f32)]) -> FlexTensor {
+        let mut output = vec![0.0f32; self.values().len()];
+        let min_len = VALUES_PER_TASK.div_ceil(self.plane);
+        output
+            .par_chunks_mut(self.plane)
+            .zip(self.values().par_chunks(self.plane))
+            .enumerate()
+            .with_min_len(min_len)
+            .for_each(|(index, (output, x))| {
+                let (scale, shift) = affine[index % self.channels];
+                for (output, &x) in output.iter_mut().zip(x) {
+                    *output = scale * x + shift;
+                }
+            });
+        flex_tensor(output, &self.shape)
+    }
+
+    /// A new tensor of this shape holding `p * self + q * other + r` with each channel's
+    /// `(p, q, r)`.
+    fn combine(&self, other: &Planes, coefficients: &[(f32, f32, f32)]) -> FlexTensor {
+        let mut output = vec![0.0f32; self.values().len()];
+        let min_len = VALUES_PER_TASK.div_ceil(self.plane);
+        output
+            .par_chunks_mut(self.plane)
+            .zip(self.values().par_chunks(self.plane))
+            .zip(other.values().par_chunks(self.plane))
+            .enumerate()
+            .with_min_len(min_len)
+            .for_each(|(index, ((output, own), other))| {
+                let (p, q, r) = coefficients[index % self.channels];
+                for ((output, &own), &other) in output.iter_mut().zip(own).zip(other) {
+                    *output = p * own + q * other + r;
+                }
+            });
+        flex_tensor(output, &self.shape)
+    }
+}
+
+/// Lanes of the partial sums: independent accumulators the compiler can keep in vector registers.
+const LANES: usize = 8;
+
+/// The sum of `f` over `values`, in f32 lanes added up in f64.
+fn lane_sum(values: &[f32], f: impl Fn(f32) -> f32) -> f64 {
+    lane_sum_pair(values, values, |x, _| (f(x), 0.0)).0
+}
+
+/// The sums of both of `f`'s results over `a` and `b` side by side, in f32 lanes added up in f64.
+fn lane_sum_pair(a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> (f32, f32)) -> (f64, f64) {
+    let (mut first, mut second) = ([0.0f32; LANES], [0.0f32; LANES]);
+    let (a_chunks, b_chunks) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (a_rest, b_rest) = (a_chunks.remainder(), b_chunks.remainder());
+    for (a, b) in a_chunks.zip(b_chunks) {
+        for lane in 0..LANES {
+            let (x, y) = f(a[lane], b[lane]);
+            first[lane] += x;
+            second[lane] += y;
+        }
+    }
+    let mut sums = (
+        first.iter().map(|&x| x as f64).sum::<f64>(),
+        second.iter().map(|&x| x as f64).sum::<f64>(),
+    );
+    for (&a, &b) in a_rest.iter().zip(b_rest) {
+        let (x, y) = f(a, b);
+        sums.0 += x as f64;
+        sums.1 += y as f64;
+    }
+    sums
+}
+
+/// A `[channels]` tensor's values (made contiguous f32 where it is not).
+fn values(tensor: &FlexTensor) -> Vec<f32> {
+    tensor
+        .clone()
+        .into_data()
+        .convert::<f32>()
+        .try_into_vec::<f32>()
+        .expect("converted to f32")
+}
+
+/// A contiguous f32 flex tensor of `values`.
+pub(super) fn flex_tensor(values: Vec<f32>, shape: &[usize]) -> FlexTensor {
+    FlexTensor::from_data(TensorData::new(values, shape.to_vec()))
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::module::{Param, RunningState};
+    use burn::nn::BatchNormConfig;
+    use burn::tensor::Distribution;
+
+    use super::*;
+
+    /// Three channels with their own scale and shift; fresh running statistics.
+    fn norm(device: &Device) -> BatchNorm {
+        let norm = BatchNormConfig::new(3).with_momentum(0.3).init(device);
+        BatchNorm {
+            gamma: Param::from_tensor(Tensor::from_floats([0.5, -1.5, 2.0], device)),
+            beta: Param::from_tensor(Tensor::from_floats([0.25, 0.0, -3.0], device)),
+            ..norm
+        }
+    }
+
+    /// Largest difference of two tensors, relative to the larger's largest magnitude.
+    fn relative_difference<const D: usize>(actual: Tensor<D>, expected: Tensor<D>) -> f32 {
+        assert_eq!(actual.dims(), expected.dims());
+        let scale = expected.clone().abs().max().into_scalar::<f32>().max(1.0);
+        (actual - expected).abs().max().into_scalar::<f32>() / scale
+    }
+
+    /// On flex's autodiff device the fused norm gives Burn's output, input and parameter
+    /// gradients and running statistics, for an input far from zero mean and unit variance, in
+    /// planes of odd and even sizes (the lanes' remainders included), and over two steps.
+    #[test]
+    fn training_norm_equals_burns_batch_norm() {
+        let device = Device::flex().autodiff();
+        for dims in [[4, 3, 5, 7], [2, 3, 16, 16], [3, 3, 1, 1]] {
+            let (ours, burns) = (norm(&device), norm(&device));
+            for step in 0..2 {
+                let x = Tensor::<4>::random(dims, Distribution::Normal(40.0, 3.0), &device)
+                    .require_grad();
+                // A weighted sum, so that every output value carries its own gradient.
+                let weights = Tensor::<4>::random(dims, Distribution::Normal(0.0, 1.0), &device);
+                let results = |module: &BatchNorm, output: Tensor<4>| {
+                    let grads = (output.clone() * weights.clone()).sum().backward();
+                    let flat = |tensor: Tensor<4>| tensor.flatten::<1>(0, 3);
+                    [
+                        flat(output.inner()),
+                        flat(x.grad(&grads).unwrap()),
+                        module.gamma.val().grad(&grads).unwrap(),
+                        module.beta.val().grad(&grads).unwrap(),
+                    ]
+                };
+                let actual = results(&ours, batch_norm(&ours, x.clone()));
+                let expected = results(&burns, burns.forward(x.clone()));
+                let names = [
+                    "output",
+                    "input gradient",
+                    "gamma gradient",
+                    "beta gradient",
+                ];
+                for ((name, actual), expected) in names.iter().zip(actual).zip(expected) {
+                    let difference = relative_difference(actual, expected);
+                    assert!(
+                        difference < 2e-5,
+                        "{dims:?} step {step}: {name} differs by {difference}"
+                    );
+                }
+                for (name, actual, expected) in [
+                    (
+                        "running mean",
+                        ours.running_mean.value(),
+                        burns.running_mean.value(),
+                    ),
+                    (
+                        "running variance",
+                        ours.running_var.value(),
+                        burns.running_var.value(),
+                    ),
+                ] {
+                    let difference = relative_difference(actual, expected);
+                    assert!(
+                        difference < 1e-5,
+                        "{dims:?} step {step}: {name} differs by {difference}"
+                    );
+                }
+            }
+            assert!(
+                ours.running_mean
+                    .value()
+                    .into_data()
+                    .try_to_vec::<f32>()
+                    .unwrap()[0]
+                    > 10.0,
+                "two updates at momentum 0.3 moved the running mean towards 40"
+            );
+        }
+    }
+
+    /// Without autodiff, and on an autodiff device with training off, the norm uses the running
+    /// statistics as Burn's does.
+    #[test]
+    fn inference_norm_equals_burns_batch_norm() {
+        for device in [Device::flex(), Device::flex().autodiff()] {
+            let norm = BatchNorm {
+                training: Param::from_bool(false),
+                running_mean: RunningState::new(Tensor::from_floats([1.0, -2.0, 30.0], &device)),
+                running_var: RunningState::new(Tensor::from_floats([0.5, 4.0, 9.0], &device)),
+                ..norm(&device)
+            };
+            let x = Tensor::<4>::random([2, 3, 9, 5], Distribution::Normal(10.0, 5.0), &device);
+            let difference = relative_difference(batch_norm(&norm, x.clone()), norm.forward(x));
+            assert!(difference < 1e-6, "{device:?}: differs by {difference}");
+        }
+    }
+}
