@@ -18,7 +18,7 @@ use burn::tensor::activation::relu;
 
 use super::dense::{Dense, DenseConfig};
 use super::init::{self, KERAS_BATCH_NORM_MOMENTUM, KERAS_RESNET_BATCH_NORM_EPSILON};
-use super::norm;
+use super::{convolution, norm};
 use crate::raster::RASTER_SIZE;
 
 /// The residual block of a ResNet.
@@ -393,7 +393,7 @@ fn convolve(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
         PaddingConfig2d::Valid | PaddingConfig2d::Explicit(0, 0, 0, 0)
     );
     if (kernel_height, kernel_width) != (1, 1) || conv.groups != 1 || !unpadded {
-        return conv.forward(x);
+        return convolution::conv2d(conv, x);
     }
     let x = match conv.stride {
         [1, 1] => x,

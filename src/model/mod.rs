@@ -24,6 +24,7 @@ macro_rules! burn_backends_keep_burns_operations {
 
 mod attention;
 mod backbone;
+mod convolution;
 mod decoder;
 mod dense;
 mod device;
@@ -39,6 +40,7 @@ pub use backbone::{
     BackboneWeightsError, Block, BlockConfig, BlockKind, Downsample, FeaturePooling, FoldedResNet,
     ResNet, ResNetConfig, Stage, Stem, StemConfig,
 };
+pub use convolution::conv2d;
 pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderConfig};
 pub use dense::{Dense, DenseConfig};
 pub use device::{

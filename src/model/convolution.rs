@@ -1,0 +1,429 @@
+//! The backbone's spatial convolutions (3x3 and the stem's) through a Burn backend extension
+//! ([`ConvBackend`]) whose backward computes the kernel's gradient on flex as one well-shaped
+//! matrix product per group of samples; every other backend, and the input's gradient, keep
+//! Burn's own operations.
+//!
+//! Burn 0.22 computes a convolution's kernel gradient as another convolution, of the input with
+//! the batch as its channels and the output's gradient as its kernel. On flex that copies both
+//! into swapped layouts and runs one matrix product per input channel whose output is only the
+//! kernel's 3x3 positions wide, the thin shape its GEMM handles worst (the `hx2x1` remainder
+//! kernel was 11 % of the paper's training step). Here the input is unfolded once (im2col, rows
+//! = input channel and kernel position, columns = sample and output position) and the gradient is
+//! `grad [out, samples * positions] @ columns^T`: wide on both sides. Written by hand because no
+//! crate runs kernels on Burn's tensors; checked against Burn's gradients in the tests.
+
+use burn::backend::autodiff::NodeId;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::flex::FlexTensor;
+use burn::backend::ops::{ConvOptions, FloatTensorOps, ModuleOps};
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Autodiff, Backend, Dispatch, Flex, TensorMetadata, backend_extension};
+use burn::nn::PaddingConfig2d;
+use burn::nn::conv::Conv2d;
+use burn::prelude::*;
+use burn::tensor::DType;
+use rayon::prelude::*;
+
+use super::norm::flex_tensor;
+
+/// A bias-free 2-D convolution whose backward is its own step. Shapes: `x` `[batch, d_input,
+/// height, width]`, `weight` `[d_output, d_input / groups, kernel_height, kernel_width]`,
+/// `output_grad` and the output `[batch, d_output, out_height, out_width]`.
+#[backend_extension(
+    Flex,
+    Autodiff,
+    Cube: cfg(any(feature = "wgpu", feature = "cuda")),
+    NdArray: cfg(feature = "ndarray"),
+    LibTorch: cfg(feature = "libtorch")
+)]
+pub trait ConvBackend: Backend {
+    /// The convolution of `x` with `weight`.
+    fn unbiased_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        options: ConvOptions<2>,
+    ) -> FloatTensor<Self> {
+        Self::conv2d(x, weight, None, options)
+    }
+
+    /// The gradient of [`ConvBackend::unbiased_conv2d`]'s `weight`, given its output's.
+    fn unbiased_conv2d_weight_backward(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        output_grad: FloatTensor<Self>,
+        options: ConvOptions<2>,
+    ) -> FloatTensor<Self> {
+        Self::conv2d_weight_backward(x, weight, output_grad, options)
+    }
+}
+
+burn_backends_keep_burns_operations!(ConvBackend);
+
+/// `conv` applied to `x` as [`Conv2d::forward`] applies it; through [`ConvBackend`] where it is
+/// bias-free with explicit padding, as the backbone's are.
+///
+/// # Shapes
+/// - `x`: `[batch, d_input, height, width]`
+/// - output: `[batch, d_output, out_height, out_width]`
+pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+    let padding = match conv.padding {
+        PaddingConfig2d::Valid => [(0, 0), (0, 0)],
+        PaddingConfig2d::Explicit(top, left, bottom, right) => [(top, bottom), (left, right)],
+        PaddingConfig2d::Same => return conv.forward(x),
+    };
+    if conv.bias.is_some() {
+        return conv.forward(x);
+    }
+    let options = ConvOptions::new_with_padding(conv.stride, padding, conv.dilation, conv.groups);
+    let output = <Dispatch as ConvBackend>::unbiased_conv2d(
+        x.into_dispatch(),
+        conv.weight.val().into_dispatch(),
+        options,
+    );
+    Tensor::from_dispatch(output)
+}
+
+/// The autodiff step of [`ConvBackend::unbiased_conv2d`]: the input and the kernel are
+/// checkpointed, as in Burn's own convolution.
+#[derive(Debug)]
+struct UnbiasedConvStep;
+
+impl<B: ConvBackend> Backward<B, 2> for UnbiasedConvStep {
+    type State = (NodeId, NodeId, ConvOptions<2>);
+
+    fn backward(
+        self,
+        ops: Ops<Self::State, 2>,
+        grads: &mut Gradients,
+        checkpointer: &mut Checkpointer,
+    ) {
+        let [node_x, node_weight] = ops.parents;
+        let output_grad = grads.consume::<B>(&ops.node);
+        let (x_state, weight_state, options) = ops.state;
+        let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
+        let weight = checkpointer.retrieve_node_output::<FloatTensor<B>>(weight_state);
+        if let Some(node) = node_x {
+            let grad = B::conv2d_x_backward(
+                x.clone(),
+                weight.clone(),
+                output_grad.clone(),
+                options.clone(),
+            );
+            grads.register::<B>(node.id, grad);
+        }
+        if let Some(node) = node_weight {
+            let grad = B::unbiased_conv2d_weight_backward(x, weight, output_grad, options);
+            grads.register::<B>(node.id, grad);
+        }
+    }
+}
+
+impl<B: ConvBackend, C: CheckpointStrategy> ConvBackend for Autodiff<B, C> {
+    fn unbiased_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        options: ConvOptions<2>,
+    ) -> FloatTensor<Self> {
+        match UnbiasedConvStep
+            .prepare::<C>([x.node(), weight.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(mut prep) => {
+                let x_state = prep.checkpoint(&x);
+                let weight_state = prep.checkpoint(&weight);
+                let output = B::unbiased_conv2d(
+                    x.into_primitive(),
+                    weight.into_primitive(),
+                    options.clone(),
+                );
+                prep.finish((x_state, weight_state, options), output)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::unbiased_conv2d(
+                x.into_primitive(),
+                weight.into_primitive(),
+                options,
+            )),
+        }
+    }
+}
+
+/// Values of unfolded input per matrix product (64 MiB of f32): samples are taken in groups that
+/// fit, so that the unfolded input of a large batch is never whole in memory.
+const COLUMNS_PER_PRODUCT: usize = 16 << 20;
+
+impl ConvBackend for Flex {
+    fn unbiased_conv2d_weight_backward(
+        x: FlexTensor,
+        weight: FlexTensor,
+        output_grad: FlexTensor,
+        options: ConvOptions<2>,
+    ) -> FlexTensor {
+        let f32_inputs = [&x, &weight, &output_grad]
+            .iter()
+            .all(|tensor| tensor.dtype() == DType::F32);
+        if options.groups != 1 || !f32_inputs {
+            return Self::conv2d_weight_backward(x, weight, output_grad, options);
+        }
+        let unfolding = Unfolding::new(&x, &weight, &output_grad, &options);
+        if unfolding.batch == 0 {
+            return Self::conv2d_weight_backward(x, weight, output_grad, options);
+        }
+        let gradient = unfolding.kernel_gradient(&x, &output_grad, COLUMNS_PER_PRODUCT);
+        Self::float_reshape(gradient, weight.shape())
+    }
+}
+
+/// The geometry of unfolding a convolution's input (im2col).
+struct Unfolding {
+    batch: usize,
+    d_input: usize,
+    d_output: usize,
+    height: usize,
+    width: usize,
+    kernel: [usize; 2],
+    out: [usize; 2],
+    stride: [usize; 2],
+    padding: [usize; 2],
+    dilation: [usize; 2],
+}
+
+impl Unfolding {
+    fn new(
+        x: &FlexTensor,
+        weight: &FlexTensor,
+        output_grad: &FlexTensor,
+        options: &ConvOptions<2>,
+    ) -> Self {
+        let [batch, d_input, height, width] = x.shape().dims();
+        let [d_output, _, kernel_height, kernel_width] = weight.shape().dims();
+        let [_, _, out_height, out_width] = output_grad.shape().dims();
+        Self {
+            batch,
+            d_input,
+            d_output,
+            height,
+            width,
+            kernel: [kernel_height, kernel_width],
+            out: [out_height, out_width],
+            stride: options.stride,
+            padding: options.padding_begin(),
+            dilation: options.dilation,
+        }
+    }
+
+    /// `[d_output, rows]`: the kernel's gradient, summed over groups of samples whose unfolded
+    /// input holds at most `columns_per_product` values (one sample at least).
+    fn kernel_gradient(
+        &self,
+        x: &FlexTensor,
+        output_grad: &FlexTensor,
+        columns_per_product: usize,
+    ) -> FlexTensor {
+        let (x, output_grad) = (x.to_contiguous(), output_grad.to_contiguous());
+        let (x, output_grad) = (
+            x.as_slice::<f32>().expect("contiguous f32"),
+            output_grad.as_slice::<f32>().expect("contiguous f32"),
+        );
+        let per_sample = self.rows() * self.positions();
+        let group = (columns_per_product / per_sample.max(1)).clamp(1, self.batch);
+        (0..self.batch)
+            .step_by(group)
+            .map(|first| {
+                let samples = first..(first + group).min(self.batch);
+                let columns = self.columns(x, samples.clone());
+                let grads = self.grads_by_output(output_grad, samples);
+                // [d_output, samples * positions] @ [samples * positions, rows]
+                Flex::float_matmul(grads, columns.transpose(0, 1))
+            })
+            .reduce(Flex::float_add)
+            .expect("a batch of at least one sample")
+    }
+
+    /// Rows of the unfolded input: input channel, then kernel row and column (the order of the
+    /// kernel's own layout).
+    fn rows(&self) -> usize {
+        self.d_input * self.kernel[0] * self.kernel[1]
+    }
+
+    /// Output positions per sample.
+    fn positions(&self) -> usize {
+        self.out[0] * self.out[1]
+    }
+
+    /// `[rows, samples * positions]`: each row the input values its kernel position meets at
+    /// every output position of `samples`, zero over the padding.
+    fn columns(&self, x: &[f32], samples: std::ops::Range<usize>) -> FlexTensor {
+        let width = samples.len() * self.positions();
+        let mut columns = vec![0.0f32; self.rows() * width];
+        let [kernel_height, kernel_width] = self.kernel;
+        let [out_height, out_width] = self.out;
+        columns
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(row, values)| {
+                let channel = row / (kernel_height * kernel_width);
+                let kernel_y = row / kernel_width % kernel_height;
+                let kernel_x = row % kernel_width;
+                let (ox_range, ix_start) = self.column_range(kernel_x);
+                if ox_range.is_empty() {
+                    return;
+                }
+                for (index, sample) in samples.clone().enumerate() {
+                    let plane = &x[(sample * self.d_input + channel) * self.height * self.width..]
+                        [..self.height * self.width];
+                    for oy in 0..out_height {
+                        let iy = (oy * self.stride[0] + kernel_y * self.dilation[0])
+                            .checked_sub(self.padding[0])
+                            .filter(|&iy| iy < self.height);
+                        let Some(iy) = iy else { continue };
+                        let input = &plane[iy * self.width..][..self.width];
+                        let output =
+                            &mut values[(index * out_height + oy) * out_width..][..out_width];
+                        let output = &mut output[ox_range.clone()];
+                        if self.stride[1] == 1 {
+                            output.copy_from_slice(&input[ix_start..ix_start + output.len()]);
+                        } else {
+                            let inputs = input[ix_start..].iter().step_by(self.stride[1]);
+                            for (output, &input) in output.iter_mut().zip(inputs) {
+                                *output = input;
+                            }
+                        }
+                    }
+                }
+            });
+        flex_tensor(columns, &[self.rows(), width])
+    }
+
+    /// The output columns whose input at kernel column `kernel_x` lies inside the input (not in
+    /// the padding), and the input column of the first.
+    fn column_range(&self, kernel_x: usize) -> (std::ops::Range<usize>, usize) {
+        let (stride, padding) = (self.stride[1], self.padding[1]);
+        let offset = kernel_x * self.dilation[1];
+        // Output column o reads input column o * stride + offset - padding.
+        let first = padding.saturating_sub(offset).div_ceil(stride);
+        let end = (self.width + padding)
+            .checked_sub(offset)
+            .map_or(0, |limit| limit.div_ceil(stride))
+            .min(self.out[1]);
+        if first >= end {
+            return (0..0, 0);
+        }
+        (first..end, first * stride + offset - padding)
+    }
+
+    /// `[d_output, samples * positions]`: the output's gradient with its channel first.
+    fn grads_by_output(&self, output_grad: &[f32], samples: std::ops::Range<usize>) -> FlexTensor {
+        let positions = self.positions();
+        let width = samples.len() * positions;
+        let mut grads = vec![0.0f32; self.d_output * width];
+        grads
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(channel, values)| {
+                for (index, sample) in samples.clone().enumerate() {
+                    values[index * positions..][..positions].copy_from_slice(
+                        &output_grad[(sample * self.d_output + channel) * positions..][..positions],
+                    );
+                }
+            });
+        flex_tensor(grads, &[self.d_output, width])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::nn::conv::Conv2dConfig;
+    use burn::tensor::{Distribution, TensorData};
+
+    use super::*;
+
+    fn normal<const D: usize>(dims: [usize; D], device: &Device) -> Tensor<D> {
+        Tensor::random(dims, Distribution::Normal(0.0, 1.0), device)
+    }
+
+    fn max_difference<const D: usize>(actual: Tensor<D>, expected: Tensor<D>) -> f32 {
+        assert_eq!(actual.dims(), expected.dims());
+        (actual - expected).abs().max().into_scalar::<f32>()
+    }
+
+    /// On flex's autodiff device the convolution gives Burn's output and input and kernel
+    /// gradients: the backbone's 3x3 at stride 1 and 2 (even and odd sides), the stem's 7x7 at
+    /// stride 2, a patch embedding and a dilated kernel whose padding exceeds its reach.
+    #[test]
+    fn convolution_equals_burns_in_output_and_gradients() {
+        let device = Device::flex().autodiff();
+        for (d_input, d_output, kernel, stride, padding, dilation, side) in [
+            (4, 5, 3, 1, 1, 1, 6),
+            (4, 5, 3, 2, 1, 1, 7),
+            (4, 5, 3, 2, 1, 1, 8),
+            (3, 4, 7, 2, 3, 1, 12),
+            (2, 3, 2, 2, 0, 1, 8),
+            (3, 2, 3, 1, 3, 2, 5),
+        ] {
+            let conv = Conv2dConfig::new([d_input, d_output], [kernel, kernel])
+                .with_stride([stride, stride])
+                .with_padding(PaddingConfig2d::Explicit(
+                    padding, padding, padding, padding,
+                ))
+                .with_dilation([dilation, dilation])
+                .with_bias(false)
+                .init(&device);
+            let x = normal([3, d_input, side, side], &device).require_grad();
+            let expected = conv.forward(x.clone());
+            // A weighted sum, so that every output value carries its own gradient.
+            let weights = normal(expected.dims(), &device);
+            let results = |output: Tensor<4>| {
+                let grads = (output.clone() * weights.clone()).sum().backward();
+                [
+                    output.inner(),
+                    x.grad(&grads).unwrap(),
+                    conv.weight.val().grad(&grads).unwrap(),
+                ]
+            };
+            let actual = results(conv2d(&conv, x.clone()));
+            let expected = results(expected);
+            let names = ["output", "input gradient", "kernel gradient"];
+            for ((name, actual), expected) in names.iter().zip(actual).zip(expected) {
+                let difference = max_difference(actual, expected);
+                assert!(
+                    difference < 1e-4,
+                    "kernel {kernel} stride {stride} padding {padding} dilation {dilation} side \
+                     {side}: {name} differs by {difference}"
+                );
+            }
+        }
+    }
+
+    /// The kernel's gradient summed over groups of samples (one at a time; two, two and one) is
+    /// the whole batch's.
+    #[test]
+    fn kernel_gradient_is_the_same_in_groups_of_samples() {
+        let device = Device::flex();
+        let flex = |tensor: Tensor<4>| FlexTensor::from_data(tensor.into_data());
+        let (x, weight, output_grad) = (
+            flex(normal([5, 3, 6, 6], &device)),
+            flex(normal([4, 3, 3, 3], &device)),
+            flex(normal([5, 4, 3, 3], &device)),
+        );
+        let options = ConvOptions::new([2, 2], [1, 1], [1, 1], 1);
+        let unfolding = Unfolding::new(&x, &weight, &output_grad, &options);
+        let per_sample = unfolding.rows() * unfolding.positions();
+        let gradient = |columns_per_product| {
+            let gradient = unfolding.kernel_gradient(&x, &output_grad, columns_per_product);
+            Tensor::<2>::from_data(TensorData::from(gradient.into_data()), &device)
+        };
+        let whole = gradient(usize::MAX);
+        assert_eq!(whole.dims(), [4, 27]);
+        for columns_per_product in [1, 2 * per_sample] {
+            let difference = max_difference(gradient(columns_per_product), whole.clone());
+            assert!(
+                difference < 1e-5,
+                "groups of {columns_per_product} values: differs by {difference}"
+            );
+        }
+    }
+}
