@@ -3,9 +3,10 @@
 //! per-function table shows which operations take the step's time.
 //!
 //! `cargo bench --bench step_profile --no-run` (from the workspace root), then
-//! `valgrind --tool=callgrind target/release/deps/step_profile-* [variant] [steps]` with variant
-//! one of full, no-image, no-interaction, no-paths, history-only (of the tiny configuration) or a
-//! training config file (`.toml`, its model); default full, 3 steps after one warm-up step.
+//! `valgrind --tool=callgrind target/release/deps/step_profile-* [variant] [steps] [batch]` with
+//! variant one of full, no-image, no-interaction, no-paths, history-only (of the tiny
+//! configuration) or a training config file (`.toml`, its model); default full, 3 steps of batch
+//! 32 after one warm-up step.
 
 use burn::optim::GradientsParams;
 use recoat::data::{Example, build_examples, make_batch};
@@ -20,12 +21,11 @@ use std::time::Instant;
 #[global_allocator]
 static ALLOCATOR: recoat::hugepages::HugePageAllocator = recoat::hugepages::HugePageAllocator;
 
-const BATCH: usize = 32;
-
 fn main() {
     let mut args = std::env::args().skip(1).filter(|a| a != "--bench");
     let variant = args.next().unwrap_or_else(|| "full".into());
     let steps: usize = args.next().map_or(3, |s| s.parse().expect("steps"));
+    let batch_size: usize = args.next().map_or(32, |s| s.parse().expect("batch"));
     let tiny = ReCoAtConfig::tiny();
     let config = match variant.as_str() {
         "full" => tiny,
@@ -46,11 +46,11 @@ fn main() {
         let scenario = generate_scenario(5, index);
         let rasterizer = config.use_image.then_some(&mut rasterizer);
         examples.extend(build_examples(&scenario, Some(AgentType::Vehicle), rasterizer).0);
-        if examples.len() >= BATCH {
+        if examples.len() >= batch_size {
             break;
         }
     }
-    examples.truncate(BATCH);
+    examples.truncate(batch_size);
     let pool = config.image_pool().unwrap_or(1);
     let examples: Vec<Example> = examples.into_iter().map(|e| e.pooled(pool)).collect();
     let examples: Vec<&Example> = examples.iter().collect();
@@ -75,6 +75,6 @@ fn main() {
     println!(
         "{variant}: {:.1} ms per step, {:.0} samples/s",
         per_step * 1e3,
-        BATCH as f64 / per_step
+        batch_size as f64 / per_step
     );
 }
