@@ -1,7 +1,7 @@
 //! The backbone's spatial convolutions (3x3 and the stem's) through a Burn backend extension
-//! ([`ConvBackend`]) whose backward computes the kernel's gradient on flex as one well-shaped
-//! matrix product per group of samples; every other backend, and the input's gradient, keep
-//! Burn's own operations.
+//! ([`ConvBackend`]) whose forward and kernel gradient run on flex as well-shaped matrix
+//! products over the unfolded input; every other backend, and the input's gradient, keep Burn's
+//! own operations.
 //!
 //! Burn 0.22 computes a convolution's kernel gradient as another convolution, of the input with
 //! the batch as its channels and the output's gradient as its kernel. On flex that copies both
@@ -9,8 +9,12 @@
 //! kernel's 3x3 positions wide, the thin shape its GEMM handles worst (the `hx2x1` remainder
 //! kernel was 11 % of the paper's training step). Here the input is unfolded once (im2col, rows
 //! = input channel and kernel position, columns = sample and output position) and the gradient is
-//! `grad [out, samples * positions] @ columns^T`: wide on both sides. Written by hand because no
-//! crate runs kernels on Burn's tensors; checked against Burn's gradients in the tests.
+//! `grad [out, samples * positions] @ columns^T`: wide on both sides. flex's forward copies the
+//! whole input into a channels-last layout on one thread, then, per tile of output positions,
+//! allocates the unfolded tile and the product's result and scatters the result across the
+//! output one value at a time; here each tile of output rows is unfolded into a buffer the task
+//! keeps and multiplied straight into its place in the output. Written by hand because no crate
+//! runs kernels on Burn's tensors; checked against Burn's outputs and gradients in the tests.
 
 use burn::backend::autodiff::NodeId;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -62,8 +66,9 @@ pub trait ConvBackend: Backend {
 
 burn_backends_keep_burns_operations!(ConvBackend);
 
-/// `conv` applied to `x` as [`Conv2d::forward`] applies it; through [`ConvBackend`] where it is
-/// bias-free with explicit padding, as the backbone's are.
+/// `conv` applied to `x` as [`Conv2d::forward`] applies it; through [`ConvBackend`] where its
+/// padding is explicit, as the backbone's is (a bias, as the folded network's convolutions have,
+/// is added to its output).
 ///
 /// # Shapes
 /// - `x`: `[batch, d_input, height, width]`
@@ -74,16 +79,16 @@ pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
         PaddingConfig2d::Explicit(top, left, bottom, right) => [(top, bottom), (left, right)],
         PaddingConfig2d::Same => return conv.forward(x),
     };
-    if conv.bias.is_some() {
-        return conv.forward(x);
-    }
     let options = ConvOptions::new_with_padding(conv.stride, padding, conv.dilation, conv.groups);
-    let output = <Dispatch as ConvBackend>::unbiased_conv2d(
+    let output = Tensor::from_dispatch(<Dispatch as ConvBackend>::unbiased_conv2d(
         x.into_dispatch(),
         conv.weight.val().into_dispatch(),
         options,
-    );
-    Tensor::from_dispatch(output)
+    ));
+    match &conv.bias {
+        Some(bias) => output + bias.val().reshape([1, -1, 1, 1]),
+        None => output,
+    }
 }
 
 /// The autodiff step of [`ConvBackend::unbiased_conv2d`]: the input and the kernel are
@@ -155,25 +160,32 @@ impl<B: ConvBackend, C: CheckpointStrategy> ConvBackend for Autodiff<B, C> {
 /// fit, so that the unfolded input of a large batch is never whole in memory.
 const COLUMNS_PER_PRODUCT: usize = 16 << 20;
 
+/// Output positions per task of the forward, at least (whole output rows, or the whole output):
+/// as many as flex's own tiles hold, wide enough that packing the kernel for each product is
+/// small beside the product, few enough that a tile's unfolded input stays in the cache.
+const POSITIONS_PER_TILE: usize = 512;
+
 impl ConvBackend for Flex {
+    fn unbiased_conv2d(x: FlexTensor, weight: FlexTensor, options: ConvOptions<2>) -> FlexTensor {
+        match Unfolding::of(&x, &weight, &options) {
+            Some(unfolding) => unfolding.convolution(&x, &weight, POSITIONS_PER_TILE),
+            None => Self::conv2d(x, weight, None, options),
+        }
+    }
+
     fn unbiased_conv2d_weight_backward(
         x: FlexTensor,
         weight: FlexTensor,
         output_grad: FlexTensor,
         options: ConvOptions<2>,
     ) -> FlexTensor {
-        let f32_inputs = [&x, &weight, &output_grad]
-            .iter()
-            .all(|tensor| tensor.dtype() == DType::F32);
-        if options.groups != 1 || !f32_inputs {
-            return Self::conv2d_weight_backward(x, weight, output_grad, options);
+        match Unfolding::of(&x, &weight, &options) {
+            Some(unfolding) if output_grad.dtype() == DType::F32 => {
+                let gradient = unfolding.kernel_gradient(&x, &output_grad, COLUMNS_PER_PRODUCT);
+                Self::float_reshape(gradient, weight.shape())
+            }
+            _ => Self::conv2d_weight_backward(x, weight, output_grad, options),
         }
-        let unfolding = Unfolding::new(&x, &weight, &output_grad, &options);
-        if unfolding.batch == 0 {
-            return Self::conv2d_weight_backward(x, weight, output_grad, options);
-        }
-        let gradient = unfolding.kernel_gradient(&x, &output_grad, COLUMNS_PER_PRODUCT);
-        Self::float_reshape(gradient, weight.shape())
     }
 }
 
@@ -192,27 +204,108 @@ struct Unfolding {
 }
 
 impl Unfolding {
-    fn new(
-        x: &FlexTensor,
-        weight: &FlexTensor,
-        output_grad: &FlexTensor,
-        options: &ConvOptions<2>,
-    ) -> Self {
+    /// `None` where flex keeps Burn's operations: grouped convolutions, other dtypes than f32,
+    /// an empty batch or output.
+    fn of(x: &FlexTensor, weight: &FlexTensor, options: &ConvOptions<2>) -> Option<Self> {
         let [batch, d_input, height, width] = x.shape().dims();
         let [d_output, _, kernel_height, kernel_width] = weight.shape().dims();
-        let [_, _, out_height, out_width] = output_grad.shape().dims();
-        Self {
+        let kernel = [kernel_height, kernel_width];
+        let (padding, padding_end) = (options.padding_begin(), options.padding_end());
+        // Output side: (input + both paddings - the kernel's reach) / stride + 1.
+        let out_side = |axis: usize, side: usize| {
+            let reach = options.dilation[axis] * (kernel[axis] - 1) + 1;
+            (side + padding[axis] + padding_end[axis])
+                .checked_sub(reach)
+                .map(|span| span / options.stride[axis] + 1)
+        };
+        let out = [out_side(0, height)?, out_side(1, width)?];
+        let f32_inputs = x.dtype() == DType::F32 && weight.dtype() == DType::F32;
+        let unfolding = Self {
             batch,
             d_input,
             d_output,
             height,
             width,
-            kernel: [kernel_height, kernel_width],
-            out: [out_height, out_width],
+            kernel,
+            out,
             stride: options.stride,
-            padding: options.padding_begin(),
+            padding,
             dilation: options.dilation,
-        }
+        };
+        (options.groups == 1 && f32_inputs && batch > 0 && unfolding.positions() > 0)
+            .then_some(unfolding)
+    }
+
+    /// `[batch, d_output, out_height, out_width]`: the convolution of `x` with `weight`, one
+    /// task per sample and tile of at least `positions_per_tile` output positions (whole output
+    /// rows), each unfolding its tile into a buffer and multiplying the kernel `[d_output, rows]`
+    /// by it into the tile's place in the output.
+    fn convolution(
+        &self,
+        x: &FlexTensor,
+        weight: &FlexTensor,
+        positions_per_tile: usize,
+    ) -> FlexTensor {
+        let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
+        let (x, weight) = (
+            x.as_slice::<f32>().expect("contiguous f32"),
+            weight.as_slice::<f32>().expect("contiguous f32"),
+        );
+        let [out_height, out_width] = self.out;
+        let (rows, positions) = (self.rows(), self.positions());
+        let tile_rows = positions_per_tile.div_ceil(out_width).clamp(1, out_height);
+        let tiles = out_height.div_ceil(tile_rows);
+        let mut output = vec![0.0f32; self.batch * self.d_output * positions];
+        // The tasks write disjoint columns of the same rows, which no safe split expresses.
+        let output_address = output.as_mut_ptr() as usize;
+        let tasks = self.batch * tiles;
+        // A lone task (one sample, one tile) lets the product use every thread itself.
+        let parallelism = if tasks >= rayon::current_num_threads() {
+            gemm::Parallelism::None
+        } else {
+            gemm::Parallelism::Rayon(0)
+        };
+        (0..tasks)
+            .into_par_iter()
+            .for_each_init(Vec::new, |columns: &mut Vec<f32>, task| {
+                let (sample, tile) = (task / tiles, task % tiles);
+                let out_rows = tile * tile_rows..((tile + 1) * tile_rows).min(out_height);
+                let width = out_rows.len() * out_width;
+                columns.resize(rows * width, 0.0);
+                for (row, values) in columns.chunks_mut(width).enumerate() {
+                    self.unfold_row(x, row, sample..sample + 1, out_rows.clone(), values);
+                }
+                let first =
+                    (sample * self.d_output * positions + out_rows.start * out_width) as isize;
+                // SAFETY: the destination is the `d_output` rows of `width` values from `first`,
+                // `positions` apart: inside `output`, which outlives the loop, and written by this
+                // task alone (no other task has this sample and these output rows). The operands
+                // are `weight` ([d_output, rows], row-major) and `columns` ([rows, width]).
+                unsafe {
+                    gemm::gemm(
+                        self.d_output,
+                        width,
+                        rows,
+                        (output_address as *mut f32).offset(first),
+                        1,
+                        positions as isize,
+                        false,
+                        weight.as_ptr(),
+                        1,
+                        rows as isize,
+                        columns.as_ptr(),
+                        1,
+                        width as isize,
+                        0.0,
+                        1.0,
+                        false,
+                        false,
+                        false,
+                        parallelism,
+                    );
+                }
+            });
+        flex_tensor(output, &[self.batch, self.d_output, out_height, out_width])
     }
 
     /// `[d_output, rows]`: the kernel's gradient, summed over groups of samples whose unfolded
@@ -259,43 +352,60 @@ impl Unfolding {
     fn columns(&self, x: &[f32], samples: std::ops::Range<usize>) -> FlexTensor {
         let width = samples.len() * self.positions();
         let mut columns = vec![0.0f32; self.rows() * width];
-        let [kernel_height, kernel_width] = self.kernel;
-        let [out_height, out_width] = self.out;
         columns
             .par_chunks_mut(width)
             .enumerate()
             .for_each(|(row, values)| {
-                let channel = row / (kernel_height * kernel_width);
-                let kernel_y = row / kernel_width % kernel_height;
-                let kernel_x = row % kernel_width;
-                let (ox_range, ix_start) = self.column_range(kernel_x);
-                if ox_range.is_empty() {
-                    return;
-                }
-                for (index, sample) in samples.clone().enumerate() {
-                    let plane = &x[(sample * self.d_input + channel) * self.height * self.width..]
-                        [..self.height * self.width];
-                    for oy in 0..out_height {
-                        let iy = (oy * self.stride[0] + kernel_y * self.dilation[0])
-                            .checked_sub(self.padding[0])
-                            .filter(|&iy| iy < self.height);
-                        let Some(iy) = iy else { continue };
-                        let input = &plane[iy * self.width..][..self.width];
-                        let output =
-                            &mut values[(index * out_height + oy) * out_width..][..out_width];
-                        let output = &mut output[ox_range.clone()];
-                        if self.stride[1] == 1 {
-                            output.copy_from_slice(&input[ix_start..ix_start + output.len()]);
-                        } else {
-                            let inputs = input[ix_start..].iter().step_by(self.stride[1]);
-                            for (output, &input) in output.iter_mut().zip(inputs) {
-                                *output = input;
-                            }
-                        }
-                    }
-                }
+                self.unfold_row(x, row, samples.clone(), 0..self.out[0], values);
             });
         flex_tensor(columns, &[self.rows(), width])
+    }
+
+    /// Writes `values`, row `row` of the unfolded input over `samples` and output rows
+    /// `out_rows` (sample, then output row, then output column): the input values the row's
+    /// kernel position meets there, zero over the padding.
+    fn unfold_row(
+        &self,
+        x: &[f32],
+        row: usize,
+        samples: std::ops::Range<usize>,
+        out_rows: std::ops::Range<usize>,
+        values: &mut [f32],
+    ) {
+        let [kernel_height, kernel_width] = self.kernel;
+        let out_width = self.out[1];
+        let channel = row / (kernel_height * kernel_width);
+        let kernel_y = row / kernel_width % kernel_height;
+        let (ox_range, ix_start) = self.column_range(row % kernel_width);
+        let plane_size = self.height * self.width;
+        let mut segments = values.chunks_mut(out_width);
+        for sample in samples {
+            let plane = &x[(sample * self.d_input + channel) * plane_size..][..plane_size];
+            for oy in out_rows.clone() {
+                let output = segments
+                    .next()
+                    .expect("a segment per sample and output row");
+                let iy = (oy * self.stride[0] + kernel_y * self.dilation[0])
+                    .checked_sub(self.padding[0])
+                    .filter(|&iy| iy < self.height);
+                let Some(iy) = iy.filter(|_| !ox_range.is_empty()) else {
+                    output.fill(0.0);
+                    continue;
+                };
+                output[..ox_range.start].fill(0.0);
+                output[ox_range.end..].fill(0.0);
+                let input = &plane[iy * self.width..][..self.width];
+                let output = &mut output[ox_range.clone()];
+                if self.stride[1] == 1 {
+                    output.copy_from_slice(&input[ix_start..ix_start + output.len()]);
+                } else {
+                    let inputs = input[ix_start..].iter().step_by(self.stride[1]);
+                    for (output, &input) in output.iter_mut().zip(inputs) {
+                        *output = input;
+                    }
+                }
+            }
+        }
     }
 
     /// The output columns whose input at kernel column `kernel_x` lies inside the input (not in
@@ -352,17 +462,19 @@ mod tests {
 
     /// On flex's autodiff device the convolution gives Burn's output and input and kernel
     /// gradients: the backbone's 3x3 at stride 1 and 2 (even and odd sides), the stem's 7x7 at
-    /// stride 2, a patch embedding and a dilated kernel whose padding exceeds its reach.
+    /// stride 2, a patch embedding, a dilated kernel whose padding exceeds its reach and a 3x3
+    /// with a bias (as the folded network's are).
     #[test]
     fn convolution_equals_burns_in_output_and_gradients() {
         let device = Device::flex().autodiff();
-        for (d_input, d_output, kernel, stride, padding, dilation, side) in [
-            (4, 5, 3, 1, 1, 1, 6),
-            (4, 5, 3, 2, 1, 1, 7),
-            (4, 5, 3, 2, 1, 1, 8),
-            (3, 4, 7, 2, 3, 1, 12),
-            (2, 3, 2, 2, 0, 1, 8),
-            (3, 2, 3, 1, 3, 2, 5),
+        for (d_input, d_output, kernel, stride, padding, dilation, side, bias) in [
+            (4, 5, 3, 1, 1, 1, 6, false),
+            (4, 5, 3, 2, 1, 1, 7, false),
+            (4, 5, 3, 2, 1, 1, 8, false),
+            (3, 4, 7, 2, 3, 1, 12, false),
+            (2, 3, 2, 2, 0, 1, 8, false),
+            (3, 2, 3, 1, 3, 2, 5, false),
+            (4, 5, 3, 1, 1, 1, 6, true),
         ] {
             let conv = Conv2dConfig::new([d_input, d_output], [kernel, kernel])
                 .with_stride([stride, stride])
@@ -370,7 +482,7 @@ mod tests {
                     padding, padding, padding, padding,
                 ))
                 .with_dilation([dilation, dilation])
-                .with_bias(false)
+                .with_bias(bias)
                 .init(&device);
             let x = normal([3, d_input, side, side], &device).require_grad();
             let expected = conv.forward(x.clone());
@@ -378,21 +490,59 @@ mod tests {
             let weights = normal(expected.dims(), &device);
             let results = |output: Tensor<4>| {
                 let grads = (output.clone() * weights.clone()).sum().backward();
-                [
-                    output.inner(),
-                    x.grad(&grads).unwrap(),
-                    conv.weight.val().grad(&grads).unwrap(),
-                ]
+                let mut results = vec![
+                    output.inner().flatten(0, 3),
+                    x.grad(&grads).unwrap().flatten(0, 3),
+                    conv.weight.val().grad(&grads).unwrap().flatten(0, 3),
+                ];
+                results.extend(conv.bias.as_ref().map(|b| b.val().grad(&grads).unwrap()));
+                results
             };
             let actual = results(conv2d(&conv, x.clone()));
             let expected = results(expected);
-            let names = ["output", "input gradient", "kernel gradient"];
+            assert_eq!(actual.len(), expected.len());
+            let names = [
+                "output",
+                "input gradient",
+                "kernel gradient",
+                "bias gradient",
+            ];
             for ((name, actual), expected) in names.iter().zip(actual).zip(expected) {
                 let difference = max_difference(actual, expected);
                 assert!(
                     difference < 1e-4,
                     "kernel {kernel} stride {stride} padding {padding} dilation {dilation} side \
-                     {side}: {name} differs by {difference}"
+                     {side} bias {bias}: {name} differs by {difference}"
+                );
+            }
+        }
+    }
+
+    /// The forward in tiles of one output row, of two (the last one short) and whole, for a
+    /// batch of one (a lone task, whose product runs on every thread) and of three, equals
+    /// Burn's convolution on flex.
+    #[test]
+    fn forward_is_the_same_in_any_tiling() {
+        let device = Device::flex();
+        let flex = |tensor: Tensor<4>| FlexTensor::from_data(tensor.into_data());
+        let options = ConvOptions::new([1, 1], [1, 1], [1, 1], 1);
+        for batch in [1, 3] {
+            let (x, weight) = (
+                normal([batch, 3, 5, 7], &device),
+                normal([4, 3, 3, 3], &device),
+            );
+            let expected =
+                burn::tensor::module::conv2d(x.clone(), weight.clone(), None, options.clone());
+            let (x, weight) = (flex(x), flex(weight));
+            let unfolding = Unfolding::of(&x, &weight, &options).unwrap();
+            for positions_per_tile in [1, 8, usize::MAX] {
+                let actual = unfolding.convolution(&x, &weight, positions_per_tile);
+                let actual = Tensor::<4>::from_data(TensorData::from(actual.into_data()), &device);
+                let difference = max_difference(actual, expected.clone());
+                assert!(
+                    difference < 1e-5,
+                    "batch {batch}, tiles of {positions_per_tile} positions: differs by \
+                     {difference}"
                 );
             }
         }
@@ -410,7 +560,7 @@ mod tests {
             flex(normal([5, 4, 3, 3], &device)),
         );
         let options = ConvOptions::new([2, 2], [1, 1], [1, 1], 1);
-        let unfolding = Unfolding::new(&x, &weight, &output_grad, &options);
+        let unfolding = Unfolding::of(&x, &weight, &options).unwrap();
         let per_sample = unfolding.rows() * unfolding.positions();
         let gradient = |columns_per_product| {
             let gradient = unfolding.kernel_gradient(&x, &output_grad, columns_per_product);
