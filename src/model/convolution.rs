@@ -1,7 +1,6 @@
 //! The backbone's spatial convolutions (3x3 and the stem's) through a Burn backend extension
-//! ([`ConvBackend`]) whose forward and kernel gradient run on flex as well-shaped matrix
-//! products over the unfolded input; every other backend, and the input's gradient, keep Burn's
-//! own operations.
+//! ([`ConvBackend`]) whose forward and gradients run on flex as well-shaped matrix products over
+//! the unfolded input; every other backend keeps Burn's own operations.
 //!
 //! Burn 0.22 computes a convolution's kernel gradient as another convolution, of the input with
 //! the batch as its channels and the output's gradient as its kernel. On flex that copies both
@@ -13,8 +12,10 @@
 //! whole input into a channels-last layout on one thread, then, per tile of output positions,
 //! allocates the unfolded tile and the product's result and scatters the result across the
 //! output one value at a time; here each tile of output rows is unfolded into a buffer the task
-//! keeps and multiplied straight into its place in the output. Written by hand because no crate
-//! runs kernels on Burn's tensors; checked against Burn's outputs and gradients in the tests.
+//! keeps and multiplied straight into its place in the output; the input's gradient, a
+//! transposed convolution in Burn, is the same tiles the other way: `weight^T @ grad` into the
+//! buffer, added back onto the input (col2im). Written by hand because no crate runs kernels on
+//! Burn's tensors; checked against Burn's outputs and gradients in the tests.
 
 use burn::backend::autodiff::NodeId;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -51,6 +52,16 @@ pub trait ConvBackend: Backend {
         options: ConvOptions<2>,
     ) -> FloatTensor<Self> {
         Self::conv2d(x, weight, None, options)
+    }
+
+    /// The gradient of [`ConvBackend::unbiased_conv2d`]'s `x`, given its output's.
+    fn unbiased_conv2d_x_backward(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        output_grad: FloatTensor<Self>,
+        options: ConvOptions<2>,
+    ) -> FloatTensor<Self> {
+        Self::conv2d_x_backward(x, weight, output_grad, options)
     }
 
     /// The gradient of [`ConvBackend::unbiased_conv2d`]'s `weight`, given its output's.
@@ -111,7 +122,7 @@ impl<B: ConvBackend> Backward<B, 2> for UnbiasedConvStep {
         let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
         let weight = checkpointer.retrieve_node_output::<FloatTensor<B>>(weight_state);
         if let Some(node) = node_x {
-            let grad = B::conv2d_x_backward(
+            let grad = B::unbiased_conv2d_x_backward(
                 x.clone(),
                 weight.clone(),
                 output_grad.clone(),
@@ -160,16 +171,42 @@ impl<B: ConvBackend, C: CheckpointStrategy> ConvBackend for Autodiff<B, C> {
 /// fit, so that the unfolded input of a large batch is never whole in memory.
 const COLUMNS_PER_PRODUCT: usize = 16 << 20;
 
-/// Output positions per task of the forward, at least (whole output rows, or the whole output):
-/// as many as flex's own tiles hold, wide enough that packing the kernel for each product is
-/// small beside the product, few enough that a tile's unfolded input stays in the cache.
+/// Output positions per tile of the forward and the input's gradient, at least (whole output
+/// rows, or the whole output): as many as flex's own tiles hold, wide enough that packing the
+/// kernel for each product is small beside the product, few enough that a tile's unfolded input
+/// stays in the cache (in the layers bench, forward: 128 was 5 % faster to 6 % slower, 2,048 up
+/// to 17 % slower).
 const POSITIONS_PER_TILE: usize = 512;
+
+/// How each of `tasks` matrix products, run in parallel, uses the threads: alone where there are
+/// at least as many tasks as threads, else on every thread itself (one sample, one tile).
+fn products_parallelism(tasks: usize) -> gemm::Parallelism {
+    if tasks >= rayon::current_num_threads() {
+        gemm::Parallelism::None
+    } else {
+        gemm::Parallelism::Rayon(0)
+    }
+}
 
 impl ConvBackend for Flex {
     fn unbiased_conv2d(x: FlexTensor, weight: FlexTensor, options: ConvOptions<2>) -> FlexTensor {
         match Unfolding::of(&x, &weight, &options) {
             Some(unfolding) => unfolding.convolution(&x, &weight, POSITIONS_PER_TILE),
             None => Self::conv2d(x, weight, None, options),
+        }
+    }
+
+    fn unbiased_conv2d_x_backward(
+        x: FlexTensor,
+        weight: FlexTensor,
+        output_grad: FlexTensor,
+        options: ConvOptions<2>,
+    ) -> FlexTensor {
+        match Unfolding::of(&x, &weight, &options) {
+            Some(unfolding) if output_grad.dtype() == DType::F32 => {
+                unfolding.input_gradient(&weight, &output_grad, POSITIONS_PER_TILE)
+            }
+            _ => Self::conv2d_x_backward(x, weight, output_grad, options),
         }
     }
 
@@ -253,23 +290,16 @@ impl Unfolding {
         );
         let [out_height, out_width] = self.out;
         let (rows, positions) = (self.rows(), self.positions());
-        let tile_rows = positions_per_tile.div_ceil(out_width).clamp(1, out_height);
-        let tiles = out_height.div_ceil(tile_rows);
+        let tiles = self.tiles(positions_per_tile);
         let mut output = vec![0.0f32; self.batch * self.d_output * positions];
         // The tasks write disjoint columns of the same rows, which no safe split expresses.
         let output_address = output.as_mut_ptr() as usize;
-        let tasks = self.batch * tiles;
-        // A lone task (one sample, one tile) lets the product use every thread itself.
-        let parallelism = if tasks >= rayon::current_num_threads() {
-            gemm::Parallelism::None
-        } else {
-            gemm::Parallelism::Rayon(0)
-        };
+        let tasks = self.batch * tiles.len();
+        let parallelism = products_parallelism(tasks);
         (0..tasks)
             .into_par_iter()
             .for_each_init(Vec::new, |columns: &mut Vec<f32>, task| {
-                let (sample, tile) = (task / tiles, task % tiles);
-                let out_rows = tile * tile_rows..((tile + 1) * tile_rows).min(out_height);
+                let (sample, out_rows) = (task / tiles.len(), tiles[task % tiles.len()].clone());
                 let width = out_rows.len() * out_width;
                 columns.resize(rows * width, 0.0);
                 for (row, values) in columns.chunks_mut(width).enumerate() {
@@ -306,6 +336,84 @@ impl Unfolding {
                 }
             });
         flex_tensor(output, &[self.batch, self.d_output, out_height, out_width])
+    }
+
+    /// The output rows in tiles of at least `positions_per_tile` positions (whole rows; the last
+    /// tile may be shorter).
+    fn tiles(&self, positions_per_tile: usize) -> Vec<std::ops::Range<usize>> {
+        let [out_height, out_width] = self.out;
+        let tile_rows = positions_per_tile.div_ceil(out_width).clamp(1, out_height);
+        (0..out_height)
+            .step_by(tile_rows)
+            .map(|first| first..(first + tile_rows).min(out_height))
+            .collect()
+    }
+
+    /// `[batch, d_input, height, width]`: the input's gradient, one task per sample, which takes
+    /// its tiles of at least `positions_per_tile` output positions in turn: the tile's unfolded
+    /// gradient `weight^T [rows, d_output] @ grad [d_output, tile]` into a buffer, then added back
+    /// onto the input positions it was unfolded from (col2im). Tiles of one sample overlap in
+    /// the input, so they are not run in parallel.
+    fn input_gradient(
+        &self,
+        weight: &FlexTensor,
+        output_grad: &FlexTensor,
+        positions_per_tile: usize,
+    ) -> FlexTensor {
+        let (weight, output_grad) = (weight.to_contiguous(), output_grad.to_contiguous());
+        let (weight, output_grad) = (
+            weight.as_slice::<f32>().expect("contiguous f32"),
+            output_grad.as_slice::<f32>().expect("contiguous f32"),
+        );
+        let out_width = self.out[1];
+        let (rows, positions) = (self.rows(), self.positions());
+        let tiles = self.tiles(positions_per_tile);
+        let parallelism = products_parallelism(self.batch);
+        let mut gradient = vec![0.0f32; self.batch * self.d_input * self.height * self.width];
+        gradient
+            .par_chunks_mut(self.d_input * self.height * self.width)
+            .enumerate()
+            .for_each_init(Vec::new, |columns: &mut Vec<f32>, (sample, planes)| {
+                for out_rows in &tiles {
+                    let width = out_rows.len() * out_width;
+                    columns.resize(rows * width, 0.0);
+                    let first = sample * self.d_output * positions + out_rows.start * out_width;
+                    // SAFETY: the destination is `columns` ([rows, width], row-major); the
+                    // operands are `weight` read as its transpose ([rows, d_output]: element (r, c)
+                    // at c * rows + r) and the sample's gradient from `first`, `d_output` rows of
+                    // `width` values `positions` apart, all inside `output_grad`.
+                    unsafe {
+                        gemm::gemm(
+                            rows,
+                            width,
+                            self.d_output,
+                            columns.as_mut_ptr(),
+                            1,
+                            width as isize,
+                            false,
+                            weight.as_ptr(),
+                            rows as isize,
+                            1,
+                            output_grad[first..].as_ptr(),
+                            1,
+                            positions as isize,
+                            0.0,
+                            1.0,
+                            false,
+                            false,
+                            false,
+                            parallelism,
+                        );
+                    }
+                    for (row, values) in columns.chunks(width).enumerate() {
+                        self.fold_row(values, row, out_rows.clone(), planes);
+                    }
+                }
+            });
+        flex_tensor(
+            gradient,
+            &[self.batch, self.d_input, self.height, self.width],
+        )
     }
 
     /// `[d_output, rows]`: the kernel's gradient, summed over groups of samples whose unfolded
@@ -385,9 +493,7 @@ impl Unfolding {
                 let output = segments
                     .next()
                     .expect("a segment per sample and output row");
-                let iy = (oy * self.stride[0] + kernel_y * self.dilation[0])
-                    .checked_sub(self.padding[0])
-                    .filter(|&iy| iy < self.height);
+                let iy = self.input_row(oy, kernel_y);
                 let Some(iy) = iy.filter(|_| !ox_range.is_empty()) else {
                     output.fill(0.0);
                     continue;
@@ -406,6 +512,44 @@ impl Unfolding {
                 }
             }
         }
+    }
+
+    /// Adds `values`, row `row` of the unfolded input's gradient over output rows `out_rows` of
+    /// one sample (laid out as [`Self::unfold_row`] writes them), onto the input positions they
+    /// were unfolded from, in `planes`: the sample's `[d_input, height, width]`.
+    fn fold_row(
+        &self,
+        values: &[f32],
+        row: usize,
+        out_rows: std::ops::Range<usize>,
+        planes: &mut [f32],
+    ) {
+        let [kernel_height, kernel_width] = self.kernel;
+        let channel = row / (kernel_height * kernel_width);
+        let kernel_y = row / kernel_width % kernel_height;
+        let (ox_range, ix_start) = self.column_range(row % kernel_width);
+        if ox_range.is_empty() {
+            return;
+        }
+        let plane_size = self.height * self.width;
+        let plane = &mut planes[channel * plane_size..][..plane_size];
+        for (oy, output) in out_rows.zip(values.chunks(self.out[1])) {
+            let Some(iy) = self.input_row(oy, kernel_y) else {
+                continue;
+            };
+            let input = &mut plane[iy * self.width..][..self.width];
+            let inputs = input[ix_start..].iter_mut().step_by(self.stride[1]);
+            for (input, &output) in inputs.zip(&output[ox_range.clone()]) {
+                *input += output;
+            }
+        }
+    }
+
+    /// The input row that output row `oy` reads at kernel row `kernel_y`; `None` in the padding.
+    fn input_row(&self, oy: usize, kernel_y: usize) -> Option<usize> {
+        (oy * self.stride[0] + kernel_y * self.dilation[0])
+            .checked_sub(self.padding[0])
+            .filter(|&iy| iy < self.height)
     }
 
     /// The output columns whose input at kernel column `kernel_x` lies inside the input (not in
@@ -518,33 +662,74 @@ mod tests {
         }
     }
 
-    /// The forward in tiles of one output row, of two (the last one short) and whole, for a
-    /// batch of one (a lone task, whose product runs on every thread) and of three, equals
-    /// Burn's convolution on flex.
+    /// The forward and the input's gradient in tiles of one output row, of two (the last one
+    /// short) and whole, for a batch of one (a lone task, whose products run on every thread)
+    /// and of three, equal Burn's convolution and its gradient on flex, at stride 1 and 2.
     #[test]
-    fn forward_is_the_same_in_any_tiling() {
-        let device = Device::flex();
+    fn forward_and_input_gradient_are_the_same_in_any_tiling() {
+        let device = Device::flex().autodiff();
         let flex = |tensor: Tensor<4>| FlexTensor::from_data(tensor.into_data());
-        let options = ConvOptions::new([1, 1], [1, 1], [1, 1], 1);
-        for batch in [1, 3] {
-            let (x, weight) = (
-                normal([batch, 3, 5, 7], &device),
-                normal([4, 3, 3, 3], &device),
-            );
+        let burn = |tensor: FlexTensor| {
+            Tensor::<4>::from_data(TensorData::from(tensor.into_data()), &device)
+        };
+        for (batch, stride) in [(1, 1), (3, 1), (3, 2)] {
+            let options = ConvOptions::new([stride, stride], [1, 1], [1, 1], 1);
+            let x = normal([batch, 3, 5, 7], &device).require_grad();
+            let weight = normal([4, 3, 3, 3], &device);
             let expected =
                 burn::tensor::module::conv2d(x.clone(), weight.clone(), None, options.clone());
-            let (x, weight) = (flex(x), flex(weight));
+            let output_grad = normal(expected.dims(), &device);
+            let expected_gradient = x
+                .grad(&(expected.clone() * output_grad.clone()).sum().backward())
+                .unwrap();
+            let (x, weight, output_grad) = (flex(x), flex(weight), flex(output_grad));
             let unfolding = Unfolding::of(&x, &weight, &options).unwrap();
             for positions_per_tile in [1, 8, usize::MAX] {
-                let actual = unfolding.convolution(&x, &weight, positions_per_tile);
-                let actual = Tensor::<4>::from_data(TensorData::from(actual.into_data()), &device);
-                let difference = max_difference(actual, expected.clone());
-                assert!(
-                    difference < 1e-5,
-                    "batch {batch}, tiles of {positions_per_tile} positions: differs by \
-                     {difference}"
-                );
+                let output = unfolding.convolution(&x, &weight, positions_per_tile);
+                let gradient = unfolding.input_gradient(&weight, &output_grad, positions_per_tile);
+                for (name, actual, expected) in [
+                    ("output", burn(output), expected.clone().inner()),
+                    ("input gradient", burn(gradient), expected_gradient.clone()),
+                ] {
+                    let difference = max_difference(actual.inner(), expected);
+                    assert!(
+                        difference < 1e-5,
+                        "batch {batch}, stride {stride}, tiles of {positions_per_tile} \
+                         positions: {name} differs by {difference}"
+                    );
+                }
             }
+        }
+    }
+
+    /// Unfolding writes every value of its rows, the padding's zeros too, so that the forward
+    /// can reuse one buffer for its tiles: a buffer of NaNs comes out as a fresh one, at stride
+    /// 1 and 2, over a tile of output rows that reaches both paddings.
+    #[test]
+    fn unfolding_overwrites_every_value() {
+        let device = Device::flex();
+        let flex = |tensor: Tensor<4>| FlexTensor::from_data(tensor.into_data());
+        let x = flex(normal([2, 2, 5, 6], &device));
+        let values = x.clone().into_data().try_to_vec::<f32>().unwrap();
+        let weight = flex(normal([3, 2, 3, 3], &device));
+        for stride in [1, 2] {
+            let options = ConvOptions::new([stride, stride], [1, 1], [1, 1], 1);
+            let unfolding = Unfolding::of(&x, &weight, &options).unwrap();
+            let out_rows = 0..unfolding.out[0];
+            let width = 2 * unfolding.positions();
+            let unfolded = |fill: f32| {
+                let mut columns = vec![fill; unfolding.rows() * width];
+                for (row, values_of_row) in columns.chunks_mut(width).enumerate() {
+                    unfolding.unfold_row(&values, row, 0..2, out_rows.clone(), values_of_row);
+                }
+                columns
+            };
+            let (fresh, reused) = (unfolded(0.0), unfolded(f32::NAN));
+            assert!(
+                fresh.iter().any(|&value| value == 0.0),
+                "no padding reached"
+            );
+            assert_eq!(fresh, reused, "stride {stride}");
         }
     }
 
