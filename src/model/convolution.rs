@@ -188,6 +188,48 @@ fn products_parallelism(tasks: usize) -> gemm::Parallelism {
     }
 }
 
+/// A matrix in memory: its first value, then how many values apart its rows and its columns lie.
+type Strided<P> = (P, usize, usize);
+
+/// `destination [m, n] = lhs [m, k] @ rhs [k, n]`, overwriting it, through the `gemm` crate.
+///
+/// # Safety
+/// Every value the shapes and strides reach lies inside its matrix's allocation, and nothing
+/// else reads or writes the destination's values meanwhile.
+unsafe fn multiply(
+    [m, n, k]: [usize; 3],
+    (destination, destination_row, destination_column): Strided<*mut f32>,
+    (lhs, lhs_row, lhs_column): Strided<*const f32>,
+    (rhs, rhs_row, rhs_column): Strided<*const f32>,
+    parallelism: gemm::Parallelism,
+) {
+    // SAFETY: as the caller guarantees. `gemm` computes `alpha * dst + beta * lhs @ rhs`; with
+    // `read_dst` false the destination is only written.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            destination,
+            destination_column as isize,
+            destination_row as isize,
+            false,
+            lhs,
+            lhs_column as isize,
+            lhs_row as isize,
+            rhs,
+            rhs_column as isize,
+            rhs_row as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
 impl ConvBackend for Flex {
     fn unbiased_conv2d(x: FlexTensor, weight: FlexTensor, options: ConvOptions<2>) -> FlexTensor {
         match Unfolding::of(&x, &weight, &options) {
@@ -305,32 +347,17 @@ impl Unfolding {
                 for (row, values) in columns.chunks_mut(width).enumerate() {
                     self.unfold_row(x, row, sample..sample + 1, out_rows.clone(), values);
                 }
-                let first =
-                    (sample * self.d_output * positions + out_rows.start * out_width) as isize;
+                let first = sample * self.d_output * positions + out_rows.start * out_width;
                 // SAFETY: the destination is the `d_output` rows of `width` values from `first`,
                 // `positions` apart: inside `output`, which outlives the loop, and written by this
                 // task alone (no other task has this sample and these output rows). The operands
                 // are `weight` ([d_output, rows], row-major) and `columns` ([rows, width]).
                 unsafe {
-                    gemm::gemm(
-                        self.d_output,
-                        width,
-                        rows,
-                        (output_address as *mut f32).offset(first),
-                        1,
-                        positions as isize,
-                        false,
-                        weight.as_ptr(),
-                        1,
-                        rows as isize,
-                        columns.as_ptr(),
-                        1,
-                        width as isize,
-                        0.0,
-                        1.0,
-                        false,
-                        false,
-                        false,
+                    multiply(
+                        [self.d_output, width, rows],
+                        ((output_address as *mut f32).add(first), positions, 1),
+                        (weight.as_ptr(), rows, 1),
+                        (columns.as_ptr(), width, 1),
                         parallelism,
                     );
                 }
@@ -383,25 +410,11 @@ impl Unfolding {
                     // at c * rows + r) and the sample's gradient from `first`, `d_output` rows of
                     // `width` values `positions` apart, all inside `output_grad`.
                     unsafe {
-                        gemm::gemm(
-                            rows,
-                            width,
-                            self.d_output,
-                            columns.as_mut_ptr(),
-                            1,
-                            width as isize,
-                            false,
-                            weight.as_ptr(),
-                            rows as isize,
-                            1,
-                            output_grad[first..].as_ptr(),
-                            1,
-                            positions as isize,
-                            0.0,
-                            1.0,
-                            false,
-                            false,
-                            false,
+                        multiply(
+                            [rows, width, self.d_output],
+                            (columns.as_mut_ptr(), width, 1),
+                            (weight.as_ptr(), 1, rows),
+                            (output_grad[first..].as_ptr(), positions, 1),
                             parallelism,
                         );
                     }
@@ -480,11 +493,8 @@ impl Unfolding {
         out_rows: std::ops::Range<usize>,
         values: &mut [f32],
     ) {
-        let [kernel_height, kernel_width] = self.kernel;
         let out_width = self.out[1];
-        let channel = row / (kernel_height * kernel_width);
-        let kernel_y = row / kernel_width % kernel_height;
-        let (ox_range, ix_start) = self.column_range(row % kernel_width);
+        let (channel, kernel_y, ox_range, ix_start) = self.row_position(row);
         let plane_size = self.height * self.width;
         let mut segments = values.chunks_mut(out_width);
         for sample in samples {
@@ -524,10 +534,7 @@ impl Unfolding {
         out_rows: std::ops::Range<usize>,
         planes: &mut [f32],
     ) {
-        let [kernel_height, kernel_width] = self.kernel;
-        let channel = row / (kernel_height * kernel_width);
-        let kernel_y = row / kernel_width % kernel_height;
-        let (ox_range, ix_start) = self.column_range(row % kernel_width);
+        let (channel, kernel_y, ox_range, ix_start) = self.row_position(row);
         if ox_range.is_empty() {
             return;
         }
@@ -543,6 +550,20 @@ impl Unfolding {
                 *input += output;
             }
         }
+    }
+
+    /// Where row `row` of the unfolded input reads: its input channel, its kernel row, and (as
+    /// [`Self::column_range`]) the output columns that meet the input and the first one's input
+    /// column.
+    fn row_position(&self, row: usize) -> (usize, usize, std::ops::Range<usize>, usize) {
+        let [kernel_height, kernel_width] = self.kernel;
+        let (ox_range, ix_start) = self.column_range(row % kernel_width);
+        (
+            row / (kernel_height * kernel_width),
+            row / kernel_width % kernel_height,
+            ox_range,
+            ix_start,
+        )
     }
 
     /// The input row that output row `oy` reads at kernel row `kernel_y`; `None` in the padding.
