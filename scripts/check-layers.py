@@ -1,41 +1,21 @@
 #!/usr/bin/env python3
-"""Checks that recoat's modules depend one way: each top-level module uses only the modules of the
-layers below it, and no two source files import each other, directly or in a circle.
+"""Checks that recoat's modules depend one way: each top-level module uses only the modules
+declared before it in lib.rs, and no two source files import each other, directly or in a circle.
 
     python3 scripts/check-layers.py [--src DIR] [--graph]
 
-It reads every `crate::`, `super::` and `self::` path in DIR (src/ by default), `use` trees and
-paths inside code alike (test modules included: a lower module's tests must not reach up either),
-resolves each to the file that defines the item (following a parent's `pub use` re-exports), and
-prints every upward edge and every circle. Exit 0: none; 1: some. `--graph` also prints the
-module-level edges. Run by `cargo test` (tests/layers.rs).
+The layer order is DIR/lib.rs's own: its `mod` declarations, bottom up, one layer each (read from
+the file, never copied here). It reads every `crate::`, `super::` and `self::` path in DIR (src/ by
+default), `use` trees and paths inside code alike (test modules included: a lower module's tests
+must not reach up either), resolves each to the file that defines the item (following a parent's
+`pub use` re-exports), and prints every upward edge and every circle. Exit 0: none; 1: some.
+`--graph` also prints the module-level edges. Run by `cargo test` (tests/layers.rs).
 """
 
 import argparse
 import re
 import sys
 from pathlib import Path
-
-# Lowest first; a module may use those before it. The shared helpers sit below everything.
-LAYERS = [
-    ["hugepages", "interrupt", "progress", "worker"],
-    ["files"],
-    ["womd"],
-    ["synth"],
-    ["features"],
-    ["raster"],
-    ["metrics"],
-    # The network defines what it takes (ModelInput, LossTarget); data's batcher fills them.
-    ["model"],
-    ["data"],
-    ["config"],
-    ["checkpoint"],
-    ["predict"],
-    ["viz"],
-    ["train"],
-    ["demo"],
-]
-LAYER_OF = {name: rank for rank, names in enumerate(LAYERS) for name in names}
 
 IDENT = r"[A-Za-z_][A-Za-z0-9_]*"
 
@@ -79,6 +59,15 @@ def strip_comments_and_strings(text):
             out.append(c)
             i += 1
     return "".join(out)
+
+
+def layer_order(lib_rs):
+    """Each top-level module of the crate with its rank: the order of lib.rs's `mod NAME;`
+    declarations (attributes, visibility and doc comments around them allowed), lowest first."""
+    code = strip_comments_and_strings(lib_rs.read_text())
+    declaration = r"^\s*(?:#\[[^\]]*\]\s*)*(?:pub(?:\([^)]*\))?\s+)?mod\s+(" + IDENT + r")\s*;"
+    names = re.findall(declaration, code, re.MULTILINE)
+    return {name: rank for rank, name in enumerate(names)}
 
 
 def file_module(src, path):
@@ -276,6 +265,8 @@ def main():
     parser.add_argument("--graph", action="store_true", help="print the module-level edges too")
     args = parser.parse_args()
     crate = Crate(args.src.resolve())
+    lib_rs = crate.src / "lib.rs"
+    layer_of = layer_order(lib_rs)
     edges = crate.edges()
     rel = lambda p: str(p.relative_to(crate.src))
     top = lambda p: file_module(crate.src, p)[:1] or ["lib"]
@@ -287,9 +278,9 @@ def main():
             continue
         module_edges.add((ma, mb))
         for name in (ma, mb):
-            if name not in LAYER_OF:
-                problems.append(f"{rel(a)}: module `{name}` has no layer in {__file__}'s LAYERS")
-        if ma in LAYER_OF and mb in LAYER_OF and LAYER_OF[mb] >= LAYER_OF[ma]:
+            if name not in layer_of:
+                problems.append(f"{rel(a)}: module `{name}` is not declared in {lib_rs}")
+        if ma in layer_of and mb in layer_of and layer_of[mb] >= layer_of[ma]:
             problems.append(f"upward: {rel(a)} ({ma}) uses {rel(b)} ({mb})")
     for component in cycles(list(crate.by_module.values()), edges):
         members = [rel(p) for p in component]
