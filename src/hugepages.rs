@@ -3,13 +3,12 @@
 //!
 //! The network's activations and gradients are blocks of megabytes that glibc maps fresh from the
 //! kernel for each allocation and unmaps on free, so every training step faults them in again,
-//! 4 KiB at a time: 4.1 million page faults in one paper-config step and its warm-up, and 8 % of
-//! the step in zeroing and faulting pages (`../shared/perf`). `madvise(MADV_HUGEPAGE)` on such a
-//! block before it is touched lets the kernel fault it in 2 MiB at a time: 0.24 million faults
-//! and the step 5-14 % faster with this allocator. glibc does the same under
-//! `GLIBC_TUNABLES=glibc.malloc.hugetlb=1` (81,000 faults, 9 %), which a program cannot set for
-//! its own process. Replacing the allocator was measured instead and dropped: mimalloc (2.0)
-//! made the paper step 2-43 % slower, jemalloc (5.3) the tiny one 55 %.
+//! 4 KiB at a time, and a measurable share of the paper-config step goes to zeroing and faulting
+//! pages. `madvise(MADV_HUGEPAGE)` on such a block before it is touched lets the kernel fault it
+//! in 2 MiB at a time: far fewer faults and a faster step. glibc does the same under
+//! `GLIBC_TUNABLES=glibc.malloc.hugetlb=1`, which a program cannot set for its own process.
+//! Replacing the allocator (mimalloc, jemalloc) was measured instead and dropped: both were
+//! slower. The figures are in docs/benchmarks.md ("The allocator").
 
 use std::alloc::{GlobalAlloc, Layout, System};
 

@@ -48,8 +48,8 @@ pub fn distance(a: Point, b: Point) -> f64 {
     distance2(a, b).sqrt()
 }
 
-/// Squared distance. (Map coordinates never come near overflow, so `hypot`'s care, which
-/// costs ~10% of building a sample, is not needed.)
+/// Squared distance. (Map coordinates never come near overflow, so `hypot`'s care, a measurable
+/// cost in building a sample (docs/benchmarks.md), is not needed.)
 pub fn distance2(a: Point, b: Point) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     dx * dx + dy * dy

@@ -391,7 +391,7 @@ impl Displacements {
                     f64::from(points[point][1]) - y,
                 );
                 // Not `hypot`, which guards against an overflow that metres cannot reach and
-                // took 12-19 % of eval's time; the two differ by at most an ulp.
+                // made eval measurably slower (docs/benchmarks.md); the two differ by at most an ulp.
                 (dx * dx + dy * dy).sqrt()
             });
             if let Some(d) = at[point] {

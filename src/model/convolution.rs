@@ -5,8 +5,8 @@
 //! Burn 0.22 computes a convolution's kernel gradient as another convolution, of the input with
 //! the batch as its channels and the output's gradient as its kernel. On flex that copies both
 //! into swapped layouts and runs one matrix product per input channel whose output is only the
-//! kernel's 3x3 positions wide, the thin shape its GEMM handles worst (the `hx2x1` remainder
-//! kernel was 11 % of the paper's training step). Here the input is unfolded once (im2col, rows
+//! kernel's 3x3 positions wide, the thin shape its GEMM handles worst (its `hx2x1` remainder
+//! kernel was a large share of the paper's training step: docs/benchmarks.md, "The layers"). Here the input is unfolded once (im2col, rows
 //! = input channel and kernel position, columns = sample and output position) and the gradient is
 //! `grad [out, samples * positions] @ columns^T`: wide on both sides. flex's forward copies the
 //! whole input into a channels-last layout on one thread, then, per tile of output positions,
@@ -174,8 +174,8 @@ const COLUMNS_PER_PRODUCT: usize = 16 << 20;
 /// Output positions per tile of the forward and the input's gradient, at least (whole output
 /// rows, or the whole output): as many as flex's own tiles hold, wide enough that packing the
 /// kernel for each product is small beside the product, few enough that a tile's unfolded input
-/// stays in the cache (in the layers bench, forward: 128 was 5 % faster to 6 % slower, 2,048 up
-/// to 17 % slower).
+/// stays in the cache (chosen in the layers bench against 128 and 2,048: docs/benchmarks.md,
+/// "The layers").
 const POSITIONS_PER_TILE: usize = 512;
 
 /// How each of `tasks` matrix products, run in parallel, uses the threads: alone where there are

@@ -3,10 +3,10 @@
 //!
 //! Burn 0.22's batch norm is generic: its training forward swaps the batch and channel axes twice
 //! to reduce per channel (two layout copies of the activation) and makes about ten passes over it,
-//! its backward as many again, and its inference four. On flex that was about 7 % of the paper's
-//! training step plus part of its 9.9 % of layout copies. Here flex reads the activation twice and
-//! writes it once in the training forward and backward, and reads and writes it once in
-//! inference. Written by hand because no crate runs kernels on Burn's tensors; the formulas are
+//! its backward as many again, and its inference four. On flex that was a visible share of the
+//! paper's training step and of its layout copies (docs/benchmarks.md, "The layers"). Here flex
+//! reads the activation twice and writes it once in the training forward and backward, and reads
+//! and writes it once in inference. Written by hand because no crate runs kernels on Burn's tensors; the formulas are
 //! Burn's (biased batch variance, its running-statistics update), checked against it in the tests.
 
 use burn::backend::autodiff::NodeId;
