@@ -1,5 +1,5 @@
-# Sets up the environment that `--features libtorch` builds and runs in (README, "The LibTorch
-# backend"): tch links the libtorch of a pip-installed PyTorch, found through the `python3` first
+# Sets up the environment that `--features libtorch` builds and runs in (docs/devices.md, "The
+# LibTorch backend"): tch links the libtorch of a pip-installed PyTorch, found through the `python3` first
 # on PATH. Source it with that venv's directory:
 #
 #   python3 -m venv ~/venv-libtorch && ~/venv-libtorch/bin/pip install torch==2.9.0

@@ -12,8 +12,9 @@
 //! feature (on by default) and a graphics adapter (Mesa's lavapipe provides one on CPU), `cuda`
 //! its `cuda` feature and an NVIDIA driver at run time (the driver library is loaded
 //! dynamically, so the feature builds on a machine without CUDA). `libtorch` is Burn's LibTorch
-//! backend on the CPU: PyTorch's own kernels under Burn's autodiff, the faster trainer at small
-//! batches (its `libtorch` feature links the libtorch of a pip-installed PyTorch; README).
+//! backend on the CPU: PyTorch's own kernels under Burn's autodiff (its `libtorch` feature links
+//! the libtorch of a pip-installed PyTorch: docs/devices.md; its speed beside flex's is in
+//! docs/benchmarks.md).
 
 use burn::tensor::Device;
 #[cfg(any(feature = "wgpu", feature = "cuda"))]
