@@ -52,7 +52,7 @@ pub enum CheckpointError {
         "{path}: not saved: the weights are not finite ({reason}); the previous checkpoint is kept"
     )]
     NonFiniteWeights { path: PathBuf, reason: String },
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,
@@ -232,7 +232,7 @@ pub fn load_config(checkpoint: &Path) -> Result<TrainConfig, CheckpointError> {
             format!("no {CONFIG_FILE} beside the checkpoint"),
         )
     })?;
-    TrainConfig::load(&path).map_err(|e| format(&path, e))
+    TrainConfig::load(&path).map_err(|e| format(&path, crate::errors::chain(&e)))
 }
 
 pub fn load_progress(checkpoint: &Path) -> Result<Progress, CheckpointError> {

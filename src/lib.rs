@@ -12,8 +12,9 @@
 //! the network. Without it the library reads, synthesises, builds features and rasters, and scores
 //! and checks predictions: what the Python bindings (`python/`) use.
 
-// Helpers under everything: the allocator, Ctrl-C and termination signals, progress bars,
-// threads whose failures are errors.
+// Helpers under everything: errors' text with their causes, the allocator, Ctrl-C and
+// termination signals, progress bars, threads whose failures are errors.
+pub mod errors;
 pub mod hugepages;
 pub mod interrupt;
 pub mod progress;

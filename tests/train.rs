@@ -366,7 +366,7 @@ fn corrupt_records_are_counted_and_skipped_or_fatal_with_strict() {
 
     c.training.out = dir.path().join("strict");
     c.data.strict = true;
-    let err = train(&c).unwrap_err().to_string();
+    let err = recoat::errors::chain(&train(&c).unwrap_err());
     assert!(
         err.contains("record 1") && err.contains("payload CRC"),
         "{err}"

@@ -38,7 +38,7 @@ pub enum Error {
     Eval(#[from] EvalError),
     #[error(transparent)]
     Submission(#[from] SubmissionError),
-    /// Any other error of the library, by its message.
+    /// Any other error of the library, by its message and its causes'.
     #[error("{0}")]
     Recoat(String),
     /// A bad argument (shape, name): a `ValueError`.
@@ -50,8 +50,8 @@ pub enum Error {
 
 impl Error {
     /// A library error that needs no exception class of its own.
-    pub fn other(error: impl std::fmt::Display) -> Self {
-        Self::Recoat(error.to_string())
+    pub fn other(error: impl std::error::Error) -> Self {
+        Self::Recoat(recoat::errors::chain(&error))
     }
 }
 
@@ -105,7 +105,8 @@ fn problems(error: &Error) -> Option<Vec<String>> {
 
 impl From<Error> for PyErr {
     fn from(error: Error) -> PyErr {
-        let message = error.to_string();
+        // Each error says only its own part; the message holds the causes too.
+        let message = recoat::errors::chain(&error);
         if let Error::Argument(_) = error {
             return PyValueError::new_err(message);
         }

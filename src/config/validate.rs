@@ -229,7 +229,7 @@ impl TrainConfig {
                     };
                     return Err(ConfigError::Data {
                         key,
-                        reason: e.to_string(),
+                        reason: crate::errors::chain(&e),
                         hint,
                     });
                 }

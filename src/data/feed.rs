@@ -245,7 +245,7 @@ fn next_message(
             }
         }
         Some(Err(e)) if config.strict => Message::Fed(Fed::Failed(e.into())),
-        Some(Err(e)) => Message::Fed(Fed::Corrupt(e.to_string())),
+        Some(Err(e)) => Message::Fed(Fed::Corrupt(crate::errors::chain(&e))),
     }
 }
 

@@ -35,8 +35,11 @@ pub enum ManifestError {
         manifest: PathBuf,
         predictions: PathBuf,
     },
-    #[error("{path}: {reason}")]
-    Io { path: PathBuf, reason: String },
+    #[error("{path}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: not a predict manifest: {reason}")]
     Parse { path: PathBuf, reason: String },
     #[error(transparent)]
@@ -142,10 +145,9 @@ impl PredictManifest {
     pub fn remove_beside(predictions: &Path) -> Result<(), ManifestError> {
         let path = Self::path_beside(predictions);
         match std::fs::remove_file(&path) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(ManifestError::Io {
-                path,
-                reason: e.to_string(),
-            }),
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                Err(ManifestError::Io { path, source: e })
+            }
             _ => Ok(()),
         }
     }
@@ -163,9 +165,9 @@ impl PredictManifest {
                     predictions: predictions.to_owned(),
                 });
             }
-            other => other.map_err(|e| ManifestError::Io {
+            other => other.map_err(|source| ManifestError::Io {
                 path: path.clone(),
-                reason: e.to_string(),
+                source,
             })?,
         };
         serde_json::from_str(&text).map_err(|e| ManifestError::Parse {
@@ -179,9 +181,9 @@ fn absolute(paths: &[PathBuf]) -> Result<Vec<PathBuf>, ManifestError> {
     paths
         .iter()
         .map(|p| {
-            std::path::absolute(p).map_err(|e| ManifestError::Io {
+            std::path::absolute(p).map_err(|source| ManifestError::Io {
                 path: p.clone(),
-                reason: e.to_string(),
+                source,
             })
         })
         .collect()

@@ -39,7 +39,7 @@ pub enum PartialError {
     Write(#[from] SubmissionError),
     #[error(transparent)]
     Metrics(#[from] MetricsError),
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,

@@ -20,7 +20,7 @@ const SCALE: f32 = 2.0;
 pub enum PictureError {
     #[error(transparent)]
     Raster(#[from] RasterError),
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,

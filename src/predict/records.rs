@@ -57,7 +57,7 @@ pub struct ScenarioOutput {
 
 #[derive(Debug, thiserror::Error)]
 pub enum PredictionError {
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,

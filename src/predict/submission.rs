@@ -32,7 +32,7 @@ pub struct SubmissionMetadata {
 
 #[derive(Debug, thiserror::Error)]
 pub enum SubmissionError {
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,

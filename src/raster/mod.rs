@@ -45,7 +45,7 @@ pub enum RasterError {
     NonFiniteFrame,
     #[error("PNG encoding: {0}")]
     Png(String),
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         path: PathBuf,
         source: std::io::Error,

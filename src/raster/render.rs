@@ -74,12 +74,12 @@ impl fmt::Display for RenderSummary {
 pub enum RenderError {
     #[error(transparent)]
     Read(#[from] WomdError),
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     CreateDir {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{}: record {record}: scenario {scenario}, track {track_id}: {source}", file.display())]
+    #[error("{}: record {record}: scenario {scenario}, track {track_id}", file.display())]
     Agent {
         file: PathBuf,
         record: u64,
@@ -87,7 +87,7 @@ pub enum RenderError {
         track_id: i32,
         source: RasterError,
     },
-    #[error("{}: record {record}: scenario {scenario}: contact sheet: {source}", file.display())]
+    #[error("{}: record {record}: scenario {scenario}: contact sheet", file.display())]
     Sheet {
         file: PathBuf,
         record: u64,

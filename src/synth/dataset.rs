@@ -26,7 +26,7 @@ pub enum SynthError {
     /// Readers reject empty shards, so there must be a scenario for every shard.
     #[error("{shards} shards for {scenarios} scenarios would leave shards empty")]
     TooManyShards { shards: usize, scenarios: usize },
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,

@@ -54,7 +54,7 @@ pub enum VizError {
     Chart(String),
     #[error("encoding the animation: {0}")]
     Encode(String),
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         path: PathBuf,
         source: std::io::Error,

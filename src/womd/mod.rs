@@ -14,7 +14,7 @@ pub mod tfrecord;
 pub use inputs::expand_inputs;
 pub use scenario::*;
 pub use stats::{InspectReport, ScenarioSummary, TotalSummary};
-pub use tfrecord::{RecordError, TfRecordReader, TfRecordWriter};
+pub use tfrecord::{FORMATS_READ, RecordError, TfRecordReader, TfRecordWriter};
 
 /// The prost types of package `waymo.open_dataset`.
 #[allow(clippy::all, missing_docs)]
@@ -27,12 +27,12 @@ use std::path::{Path, PathBuf};
 /// Everything that can go wrong reading WOMD data; every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum WomdError {
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{path}: {source}{}", formats_hint(source))]
+    #[error("{path}")]
     Record { path: PathBuf, source: RecordError },
     #[error("{path}: record {index} (byte offset {offset}): {reason}")]
     Decode {
@@ -47,21 +47,6 @@ pub enum WomdError {
     Missing(PathBuf),
     #[error("bad glob pattern {pattern}: {reason}")]
     Pattern { pattern: String, reason: String },
-}
-
-/// What recoat reads, for errors about files that are neither.
-pub const FORMATS_READ: &str = "recoat reads TFRecord files of WOMD Scenario protos (scenario/) \
-    or of WOMD tf.Examples (tf_example/)";
-
-/// The formats hint for a file whose first record is not TFRecord framing at all.
-fn formats_hint(error: &RecordError) -> String {
-    use tfrecord::RecordErrorKind::{Length, LengthCrc, Truncated};
-    let not_a_tfrecord = matches!(error.kind, LengthCrc | Length(_) | Truncated("header"));
-    if error.index == 0 && not_a_tfrecord {
-        format!("; {FORMATS_READ}")
-    } else {
-        String::new()
-    }
 }
 
 /// Decodes one record of either WOMD format: a `Scenario` proto, else a tf.Example.

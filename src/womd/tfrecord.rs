@@ -21,9 +21,14 @@ pub fn masked_crc32c(bytes: &[u8]) -> u32 {
     crc.rotate_right(15).wrapping_add(MASK_DELTA)
 }
 
-/// A framing error, located by record index and the byte offset where that record starts.
+/// What recoat reads, for errors about files that are neither.
+pub const FORMATS_READ: &str = "recoat reads TFRecord files of WOMD Scenario protos (scenario/) \
+    or of WOMD tf.Examples (tf_example/)";
+
+/// A framing error, located by record index and the byte offset where that record starts. The
+/// kind is part of the message, not a cause: after it comes the formats hint, last on the line.
 #[derive(Debug, thiserror::Error)]
-#[error("record {index} (byte offset {offset}): {kind}")]
+#[error("record {index} (byte offset {offset}): {kind}{}", formats_hint(*.index, .kind))]
 pub struct RecordError {
     pub index: u64,
     pub offset: u64,
@@ -41,7 +46,18 @@ pub enum RecordErrorKind {
     #[error("record length {0} is implausible (not a TFRecord file, or corrupt)")]
     Length(u64),
     #[error("read failed: {0}")]
-    Io(#[from] io::Error),
+    Io(io::Error),
+}
+
+/// The formats hint for a file whose first record is not TFRecord framing at all.
+fn formats_hint(index: u64, kind: &RecordErrorKind) -> String {
+    use RecordErrorKind::{Length, LengthCrc, Truncated};
+    let not_a_tfrecord = matches!(kind, LengthCrc | Length(_) | Truncated("header"));
+    if index == 0 && not_a_tfrecord {
+        format!("; {FORMATS_READ}")
+    } else {
+        String::new()
+    }
 }
 
 /// Reads records one by one. After a framing error (bad length CRC, truncation) it yields nothing
