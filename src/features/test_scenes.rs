@@ -171,9 +171,13 @@ pub fn real_scenario(file: &str) -> Option<Scenario> {
         .join("../shared/data/womd")
         .join(file);
     if !path.exists() {
-        eprintln!("skipped: {} is absent", path.display());
+        crate::progress::status(format_args!("skipped: {} is absent", path.display()));
         return None;
     }
     let record = ScenarioReader::open(&path).ok()?.next()?;
-    Some(record.unwrap_or_else(|e| panic!("{e}")).scenario)
+    Some(
+        record
+            .unwrap_or_else(|e| panic!("{}", crate::errors::chain(&e)))
+            .scenario,
+    )
 }

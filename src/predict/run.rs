@@ -10,7 +10,7 @@ use super::submission::{
     write_atomically, write_submission, write_submission_tar,
 };
 use crate::checkpoint::{self, CheckpointError};
-use crate::model::{DeviceSpec, device, software_rasteriser};
+use crate::model::{DeviceError, DeviceSpec, device, software_rasteriser};
 use crate::womd::proto::MotionChallengeSubmission;
 use crate::womd::{AgentType, Scenario, WomdError};
 use burn::module::Module;
@@ -48,8 +48,8 @@ pub enum RunError {
     Submission(#[from] SubmissionError),
     #[error(transparent)]
     Picture(#[from] super::pictures::PictureError),
-    #[error("device: {0}")]
-    Device(String),
+    #[error("device")]
+    Device(#[source] DeviceError),
     #[error("{0} and {1} are both {2} models: give one model per agent type")]
     DuplicateType(PathBuf, PathBuf, &'static str),
     #[error("no scenarios in the given files")]
@@ -158,15 +158,15 @@ pub(super) fn write_outputs(
 
 /// The models (one per agent type) or baseline of the options, and the models' parameter count.
 pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usize), RunError> {
-    let device = device(options.device).map_err(|e| RunError::Device(e.to_string()))?;
+    let device = device(options.device).map_err(RunError::Device)?;
     if let Some(name) = software_rasteriser(options.device)
         && !options.models.is_empty()
     {
         // Not refused as in training: one forward pass per batch shape is slow, not endless.
-        eprintln!(
+        crate::progress::status(format_args!(
             "warning: {} is {name}, a software rasteriser: Burn compiles and autotunes the network's kernels on the CPU there, so the first batches take minutes; --device cpu is faster on this machine",
             options.device
-        );
+        ));
     }
     let mut models = BTreeMap::new();
     let mut sources: BTreeMap<AgentType, PathBuf> = BTreeMap::new();
