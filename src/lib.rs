@@ -65,3 +65,7 @@ pub mod train;
 // The whole pipeline as a user runs it, and its report.
 #[cfg(feature = "network")]
 pub mod demo;
+
+// The `recoat` command line: one Args struct and handler per subcommand, over all of the above.
+#[cfg(feature = "network")]
+pub mod cli;

@@ -20,15 +20,28 @@ pub(crate) fn track_step(point: usize) -> usize {
     (point + 1) * TRACK_STEPS_PER_POINT + CURRENT_TRACK_STEP
 }
 
-/// Which `ClassifyTrack` rules bucket the trajectories for mAP (spec §3, §6).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+/// Which `ClassifyTrack` rules bucket the trajectories for mAP (spec §3, §6); `eval
+/// --classifier` takes one by its name (`help` is what `--help` says of it).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 pub enum Classifier {
     /// The rules since 2024-03, used by the current wheel and server.
     #[default]
     #[serde(rename = "current")]
+    #[value(help = "The rules in force since March 2024")]
     Current,
     /// The rules of the 2021–2023 challenges, to reproduce their mAP numbers.
     #[serde(rename = "2021")]
+    #[value(name = "2021", help = "The 2021 challenge's rules")]
     V2021,
 }
 
