@@ -4,6 +4,7 @@
 
 mod average;
 pub mod charts;
+mod log;
 pub mod nadam;
 pub mod parallel;
 mod run;
@@ -11,6 +12,10 @@ mod saver;
 pub mod schedule;
 #[cfg(test)]
 mod tests;
+mod trainer;
+mod validation;
 
+pub use log::{EpochLog, TrainSummary};
 pub use parallel::Replicas;
-pub use run::{EpochLog, TrainError, TrainSummary, Validation, resume, train, validate};
+pub use run::{TrainError, resume, train};
+pub use validation::{Validation, validate};

@@ -69,7 +69,7 @@ fn each_criterion_ranks_validations_its_own_way() {
 
 #[test]
 fn a_best_figure_of_another_criterion_does_not_count() {
-    use super::run::best_so_far;
+    use super::validation::best_so_far;
     use crate::checkpoint::Progress;
     use crate::config::BestBy;
     let weighted = Progress {
