@@ -3,10 +3,26 @@
 //! `charts/validation.png`, the validation mAP (plain and by objects) and minADE per epoch.
 
 use crate::files::write_atomically;
-use crate::raster::encode_png;
+use crate::raster::{RasterError, encode_png};
+use crate::viz::VizError;
 use crate::viz::chart::{Series, line_chart};
 use std::path::{Path, PathBuf};
 use tiny_skia::Color;
+
+/// Why a run's charts were not drawn.
+#[derive(Debug, thiserror::Error)]
+enum ChartsError {
+    #[error("{path}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Draw(#[from] VizError),
+    #[error(transparent)]
+    Encode(#[from] RasterError),
+}
 
 /// (step, loss) from a run's `steps.csv`, smoothed over 10 steps.
 pub fn step_losses(run_dir: &Path) -> Vec<(f64, f64)> {
@@ -34,14 +50,26 @@ pub fn step_losses(run_dir: &Path) -> Vec<(f64, f64)> {
 /// Redraws the run's charts; what could not be drawn is a warning, never the end of training.
 pub(super) fn write_run_charts(run_dir: &Path) {
     if let Err(e) = try_write_run_charts(run_dir) {
-        eprintln!(
-            "warning: the charts of {} were not drawn: {e}",
-            run_dir.display()
-        );
+        crate::progress::status(format!(
+            "warning: the charts of {} were not drawn: {}",
+            run_dir.display(),
+            with_causes(&e)
+        ));
     }
 }
 
-fn try_write_run_charts(run_dir: &Path) -> Result<Vec<PathBuf>, String> {
+/// `error` and its causes on one line, as `main` prints an error that ends a command.
+fn with_causes(error: &dyn std::error::Error) -> String {
+    let mut line = error.to_string();
+    let mut cause = error.source();
+    while let Some(e) = cause {
+        line += &format!(": {e}");
+        cause = e.source();
+    }
+    line
+}
+
+fn try_write_run_charts(run_dir: &Path) -> Result<Vec<PathBuf>, ChartsError> {
     // The lines of `log.jsonl` (`EpochLog`s), read as JSON: older runs' lines too.
     let epochs: Vec<serde_json::Value> = std::fs::read_to_string(run_dir.join("log.jsonl"))
         .unwrap_or_default()
@@ -105,17 +133,25 @@ fn try_write_run_charts(run_dir: &Path) -> Result<Vec<PathBuf>, String> {
         ),
     ];
     let dir = run_dir.join("charts");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
     let mut written = Vec::new();
     for (name, title, x_label, series) in charts {
         if series.iter().all(|s| s.points.is_empty()) {
             continue;
         }
-        let chart = line_chart(title, x_label, &series).map_err(|e| e.to_string())?;
+        let chart = line_chart(title, x_label, &series)?;
         let path = dir.join(name);
-        let png = encode_png(&chart).map_err(|e| e.to_string())?;
-        write_atomically(&path, &png).map_err(|e| format!("{}: {e}", path.display()))?;
+        let png = encode_png(&chart)?;
+        write_atomically(&path, &png).map_err(io(&path))?;
         written.push(path);
     }
     Ok(written)
+}
+
+/// An I/O error on `path`.
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ChartsError + '_ {
+    move |source| ChartsError::Io {
+        path: path.to_owned(),
+        source,
+    }
 }

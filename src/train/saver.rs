@@ -67,12 +67,12 @@ impl LastSaver {
                 progress.epoch, self.steps_per_epoch
             ),
         };
-        eprintln!(
+        crate::progress::status(format!(
             "checkpoint: {} written in {:.2} s, step {} ({place}; {why})",
             self.out.join(checkpoint::LAST).display(),
             started.elapsed().as_secs_f64(),
             progress.global_step,
-        );
+        ));
         Ok(())
     }
 }
