@@ -19,12 +19,14 @@ use crate::predict::baseline::Baseline;
 use crate::predict::eval::{EvalOptions, PredictionSource, score as score_predictions};
 use crate::predict::submission::SubmissionMetadata;
 use crate::predict::{PredictOptions, run as predict};
+use crate::progress::status;
 use crate::raster::save_pixmap_png;
 use crate::synth::{SynthConfig, write_dataset};
 use crate::train::charts::step_losses;
 use crate::train::{EpochLog, TrainSummary, train};
 use crate::viz::chart::{Series, line_chart};
 use crate::womd::AgentType;
+use error::{io, viz};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -37,14 +39,6 @@ pub struct DemoOptions {
     /// if None.
     pub train_scenarios: Option<usize>,
     pub seed: u64,
-}
-
-#[derive(Debug, thiserror::Error)]
-#[error("demo: {0}")]
-pub struct DemoError(String);
-
-fn fail(step: &str) -> impl FnOnce(String) -> DemoError + '_ {
-    move |e| DemoError(format!("{step}: {e}"))
 }
 
 /// Share of the budget for training; the rest synthesises, predicts and scores.
@@ -147,8 +141,7 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
     let started = Instant::now();
     let budget = options.minutes * 60.0;
     let out = &options.out;
-    std::fs::create_dir_all(out)
-        .map_err(|e| fail("creating the output directory")(e.to_string()))?;
+    std::fs::create_dir_all(out).map_err(io("creating the output directory"))?;
     let mut commands = Vec::new();
 
     let train_scenarios = options
@@ -159,33 +152,57 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
     let training_budget = (budget * TRAINING_SHARE - started.elapsed().as_secs_f64()).max(10.0);
     let mut runs = Vec::new();
     for (agent_type, share) in RECOAT_SHARES {
-        let recoat = train_run(
-            out,
-            &sets,
+        let plan = RunPlan {
+            sets: &sets,
             agent_type,
-            Variant::ReCoAt,
-            options.seed,
-            training_budget * share,
-            None,
-            &mut commands,
-        )?;
+            variant: Variant::ReCoAt,
+            seed: options.seed,
+            seconds: training_budget * share,
+            epochs: None,
+        };
+        let recoat = train_run(out, plan, &mut commands)?;
         // The same number of epochs (the last one may have been cut short by the time limit).
-        let epochs = recoat.summary.epochs.len().max(1);
-        let lstm = train_run(
-            out,
-            &sets,
-            agent_type,
-            Variant::LstmOnly,
-            options.seed,
-            training_budget * share,
-            Some(epochs),
-            &mut commands,
-        )?;
+        let lstm = RunPlan {
+            variant: Variant::LstmOnly,
+            epochs: Some(recoat.summary.epochs.len().max(1)),
+            ..plan
+        };
+        let lstm = train_run(out, lstm, &mut commands)?;
         runs.extend([recoat, lstm]);
     }
 
     let pictures = out.join("pictures");
-    let _ = std::fs::remove_dir_all(&pictures);
+    let scores = score_methods(out, &sets, &runs, &pictures, &mut commands)?;
+    let mut charts = write_validation_charts(out, &runs, &scores)?;
+    charts.extend(write_loss_curves(out, &runs)?);
+    let rasters = pick_pictures(out, &pictures);
+    let comparisons = compare_on_test(out, &sets.test, &scores, &mut commands)?;
+    let animations = write_animations(out, &sets.test)?;
+    let report = Report {
+        scores: &scores,
+        comparisons: &comparisons,
+        runs: &runs,
+        charts: &charts,
+        pictures: &rasters,
+        animations: &animations,
+        commands: &commands,
+        seconds: started.elapsed().as_secs_f64(),
+        sets: &sets,
+        train_scenarios,
+    };
+    report.write(out)
+}
+
+/// Every method's scores on the test set (and the baseline's on the validation set), with
+/// pictures of ReCoAt's predictions in `pictures`.
+fn score_methods(
+    out: &Path,
+    sets: &DataSets,
+    runs: &[Run],
+    pictures: &Path,
+    commands: &mut Vec<String>,
+) -> Result<Vec<Scored>, DemoError> {
+    let _ = std::fs::remove_dir_all(pictures);
     let mut scores = Vec::new();
     for method in &METHODS {
         let models: Vec<PathBuf> = runs
@@ -193,9 +210,9 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
             .filter(|r| Some(r.variant) == method.variant)
             .map(|r| r.dir.clone())
             .collect();
-        let png = (method.name == "recoat").then(|| pictures.clone());
+        let png = (method.name == "recoat").then(|| pictures.to_owned());
         let (test, test_by_scenario) =
-            score(out, &sets.test, method, &models, png, "test", &mut commands)?;
+            score(out, &sets.test, method, &models, png, "test", commands)?;
         let validation = match method.variant {
             None => Some(
                 score(
@@ -218,25 +235,7 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
             validation,
         });
     }
-
-    let mut charts = write_validation_charts(out, &runs, &scores)?;
-    charts.extend(write_loss_curves(out, &runs)?);
-    let rasters = pick_pictures(out, &pictures);
-    let comparisons = compare_on_test(out, &sets.test, &scores, &mut commands)?;
-    let animations = write_animations(out, &sets.test)?;
-    let report = Report {
-        scores: &scores,
-        comparisons: &comparisons,
-        runs: &runs,
-        charts: &charts,
-        pictures: &rasters,
-        animations: &animations,
-        commands: &commands,
-        seconds: started.elapsed().as_secs_f64(),
-        sets: &sets,
-        train_scenarios,
-    };
-    report.write(out)
+    Ok(scores)
 }
 
 /// Training, validation and test scenarios of three seeds.
@@ -265,84 +264,86 @@ fn synthesise(
             seed,
             shards: 2,
         };
-        write_dataset(dir, &config, Some(&bar)).map_err(|e| fail("synth")(e.to_string()))?;
+        write_dataset(dir, &config, Some(&bar)).map_err(DemoError::Synth)?;
         bar.finish_and_clear();
         commands.push(format!(
             "recoat synth --out {} --scenarios {n} --seed {seed} --shards 2",
             dir.display()
         ));
     }
-    eprintln!(
+    status(format!(
         "demo: synthesised {train_scenarios} training, {held_out} validation and {held_out} test scenarios (seeds {seed}, {}, {})",
         seed + 1,
         seed + 2
-    );
+    ));
     Ok(sets)
 }
 
-/// The demo's training config: the built-in tiny one on the demo's data.
-fn run_config(
-    sets: &DataSets,
+/// One training run of the demo: which model, on the demo's data, for how long.
+#[derive(Clone, Copy)]
+struct RunPlan<'a> {
+    sets: &'a DataSets,
     agent_type: AgentType,
     variant: Variant,
     seed: u64,
-    dir: &Path,
+    /// The run's time limit.
     seconds: f64,
+    /// As many as the time allows if None.
     epochs: Option<usize>,
-) -> TrainConfig {
-    let mut config = TrainConfig::built_in("tiny").expect("the tiny config is built in");
-    config.data.train = vec![sets.train.clone()];
-    config.data.validation = vec![sets.validation.clone()];
-    config.data.agent_type = agent_type;
-    if variant == Variant::LstmOnly {
-        config.model = config.model.history_only();
-    }
-    let t = &mut config.training;
-    t.epochs = epochs.unwrap_or(1000);
-    t.seed = seed;
-    t.out = dir.to_owned();
-    t.time_limit_s = Some(seconds);
-    config
 }
 
-#[allow(clippy::too_many_arguments)]
-fn train_run(
-    out: &Path,
-    sets: &DataSets,
-    agent_type: AgentType,
-    variant: Variant,
-    seed: u64,
-    seconds: f64,
-    epochs: Option<usize>,
-    commands: &mut Vec<String>,
-) -> Result<Run, DemoError> {
-    let name = format!("{}-{}", variant.name(), agent_type.name());
+impl RunPlan<'_> {
+    /// The run's name, in its folder's and config's names.
+    fn name(&self) -> String {
+        format!("{}-{}", self.variant.name(), self.agent_type.name())
+    }
+
+    /// The run's training config: the built-in tiny one on the demo's data.
+    fn config(&self, dir: &Path) -> TrainConfig {
+        let mut config = TrainConfig::built_in("tiny").expect("the tiny config is built in");
+        config.data.train = vec![self.sets.train.clone()];
+        config.data.validation = vec![self.sets.validation.clone()];
+        config.data.agent_type = self.agent_type;
+        if self.variant == Variant::LstmOnly {
+            config.model = config.model.history_only();
+        }
+        let t = &mut config.training;
+        t.epochs = self.epochs.unwrap_or(1000);
+        t.seed = self.seed;
+        t.out = dir.to_owned();
+        t.time_limit_s = Some(self.seconds);
+        config
+    }
+}
+
+fn train_run(out: &Path, plan: RunPlan, commands: &mut Vec<String>) -> Result<Run, DemoError> {
+    let name = plan.name();
     let dir = out.join("runs").join(&name);
     let _ = std::fs::remove_dir_all(&dir);
-    let config = run_config(sets, agent_type, variant, seed, &dir, seconds, epochs);
+    let config = plan.config(&dir);
     let config_path = out.join("configs").join(format!("{name}.toml"));
-    std::fs::create_dir_all(config_path.parent().expect("has a parent"))
-        .map_err(|e| fail("configs")(e.to_string()))?;
-    std::fs::write(&config_path, config.to_toml()).map_err(|e| fail("configs")(e.to_string()))?;
+    std::fs::create_dir_all(config_path.parent().expect("has a parent")).map_err(io("configs"))?;
+    std::fs::write(&config_path, config.to_toml()).map_err(io("configs"))?;
     commands.push(format!("recoat train --config {}", config_path.display()));
-    match epochs {
+    let seconds = plan.seconds;
+    status(match plan.epochs {
         Some(epochs) => {
-            eprintln!("demo: training {name} for {epochs} epochs (at most {seconds:.0} s)")
+            format!("demo: training {name} for {epochs} epochs (at most {seconds:.0} s)")
         }
-        None => eprintln!("demo: training {name} for {seconds:.0} s"),
-    }
+        None => format!("demo: training {name} for {seconds:.0} s"),
+    });
     let started = Instant::now();
-    let summary = train(&config).map_err(|e| fail("training")(e.to_string()))?;
+    let summary = train(&config).map_err(DemoError::Training)?;
     if let Some(signal) = crate::interrupt::signal() {
-        return Err(DemoError(format!(
-            "interrupted by {} while training {name}; its checkpoint is in {}",
-            signal.name(),
-            dir.display()
-        )));
+        return Err(DemoError::Interrupted {
+            signal: signal.name(),
+            run: name,
+            dir,
+        });
     }
     Ok(Run {
-        agent_type,
-        variant,
+        agent_type: plan.agent_type,
+        variant: plan.variant,
         dir,
         held: summary.data.clone(),
         summary,
@@ -363,23 +364,22 @@ fn compare_on_test(
     scores: &[Scored],
     commands: &mut Vec<String>,
 ) -> Result<[Comparison; 2], DemoError> {
-    let by_name = |name: &str| {
-        scores
-            .iter()
+    let by_name = |name: &'static str| {
+        (scores.iter())
             .find(|s| s.method.name == name)
-            .ok_or_else(|| fail("comparison")(format!("{name} was not scored")))
+            .ok_or(DemoError::NotScored(name))
     };
     let recoat = by_name("recoat")?;
-    let compare = |other: &str| -> Result<Comparison, DemoError> {
+    let compare = |other: &'static str| -> Result<Comparison, DemoError> {
         let other = by_name(other)?;
         let comparison = recoat
             .test_by_scenario
             .compare(&other.test_by_scenario, VERDICT_RESAMPLES)
-            .map_err(|e| fail("comparison")(e.to_string()))?;
+            .map_err(DemoError::Comparison)?;
         let slug = other.method.slug();
         let json = serde_json::to_string_pretty(&comparison).expect("a comparison serialises");
         std::fs::write(out.join(format!("compare-recoat-{slug}-test.json")), json)
-            .map_err(|e| fail("comparison")(e.to_string()))?;
+            .map_err(io("comparison"))?;
         Ok(comparison)
     };
     let comparisons = [compare("lstm-only")?, compare("constant-velocity")?];
@@ -423,7 +423,7 @@ fn score(
         blank_rasters: method.blank_rasters,
         metadata: SubmissionMetadata::default(),
     };
-    predict(&options).map_err(|e| fail("prediction")(e.to_string()))?;
+    predict(&options).map_err(DemoError::Prediction)?;
     let options = EvalOptions {
         by_scenario: true,
         ..EvalOptions::report_only(Classifier::Current)
@@ -433,14 +433,12 @@ fn score(
         &PredictionSource::Jsonl(jsonl.clone()),
         &options,
     )
-    .map_err(|e| fail("evaluation")(e.to_string()))?;
+    .map_err(DemoError::Evaluation)?;
     let report = scored.report;
-    let by_scenario = scored
-        .by_scenario
-        .ok_or_else(|| fail("evaluation")("no metrics by scenario".to_string()))?;
+    let by_scenario = scored.by_scenario.ok_or(DemoError::NoMetricsByScenario)?;
     let json = out.join(format!("eval-{slug}-{set}.json"));
     let text = serde_json::to_string_pretty(&report).expect("a report serialises");
-    std::fs::write(&json, text).map_err(|e| fail("evaluation")(e.to_string()))?;
+    std::fs::write(&json, text).map_err(io("evaluation"))?;
     let how = if models.is_empty() {
         "--baseline constant-velocity".to_string()
     } else {
@@ -476,7 +474,7 @@ fn colours() -> [Color; 3] {
 
 fn save_chart(out: &Path, name: &str, chart: &tiny_skia::Pixmap) -> Result<PathBuf, DemoError> {
     let path = out.join(name);
-    save_pixmap_png(chart, &path).map_err(|e| fail("charts")(e.to_string()))?;
+    save_pixmap_png(chart, &path).map_err(DemoError::Chart)?;
     Ok(path)
 }
 
@@ -525,7 +523,7 @@ fn write_validation_charts(
             "training seconds",
             &series,
         )
-        .map_err(|e| fail("charts")(e.to_string()))?;
+        .map_err(viz("charts"))?;
         charts.push(save_chart(
             out,
             &format!("validation-map-{}.png", agent_type.name()),
@@ -566,7 +564,7 @@ fn write_loss_curves(out: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, DemoError
             "step",
             &series,
         )
-        .map_err(|e| fail("charts")(e.to_string()))?;
+        .map_err(viz("charts"))?;
         charts.push(save_chart(
             out,
             &format!("curve-{}.png", agent_type.name()),
@@ -583,31 +581,28 @@ const ANIMATION_PX: u32 = 360;
 /// Animations of the first test scenarios with ReCoAt, LSTM-only and constant velocity side by
 /// side on the same agents, in `animations/` (paths relative to `out`).
 fn write_animations(out: &Path, test: &Path) -> Result<Vec<PathBuf>, DemoError> {
-    let viz_error = |e: crate::viz::VizError| fail("animations")(e.to_string());
+    let viz_error = viz("animations");
     let methods = ["recoat", "lstm-only", "constant-velocity"]
         .iter()
         .map(|name| {
             let path = out.join(format!("predictions-{name}-test.jsonl"));
-            let mut method = crate::viz::load_method(&path).map_err(viz_error)?;
+            let mut method = crate::viz::load_method(&path).map_err(&viz_error)?;
             method.name = name.to_string();
             Ok(method)
         })
         .collect::<Result<Vec<_>, DemoError>>()?;
     let dir = out.join("animations");
-    std::fs::create_dir_all(&dir).map_err(|e| fail("animations")(e.to_string()))?;
+    std::fs::create_dir_all(&dir).map_err(io("animations"))?;
     let inputs = [test.to_owned()];
-    let records =
-        crate::womd::read_scenarios(&inputs).map_err(|e| fail("animations")(e.to_string()))?;
+    let records = crate::womd::read_scenarios(&inputs).map_err(DemoError::Scenarios)?;
     let mut written = Vec::new();
     for record in records.take(ANIMATED_SCENARIOS) {
-        let scenario = record
-            .map_err(|e| fail("animations")(e.to_string()))?
-            .scenario;
+        let scenario = record.map_err(DemoError::Scenarios)?.scenario;
         let gif = crate::viz::Format::Gif;
         let bytes = crate::viz::animate_scenario(&scenario, &methods, ANIMATION_PX, gif)
-            .map_err(viz_error)?;
+            .map_err(&viz_error)?;
         let name = format!("{}.gif", crate::raster::file_stem(&scenario.id));
-        std::fs::write(dir.join(&name), bytes).map_err(|e| fail("animations")(e.to_string()))?;
+        std::fs::write(dir.join(&name), bytes).map_err(io("animations"))?;
         written.push(Path::new("animations").join(name));
     }
     Ok(written)
@@ -626,5 +621,7 @@ fn pick_pictures(out: &Path, pictures: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
+mod error;
 mod report;
+pub use error::DemoError;
 use report::Report;

@@ -104,11 +104,11 @@ impl Report<'_> {
         }
         md += "```\n";
         let page = crate::viz::report::markdown_to_html("recoat demo report", &md);
-        std::fs::write(out.join("report.html"), page).map_err(|e| fail("report")(e.to_string()))?;
+        std::fs::write(out.join("report.html"), page).map_err(io("report"))?;
         let link = "The same report as a page, the animations playing: [report.html](report.html).";
         let md = md.replacen('\n', &format!("\n\n{link}\n"), 1);
         let path = out.join("report.md");
-        std::fs::write(&path, md).map_err(|e| fail("report")(e.to_string()))?;
+        std::fs::write(&path, md).map_err(io("report"))?;
         Ok(path)
     }
 
