@@ -233,32 +233,8 @@ impl Replicas {
                     .map_err(|message| self.failure(rank, message)),
             );
         }
-        let mut passes = passes
-            .into_iter()
-            .collect::<Result<Vec<_>, _>>()?
-            .into_iter();
-        let main = passes.next().expect("the main replica always runs");
-        let mut loss = main.loss;
-        let grads = if all_reduce {
-            // Every replica holds the reduced gradients; the main one's are on the main device.
-            for pass in passes {
-                loss = loss.plus(pass.loss);
-            }
-            main.grads
-        } else {
-            let mut sum = GradientsAccumulator::new();
-            sum.accumulate(&main.model, main.grads);
-            for pass in passes {
-                loss = loss.plus(pass.loss);
-                sum.accumulate(&main.model, pass.grads);
-            }
-            sum.grads()
-        };
-        Ok(ReplicaStep {
-            model: main.model,
-            grads,
-            loss,
-        })
+        let passes = passes.into_iter().collect::<Result<Vec<_>, _>>()?;
+        Ok(combine(passes, all_reduce))
     }
 
     fn failure(&self, rank: usize, message: String) -> ParallelError {
@@ -266,6 +242,34 @@ impl Replicas {
             device: self.names[rank].clone(),
             message,
         }
+    }
+}
+
+/// The step of the replicas' `passes` (the main one first): their losses summed, and the
+/// all-reduced gradients or the sum of the gathered ones.
+fn combine(passes: Vec<ReplicaPass>, all_reduce: bool) -> ReplicaStep {
+    let mut passes = passes.into_iter();
+    let main = passes.next().expect("the main replica always runs");
+    let mut loss = main.loss;
+    let grads = if all_reduce {
+        // Every replica holds the reduced gradients; the main one's are on the main device.
+        for pass in passes {
+            loss = loss.plus(pass.loss);
+        }
+        main.grads
+    } else {
+        let mut sum = GradientsAccumulator::new();
+        sum.accumulate(&main.model, main.grads);
+        for pass in passes {
+            loss = loss.plus(pass.loss);
+            sum.accumulate(&main.model, pass.grads);
+        }
+        sum.grads()
+    };
+    ReplicaStep {
+        model: main.model,
+        grads,
+        loss,
     }
 }
 
