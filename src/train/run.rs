@@ -30,9 +30,8 @@ pub enum TrainError {
     Device(#[source] DeviceError),
     #[error("device: backbone weights")]
     BackboneWeights(#[source] BackboneWeightsError),
-    /// A named software rasteriser, which autotuning makes unusable for training (measured: the
-    /// paper's network at batch 8 had not finished its first step on llvmpipe after 15 minutes,
-    /// still benchmarking the first convolutions' candidate kernels).
+    /// A named software rasteriser, which autotuning makes unusable for training (measured in
+    /// docs/benchmarks.md, "Software rasterisers").
     #[error(
         "{spec} is {name}, a software rasteriser: Burn autotunes every convolution there by running its candidate kernels on the CPU, so a training step of the paper's network did not finish in 15 minutes there (about 10 s with `--device cpu`); train on cpu or auto, or pass --allow-software-gpu to train on it anyway"
     )]
