@@ -158,24 +158,22 @@ pub(super) fn trim(out: &Path, progress: &Progress) -> Result<(), TrainError> {
             return Ok(());
         };
         let mut lines = text.lines();
-        let mut kept: Vec<&str> = header.then(|| lines.next()).flatten().into_iter().collect();
-        kept.extend(lines.filter(|l| keep_line(l)));
+        let header = header.then(|| lines.next()).flatten();
+        // A line cut short by a kill has fewer fields than the header and is dropped too.
+        let whole =
+            |line: &str| header.is_none_or(|h| line.split(',').count() == h.split(',').count());
+        let mut kept: Vec<&str> = header.into_iter().collect();
+        kept.extend(lines.filter(|l| whole(l) && keep_line(l)));
         let mut trimmed = kept.join("\n");
         trimmed.push('\n');
         crate::files::write_atomically(&path, trimmed.as_bytes()).map_err(io(&path))
     };
-    // A line cut short by a kill has fewer fields than the header and is dropped too.
-    let first_number = |line: &str, fields: usize| {
-        let values: Vec<&str> = line.split(',').collect();
-        (values.len() == fields)
-            .then(|| values[0].parse::<usize>().ok())
-            .flatten()
-    };
+    let first_number = |line: &str| line.split(',').next()?.parse::<usize>().ok();
     keep("steps.csv", true, &|l| {
-        first_number(l, 5).is_some_and(|step| step < progress.global_step)
+        first_number(l).is_some_and(|step| step < progress.global_step)
     })?;
     keep("log.csv", true, &|l| {
-        first_number(l, 12).is_some_and(|epoch| epoch < progress.epoch)
+        first_number(l).is_some_and(|epoch| epoch < progress.epoch)
     })?;
     keep("log.jsonl", false, &|l| {
         serde_json::from_str::<serde_json::Value>(l)

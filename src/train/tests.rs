@@ -91,3 +91,33 @@ fn a_best_figure_of_another_criterion_does_not_count() {
     assert_eq!(best_so_far(&old, BestBy::Map), Some(0.15));
     assert_eq!(best_so_far(&old, BestBy::ObjectWeightedMap), None);
 }
+
+/// A resume trims the logs to its checkpoint: the epochs and steps before it stay, those after
+/// it and a line a kill cut short go, whatever the number of columns the logs have.
+#[test]
+fn trimming_the_logs_keeps_what_the_checkpoint_covers() {
+    let dir = tempfile::tempdir().unwrap();
+    let epochs = "epoch,steps,learning_rate,train_loss,train_trajectory_loss,train_score_loss,\
+                  samples_per_s,data_wait_share,val_min_ade,val_min_fde,val_miss_rate,val_map,\
+                  val_object_weighted_map\n\
+                  0,2,0.001,9,8,1,50,0,4,5,0.5,0.1,0.1\n\
+                  1,2,0.001,8,7,1,50,0,3,4,0.5,0.2,0.2\n\
+                  2,2,0.001,7,6,1,50,0,2,3,0.5,0.3,0.3\n\
+                  3,2,0.0";
+    std::fs::write(dir.path().join("log.csv"), epochs).unwrap();
+    let steps = "step,epoch,loss,trajectory_loss,score_loss\n0,0,9,8,1\n1,0,9,8,1\n2,1,8,7,1\n\
+                 3,1,8,7,1\n4,2,7,6,1\n5,2";
+    std::fs::write(dir.path().join("steps.csv"), steps).unwrap();
+    let progress = crate::checkpoint::Progress {
+        epoch: 2,
+        global_step: 4,
+        ..Default::default()
+    };
+    super::log::trim(dir.path(), &progress).unwrap();
+    let kept = |name: &str| -> Vec<String> {
+        let text = std::fs::read_to_string(dir.path().join(name)).unwrap();
+        text.lines().skip(1).map(|l| l[..1].to_owned()).collect()
+    };
+    assert_eq!(kept("log.csv"), ["0", "1"]);
+    assert_eq!(kept("steps.csv"), ["0", "1", "2", "3"]);
+}
