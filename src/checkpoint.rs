@@ -59,6 +59,11 @@ pub enum CheckpointError {
     },
     #[error("{path}: {reason}")]
     Format { path: PathBuf, reason: String },
+    #[error(
+        "{}: in use by another recoat ({holder}): one process writes a run at a time; wait for it to end or stop it",
+        out.display()
+    )]
+    Locked { out: PathBuf, holder: String },
     #[error(transparent)]
     Files(#[from] std::io::Error),
 }
@@ -96,6 +101,80 @@ const RUN_ENTRIES: [&str; 9] = [
     "log.jsonl",
     "steps.csv",
 ];
+
+/// The lock file of a run folder. Not one of [`RUN_ENTRIES`]: a folder holding only a lock
+/// holds no run, and `--overwrite` keeps it.
+pub const LOCK_FILE: &str = ".lock";
+
+/// A run folder claimed by this process, the one writer of its checkpoints and logs: train,
+/// resume and overwrite hold it for as long as they write. The claim is an OS lock on
+/// [`LOCK_FILE`] (`flock` on Unix), which the kernel releases when the holder exits however it
+/// exits, SIGKILL included, so a dead run never needs unlocking by hand. The file stays behind:
+/// deleting it would let a third process lock a new file while a second still holds the old.
+#[derive(Debug)]
+pub struct RunLock {
+    _file: std::fs::File,
+}
+
+impl RunLock {
+    /// Claims the folder `out`, or fails at once with [`CheckpointError::Locked`], naming the
+    /// holder, if another process holds it.
+    pub fn acquire(out: &Path) -> Result<RunLock, CheckpointError> {
+        use std::io::{Read, Seek, Write};
+        // A missing folder is named as itself, not as its lock file.
+        std::fs::metadata(out).map_err(io(out))?;
+        let path = out.join(LOCK_FILE);
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false) // the holder's line stays readable until the lock is ours
+            .open(&path)
+            .map_err(io(&path))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let mut holder = String::new();
+                // Empty when the holder has locked but not yet written its line.
+                let _ = file.read_to_string(&mut holder);
+                let holder = match holder.trim() {
+                    "" => "a process that is starting".to_owned(),
+                    line => line.to_owned(),
+                };
+                return Err(CheckpointError::Locked {
+                    out: out.to_owned(),
+                    holder,
+                });
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(&path)(e)),
+        }
+        let holder = format!(
+            "pid {} on {}, since {}\n",
+            std::process::id(),
+            host_name(),
+            chrono::Utc::now().format("%Y-%m-%d %H:%M:%S UTC")
+        );
+        file.set_len(0)
+            .and_then(|()| file.rewind())
+            .and_then(|()| file.write_all(holder.as_bytes()))
+            .map_err(io(&path))?;
+        Ok(RunLock { _file: file })
+    }
+}
+
+/// This machine's name, for the lock's holder line (a cluster's nodes share run folders).
+fn host_name() -> String {
+    #[cfg(unix)]
+    {
+        let mut name = [0u8; 256];
+        // SAFETY: the buffer is valid for its length; gethostname writes at most that much.
+        if unsafe { libc::gethostname(name.as_mut_ptr().cast(), name.len()) } == 0 {
+            let end = name.iter().position(|&b| b == 0).unwrap_or(name.len());
+            return String::from_utf8_lossy(&name[..end]).into_owned();
+        }
+    }
+    std::env::var("COMPUTERNAME").unwrap_or_else(|_| "an unknown host".to_owned())
+}
 
 /// Whether `out` holds (part of) a run.
 pub fn holds_run(out: &Path) -> bool {

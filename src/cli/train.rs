@@ -174,9 +174,10 @@ impl TrainArgs {
                 config.check_inputs()?;
                 status(format_args!("config: {source}"));
                 if self.overwrite {
-                    crate::checkpoint::clear_run(&config.training.out)?;
+                    crate::train::overwrite(&config)
+                } else {
+                    crate::train::train(&config)
                 }
-                crate::train::train(&config)
             }
             (None, None) => bail!("give --config or --resume"),
         }

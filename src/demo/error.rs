@@ -1,5 +1,6 @@
 //! What stops the demo: each error names the step it was in, its cause is its source.
 
+use crate::checkpoint::CheckpointError;
 use crate::metrics::MetricsError;
 use crate::predict::RunError;
 use crate::predict::eval::EvalError;
@@ -19,6 +20,9 @@ pub enum DemoError {
         #[source]
         source: std::io::Error,
     },
+    /// The output folder is another demo's.
+    #[error(transparent)]
+    Folder(CheckpointError),
     #[error("demo: synth")]
     Synth(#[source] SynthError),
     #[error("demo: training")]

@@ -10,6 +10,7 @@
 //! training table (throughput, data wait, examples in memory), validation mAP against training
 //! time, training curves, pictures and the commands that repeat each step.
 
+use crate::checkpoint::RunLock;
 use crate::config::TrainConfig;
 use crate::metrics::{
     BootstrapSettings, Classifier, Comparison, MetricDifference, MetricDifferences, MetricValues,
@@ -142,6 +143,8 @@ pub fn run(options: &DemoOptions) -> Result<PathBuf, DemoError> {
     let budget = options.minutes * 60.0;
     let out = &options.out;
     std::fs::create_dir_all(out).map_err(io("creating the output directory"))?;
+    // One demo per folder: it replaces the runs inside it, which a second demo would be writing.
+    let _writer = RunLock::acquire(out).map_err(DemoError::Folder)?;
     let mut commands = Vec::new();
 
     let train_scenarios = options

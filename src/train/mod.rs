@@ -17,5 +17,5 @@ mod validation;
 
 pub use log::{EpochLog, TrainSummary};
 pub use parallel::Replicas;
-pub use run::{TrainError, resume, train};
+pub use run::{TrainError, overwrite, resume, train};
 pub use validation::{Validation, validate};

@@ -3,7 +3,7 @@
 use super::log::{self, TrainSummary};
 use super::parallel::ParallelError;
 use super::trainer::{Start, Trainer, training_data};
-use crate::checkpoint::{self, CheckpointError, Progress};
+use crate::checkpoint::{self, CheckpointError, Progress, RunLock};
 use crate::config::{Overrides, TrainConfig};
 use crate::data::DataError;
 use crate::metrics::MetricsError;
@@ -69,15 +69,39 @@ pub enum TrainError {
     },
 }
 
-/// Starts a fresh run; an output directory that holds a run already is refused (the CLI's
-/// `--overwrite` clears it first, [`checkpoint::clear_run`]).
+/// Starts a fresh run; an output directory that holds a run already is refused (`overwrite`
+/// replaces it). Like every writer of a run folder, it holds the folder's [`RunLock`] while it
+/// runs: a second writer is refused at once.
 pub fn train(config: &TrainConfig) -> Result<TrainSummary, TrainError> {
+    start_fresh(config, |out| {
+        if checkpoint::holds_run(out) {
+            return Err(TrainError::RunExists(out.to_owned()));
+        }
+        Ok(())
+    })
+}
+
+/// Starts a fresh run in place of the one `training.out` holds (`train --overwrite`): its
+/// checkpoints and logs are removed first, under the folder's lock.
+pub fn overwrite(config: &TrainConfig) -> Result<TrainSummary, TrainError> {
+    start_fresh(config, |out| Ok(checkpoint::clear_run(out)?))
+}
+
+/// Validates `config`, claims its output folder, lets `existing` deal with a run already there,
+/// and trains from the start.
+fn start_fresh(
+    config: &TrainConfig,
+    existing: impl FnOnce(&Path) -> Result<(), TrainError>,
+) -> Result<TrainSummary, TrainError> {
     config.validate()?;
-    let out = config.training.out.clone();
-    if checkpoint::holds_run(&out) {
-        return Err(TrainError::RunExists(out));
-    }
-    checkpoint::write_config(&out, config)?;
+    let out = &config.training.out;
+    std::fs::create_dir_all(out).map_err(|source| TrainError::Io {
+        path: out.clone(),
+        source,
+    })?;
+    let _writer = RunLock::acquire(out)?;
+    existing(out)?;
+    checkpoint::write_config(out, config)?;
     run(config, None)
 }
 
@@ -85,6 +109,7 @@ pub fn train(config: &TrainConfig) -> Result<TrainSummary, TrainError> {
 /// checkpoint (by a run that was killed) are dropped from the logs, since they are run again.
 /// A run killed before its first checkpoint starts again from its first step, with its config.
 pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainError> {
+    let _writer = RunLock::acquire(dir)?;
     checkpoint::recover(dir)?;
     let mut config = checkpoint::load_config(dir)?;
     let last = dir.join(checkpoint::LAST);
