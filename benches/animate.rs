@@ -111,5 +111,9 @@ fn animate(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, animate);
+criterion_group! {
+    name = benches;
+    config = recoat_benches::criterion();
+    targets = animate
+}
 criterion_main!(benches);

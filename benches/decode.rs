@@ -54,5 +54,9 @@ fn decode(c: &mut Criterion) {
     bench_file(c, "synthetic", writer.into_inner());
 }
 
-criterion_group!(benches, decode);
+criterion_group! {
+    name = benches;
+    config = recoat_benches::criterion();
+    targets = decode
+}
 criterion_main!(benches);

@@ -103,5 +103,9 @@ fn eval(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, eval);
+criterion_group! {
+    name = benches;
+    config = recoat_benches::criterion();
+    targets = eval
+}
 criterion_main!(benches);

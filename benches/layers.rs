@@ -126,10 +126,9 @@ fn bench_convolution_forward(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(
-    benches,
-    bench_norm,
-    bench_convolution,
-    bench_convolution_forward
-);
+criterion_group! {
+    name = benches;
+    config = recoat_benches::criterion();
+    targets = bench_norm, bench_convolution, bench_convolution_forward
+}
 criterion_main!(benches);

@@ -74,5 +74,9 @@ fn benches(c: &mut Criterion) {
     bench_model(c, "paper", &ReCoAtConfig::paper(), &[8]);
 }
 
-criterion_group!(model, benches);
+criterion_group! {
+    name = model;
+    config = recoat_benches::criterion();
+    targets = benches
+}
 criterion_main!(model);

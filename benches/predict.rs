@@ -116,5 +116,9 @@ fn benches(c: &mut Criterion) {
     bench_config(c, "vehicle", 4, &[8, 32]);
 }
 
-criterion_group!(predict, benches);
+criterion_group! {
+    name = predict;
+    config = recoat_benches::criterion();
+    targets = benches
+}
 criterion_main!(predict);

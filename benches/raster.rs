@@ -111,5 +111,9 @@ fn raster(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, raster);
+criterion_group! {
+    name = benches;
+    config = recoat_benches::criterion();
+    targets = raster
+}
 criterion_main!(benches);

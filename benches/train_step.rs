@@ -79,5 +79,9 @@ fn train_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, train_step);
+criterion_group! {
+    name = benches;
+    config = recoat_benches::criterion();
+    targets = train_step
+}
 criterion_main!(benches);

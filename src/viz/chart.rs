@@ -26,7 +26,10 @@ const GRID: RGBColor = RGBColor(52, 52, 62);
 const FINE_GRID: RGBColor = RGBColor(32, 32, 38);
 const AXIS: RGBColor = RGBColor(150, 150, 160);
 
-fn font() -> Result<(), VizError> {
+/// Registers the embedded DejaVu Sans as plotters' "sans-serif", once per process. plotters is
+/// built with its `ab_glyph` backend, which knows no system fonts: every plotters chart in the
+/// process needs this first, criterion's benchmark reports included (`benches/lib.rs`).
+pub fn register_sans_serif() -> Result<(), VizError> {
     static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok());
     ok.then_some(())
@@ -40,7 +43,7 @@ fn rgb(c: Color) -> RGBColor {
 
 /// A chart of the series over a shared x and y range (non-finite points left out).
 pub fn line_chart(title: &str, x_label: &str, series: &[Series]) -> Result<Pixmap, VizError> {
-    font()?;
+    register_sans_serif()?;
     let chart_error = |e: &dyn std::fmt::Display| VizError::Chart(e.to_string());
     let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
     let all: Vec<(f64, f64)> = series
