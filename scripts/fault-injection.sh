@@ -4,21 +4,23 @@
 # fall inside one epoch, saving every few steps; then fills the disk under a checkpoint and a
 # submission write. Checks that every resume succeeds, that no checkpoint is ever corrupt (each
 # one loads and predicts), that a SIGTERM exits with 143 and a checkpoint at the step it stopped
-# at (nothing lost), that a SIGKILL loses at most the steps since the last checkpoint (the step
+# at (nothing lost), that a requeued job started while the old one saves waits for it (the run
+# folder's lock), that a SIGKILL loses at most the steps since the last checkpoint (the step
 # log stays one unbroken sequence) and, inside an epoch, at most the steps since the last
 # scheduled save, and that a full disk gives an error and leaves the previous files intact.
 #
-#   scripts/fault-injection.sh [--trials N] [--epoch-trials N] [--recoat PATH] [--work DIR]
-#                              [--seed S]
+#   scripts/fault-injection.sh [--trials N] [--epoch-trials N] [--requeue-trials N]
+#                              [--recoat PATH] [--work DIR] [--seed S]
 #
-# Defaults: 20 trials, 8 trials inside one epoch, target/release/recoat, a temporary directory,
-# seed 1. The disk-full part mounts small tmpfs file systems, which needs root (or an unprivileged
+# Defaults: 20 trials, 8 trials inside one epoch, 4 requeued jobs started while the old one
+# saves, target/release/recoat, a temporary directory, seed 1. The disk-full part mounts small tmpfs file systems, which needs root (or an unprivileged
 # user namespace); without either it is skipped with a message. Exit status 0 when every check
 # held.
 set -euo pipefail
 
 trials=20
 epoch_trials=8
+requeue_trials=4
 recoat="$(cd "$(dirname "$0")/.." && pwd)/target/release/recoat"
 work=""
 seed=1
@@ -26,6 +28,7 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --trials) trials=$2; shift 2 ;;
     --epoch-trials) epoch_trials=$2; shift 2 ;;
+    --requeue-trials) requeue_trials=$2; shift 2 ;;
     --recoat) recoat=$2; shift 2 ;;
     --work) work=$2; shift 2 ;;
     --seed) seed=$2; shift 2 ;;
@@ -142,6 +145,30 @@ done
 check_steps final
 check_checkpoint final
 echo "kill/resume: $trials trials, every resume succeeded, every checkpoint loaded, no step lost beyond the last checkpoint, nothing lost on SIGTERM"
+
+# A requeued job: the scheduler sends the old allocation SIGTERM and starts the new one while
+# the old is still saving. The new one must be refused (the old one's lock, naming its pid)
+# until the old has exited, and then resume; the log stays one unbroken sequence.
+for trial in $(seq 1 "$requeue_trials"); do
+  start tiny.toml
+  sleep "$(awk -v r=$RANDOM 'BEGIN { printf "%.2f", 1 + 3 * r / 32768 }')"
+  kill -TERM "$pid" 2>/dev/null || true
+  refused=0
+  until "$recoat" train --resume run --max-steps $(($(logged) + 3)) >requeue.log 2>&1; do
+    grep -q "run: in use by another recoat (pid $pid on " requeue.log \
+      || { cat requeue.log >&2; fail "requeue trial $trial: the new job failed, not for the lock"; }
+    refused=$((refused + 1))
+    [ "$refused" -lt 600 ] || fail "requeue trial $trial: refused for 30 s after the old job's SIGTERM"
+    sleep 0.05
+  done
+  status=0
+  wait "$pid" 2>/dev/null || status=$?
+  check_terminated
+  check_steps "requeue $trial"
+  check_checkpoint "requeue $trial"
+  previous=$(saved global_step)
+  echo "requeue trial $trial: $how; the new job refused $refused time(s) while the old one lived, then resumed to step $previous"
+done
 
 # Inside one epoch: more scenarios and batches of 2 make an epoch (about 130 steps) longer than
 # all the trials' steps, and `last/` is saved every $every steps, so a SIGKILL loses at most
