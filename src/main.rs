@@ -10,6 +10,13 @@ static ALLOCATOR: recoat::hugepages::HugePageAllocator = recoat::hugepages::Huge
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Rust ignores SIGPIPE, so a closed pipe (`recoat inspect --json | head`) made `println!`
+    // panic; with the default back, the process ends quietly, as any Unix tool does.
+    // SAFETY: no other thread exists yet; SIG_DFL is a valid disposition for SIGPIPE.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     recoat::interrupt::install();
     if std::env::var_os("BURN_DEVICE").is_none() {
         // Burn puts some state (a loaded optimiser's) on its default device, which is the GPU
