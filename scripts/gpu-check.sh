@@ -51,7 +51,7 @@ echo "== devices"
 ./target/release/recoat devices | tee /tmp/recoat-devices.$$
 
 echo "== parity with the CPU, and data-parallel steps on CUDA"
-cargo_with_features test --release --test scale -- --ignored --nocapture --test-threads 1
+cargo_with_features test --release --test integration -- scale:: --ignored --nocapture --test-threads 1
 
 # The devices to time: CUDA GPUs, else wgpu adapters that are not a CPU rasteriser, else the CPU.
 mapfile -t gpus < <(awk '$1 ~ /^cuda:[0-9]+$/ {print $1}' /tmp/recoat-devices.$$)

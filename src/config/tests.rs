@@ -182,7 +182,7 @@ fn configs_are_found_by_path_then_in_the_local_folder_then_built_in() {
     let local_vehicle = ConfigSource::File(local.join("vehicle.toml"));
     assert_eq!(found("vehicle.toml").unwrap(), local_vehicle);
     assert_eq!(found("vehicle").unwrap(), local_vehicle);
-    // (`configs/tiny.toml` is found in the working directory here: tests/cli.rs tries it.)
+    // (`configs/tiny.toml` is found in the working directory here: the cli tests try it.)
     for value in ["tiny", "tiny.toml"] {
         assert_eq!(
             found(value).unwrap(),

@@ -17,7 +17,8 @@
 //! - the objects to predict are the pair: the op's tensor interface makes the predicted group
 //!   the scenario's `tracks_to_predict`.
 //! The whole was checked against the op with random joint predictions (the ignored test
-//! `matches_the_official_op_jointly_on_real_interaction_scenarios` in `tests/metrics_official.rs`).
+//! `metrics_official::matches_the_official_op_jointly_on_real_interaction_scenarios` of the
+//! integration tests).
 
 use super::MetricsError;
 use super::object::{Group, Mode};

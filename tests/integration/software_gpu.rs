@@ -4,9 +4,7 @@
 //! and a training step on wgpu ends within a bounded time, in a child process killed at the
 //! deadline, so that a hang in the GPU stack fails the test instead of stalling the suite.
 
-mod common;
-
-use common::{stderr, synth_dataset, tiny_config};
+use crate::common::{stderr, synth_dataset, tiny_config};
 use recoat::model::{DeviceSpec, software_rasteriser};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

@@ -2,9 +2,7 @@
 //! accelerations, vehicles that never overlap, multimodal futures for every agent type, and
 //! pedestrians on sidewalks and crosswalks.
 
-mod common;
-
-use common::synth_sample::{DT, NOW, is_connector, sample, wrap};
+use crate::common::synth_sample::{DT, NOW, is_connector, sample, wrap};
 use recoat::synth::boxes_overlap;
 use recoat::womd::{AgentType, MapPoint, ObjectState, Track};
 use std::collections::HashMap;

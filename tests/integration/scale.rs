@@ -9,12 +9,10 @@
 //! `scripts/gpu-check.sh`: backend parity with the CPU, and CUDA replicas with Burn's
 //! all-reduce.
 
-mod common;
-
+use crate::common::{burn_rng_turn, max_abs_difference, ok, recoat, synth_dataset, tiny_config};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::{GradientsParams, SgdConfig};
 use burn::tensor::{Device, Tensor};
-use common::{max_abs_difference, ok, recoat, synth_dataset, tiny_config};
 use recoat::config::{Overrides, TrainConfig};
 use recoat::data::{DataConfig, EpochStream, Example, build_examples, split_batch};
 use recoat::model::{DeviceKind, DeviceList, LossConfig, ReCoAt, ReCoAtConfig};
@@ -22,9 +20,6 @@ use recoat::train::{Replicas, resume, train};
 use recoat::womd::AgentType;
 use std::path::{Path, PathBuf};
 use std::process::Output;
-
-/// Burn's RNG is process-wide: runs that must be reproducible take turns.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// The vehicle examples of the data, rasters included.
 fn examples(data: &Path) -> Vec<Example> {
@@ -112,7 +107,7 @@ fn one_step(model: &ReCoAt, batch: &[Example], replicas: &Replicas) -> (Vec<f32>
 
 /// One step on `devices` against one step on the first of them alone, over the same batch.
 fn assert_replicas_match_one_device(devices: Vec<Device>) {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     let all = examples(&synth_dataset(dir.path(), 6, 31, 1));
     // An odd batch, so the slices differ in size (4 and 3 for two devices).
@@ -220,7 +215,7 @@ fn relative(error: f32, reference: &[f32]) -> f32 {
 #[test]
 #[ignore = "for GPU machines (wgpu also runs on lavapipe, slowly); run by scripts/gpu-check.sh"]
 fn gpu_backends_match_the_cpu_forward_and_backward() {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     let all = examples(&synth_dataset(dir.path(), 6, 31, 1));
     let batch = &all[..4];
@@ -276,7 +271,7 @@ fn cuda_replicas_step_like_one_device() {
             }
         };
         eprintln!("{}", replicas.describe());
-        let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let _turn = burn_rng_turn();
         let dir = tempfile::tempdir().unwrap();
         let all = examples(&synth_dataset(dir.path(), 6, 31, 1));
         let batch = &all[..7];
@@ -376,7 +371,7 @@ fn train_config(data: &Path, out: &Path, device: DeviceList) -> TrainConfig {
 
 #[test]
 fn two_device_training_checkpoints_and_resumes_exactly() {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     let data = synth_dataset(&dir.path().join("data"), 12, 5, 3);
     let two: DeviceList = "cpu,cpu".parse().unwrap();

@@ -1,17 +1,16 @@
 //! The LibTorch backend (`--features libtorch`, README "The LibTorch backend") against flex: the
 //! same weights give the same outputs and, after one training step on the same batch, the same
 //! loss and the same updated network; a run trained on `--device libtorch` writes the checkpoint
-//! format every backend reads. Without the feature this file compiles to nothing.
-#![cfg(feature = "libtorch")]
-
-mod common;
+//! format every backend reads. `main.rs` compiles this module with the feature only.
 
 use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::Distribution;
 
-use common::{input_on, max_abs_difference, ok, recoat, synth_dataset, tiny_without_dropout};
+use crate::common::{
+    burn_rng_turn, input_on, max_abs_difference, ok, recoat, synth_dataset, tiny_without_dropout,
+};
 use recoat::features::{
     FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
 };
@@ -107,6 +106,7 @@ fn load_onto(config: &ReCoAtConfig, path: &std::path::Path, device: &Device) -> 
 
 #[test]
 fn libtorch_gives_flexs_outputs_and_training_step() {
+    let _turn = burn_rng_turn();
     let directory = tempfile::tempdir().unwrap();
     let weights = directory.path().join("initial.bpk");
     let config = tiny_without_dropout();

@@ -2,10 +2,10 @@
 //! constant velocity does not; and (ignored, needs the official op) random marginal and joint
 //! predictions score as `scripts/official_metrics.py` scores them.
 
-mod common;
-
-use common::metrics::{CURRENT, joint_report, object, prediction, report, report_with, track_step};
-use common::{read_all, shared_data};
+use crate::common::metrics::{
+    CURRENT, joint_report, object, prediction, report, report_with, track_step,
+};
+use crate::common::{read_all, shared_data};
 use recoat::metrics::{
     JointPrediction, JointTrajectory, MetricValues, MetricsConfig, MetricsReport,
     PREDICTION_POINTS, ScenarioPrediction, interacting_pair,

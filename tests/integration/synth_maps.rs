@@ -1,9 +1,7 @@
 //! The synthesiser's maps, on a sample of scenarios: a consistent lane topology, the features of
 //! real maps, and road edges split as in real maps and clear of the lanes.
 
-mod common;
-
-use common::synth_sample::{
+use crate::common::synth_sample::{
     SAMPLE, heading_of, is_connector, point_segment_distance, sample, wrap,
 };
 use recoat::womd::{BoundarySegment, Lane, MapPoint, RoadEdgeType, RoadLineType, Scenario};

@@ -2,9 +2,7 @@
 //! than 10, mismatched or malformed predictions, bad tracks or config) is an error that adds
 //! nothing, agent types never predicted report -1, and merged shards equal one pass.
 
-mod common;
-
-use common::metrics::{
+use crate::common::metrics::{
     BREAKDOWN_STEPS, CURRENT, assert_close, at, gt_points, moving, object, prediction, report,
     report_with, scenario, shifted, vehicle,
 };

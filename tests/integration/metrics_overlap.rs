@@ -3,9 +3,7 @@
 //! the measurement step, which objects and box sizes count, and the most confident mode (the
 //! first argmax of the normalised confidences) is the one tested.
 
-mod common;
-
-use common::metrics::{
+use crate::common::metrics::{
     BREAKDOWN_STEPS, CURRENT, assert_close, at, gt_points, object, prediction, report, scenario,
     shifted, vehicle,
 };

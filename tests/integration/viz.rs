@@ -1,11 +1,9 @@
 //! `recoat animate` and `recoat view` on synthetic scenarios and the real WOMD samples (skipped
 //! when absent): frame count and size, agents drawn where their states say in the first and last
 //! frames, predictions side by side, joint predictions, determinism, and the refusals. The page in
-//! a real browser is `tests/viz_browser.rs`; speed is `cargo bench --bench animate`.
+//! a real browser is the `viz_browser` module; speed is `cargo bench --bench animate`.
 
-mod common;
-
-use common::{cv_predictions, ok, recoat, shared_file, stderr, synth};
+use crate::common::{self, cv_predictions, ok, recoat, shared_file, stderr, synth};
 use recoat::predict::records::{InteractionPrediction, write_jsonl};
 use recoat::viz::animate::Animation;
 use recoat::viz::scene::{agent_color, palette};

@@ -1,10 +1,12 @@
 //! A shortened demo end to end: every artefact the report names exists and every number in it is
 //! finite.
 
+use crate::common::burn_rng_turn;
 use recoat::demo::{DemoOptions, run};
 
 #[test]
 fn short_demo_writes_a_complete_report() {
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let report = run(&DemoOptions {

@@ -1,8 +1,6 @@
 //! The ReCoAt network and loss: shapes, attention, path pooling, the loss on a hand-computed
 //! example, gradient routing, overfitting, checkpoints and backends.
 
-mod common;
-
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
@@ -11,7 +9,7 @@ use burn::tensor::activation::softmax;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use common::{input_on, max_abs_difference, tiny_without_dropout};
+use crate::common::{burn_rng_turn, input_on, max_abs_difference, tiny_without_dropout};
 use recoat::features::{
     FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
 };
@@ -127,6 +125,7 @@ fn assert_output_shapes(output: &ModelOutput, batch: usize, modes: usize) {
 
 #[test]
 fn paper_configuration_gives_the_contract_shapes_at_batch_2() {
+    let _turn = burn_rng_turn();
     let device = Device::flex();
     let config = ReCoAtConfig::paper();
     let model = config.init(&device);
@@ -138,6 +137,7 @@ fn paper_configuration_gives_the_contract_shapes_at_batch_2() {
 
 #[test]
 fn ablations_and_agent_variants_give_the_contract_shapes() {
+    let _turn = burn_rng_turn();
     let device = Device::flex();
     let data = synthetic(3, 2, &device);
     for config in [
@@ -181,6 +181,7 @@ fn distance_attention_ignores_padding_and_prefers_nearer_neighbours() {
 
 #[test]
 fn distance_attention_without_neighbours_gives_zeros() {
+    let _turn = burn_rng_turn();
     let device = Device::flex();
     let attention = DistanceAttentionConfig::new().init();
     // A neighbour exactly at the query's position, and padding at the origin: no NaN either way.
@@ -204,6 +205,7 @@ fn distance_attention_without_neighbours_gives_zeros() {
 
 #[test]
 fn path_encoder_ignores_masked_paths() {
+    let _turn = burn_rng_turn();
     let device = Device::flex();
     let encoder = PathEncoderConfig::new().init(&device);
     let mut rng = ChaCha8Rng::seed_from_u64(4);
@@ -305,6 +307,7 @@ fn has_gradient(gradient: Option<Tensor<3>>) -> bool {
 
 #[test]
 fn trajectory_loss_reaches_only_the_winner_and_score_loss_every_scoring_head() {
+    let _turn = burn_rng_turn();
     let device = Device::flex().autodiff();
     let model = tiny_without_dropout().init(&device);
     let data = synthetic(4, 5, &device);
@@ -358,6 +361,7 @@ fn trajectory_loss_reaches_only_the_winner_and_score_loss_every_scoring_head() {
 
 #[test]
 fn tiny_model_overfits_sixteen_samples() {
+    let _turn = burn_rng_turn();
     let device = Device::flex().autodiff();
     let mut model = tiny_without_dropout().init(&device);
     let data = synthetic(16, 6, &device);
@@ -385,6 +389,7 @@ fn outputs(model: &ReCoAt, input: ModelInput) -> [Vec<f32>; 2] {
 
 #[test]
 fn burnpack_checkpoint_round_trips_and_moves_between_backends() {
+    let _turn = burn_rng_turn();
     let directory = tempfile::tempdir().unwrap();
     let path = directory.path().join("model.bpk");
     let config = ReCoAtConfig::tiny();
@@ -428,6 +433,7 @@ fn burnpack_checkpoint_round_trips_and_moves_between_backends() {
 
 #[test]
 fn layer_table_lists_layers_and_counts_all_parameters() {
+    let _turn = burn_rng_turn();
     let device = Device::flex();
     let config = ReCoAtConfig::tiny();
     let table = layer_table(&config, &device);
@@ -452,6 +458,7 @@ fn layer_table_lists_layers_and_counts_all_parameters() {
 
 #[test]
 fn torchvision_weights_load_from_safetensors() {
+    let _turn = burn_rng_turn();
     let device = Device::flex();
     let backbone_config = ResNetConfig::new(BlockKind::Bottleneck, vec![1, 1]).with_base_width(2);
     // torchvision's key names, with its classifier and batch counters that do not load.
@@ -585,6 +592,7 @@ impl burn::module::ModuleMapper for RandomVectors {
 
 #[test]
 fn the_folded_inference_network_equals_the_training_network_in_eval_mode() {
+    let _turn = burn_rng_turn();
     let training = Device::flex().autodiff();
     let bottleneck = ReCoAtConfig::tiny().with_backbone(
         ResNetConfig::new(BlockKind::Bottleneck, vec![1, 1])

@@ -1,10 +1,7 @@
 //! Helpers shared by the integration tests: running the binary, synthetic data sets, the shared
 //! WOMD samples, predictions files and a tiny trained model; in the submodules, the hand-built
-//! scenarios of the metrics tests and the synthesiser's sample of the synth tests. Each file in
-//! `tests/` is a crate of its own and takes this in with `mod common;`.
-
-// Every test crate compiles all of this but uses only some of it; the rest would warn as dead.
-#![allow(dead_code)]
+//! scenarios of the metrics tests and the synthesiser's sample of the synth tests; the turn at
+//! Burn's random numbers.
 
 pub mod metrics;
 pub mod synth_sample;
@@ -16,6 +13,16 @@ use recoat::synth::{SynthConfig, write_dataset};
 use recoat::womd::{Scenario, ScenarioReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+/// Burn's random numbers come from one generator per process, which every test of this binary
+/// shares: a test that seeds it or draws from it (initialising a network, dropout, training)
+/// holds this turn, so that a seeded run draws exactly its own numbers. A failed test leaves the
+/// lock poisoned; the next one takes it all the same.
+pub fn burn_rng_turn() -> MutexGuard<'static, ()> {
+    static TURN: Mutex<()> = Mutex::new(());
+    TURN.lock().unwrap_or_else(PoisonError::into_inner)
+}
 
 /// Runs the binary on Burn's CPU device.
 pub fn recoat(args: &[&str]) -> Output {
@@ -171,6 +178,7 @@ pub fn tiny_config(
 
 /// Trains the tiny vehicle model for two steps on `data`, into `out`.
 pub fn tiny_vehicle_model(data: &Path, out: &Path) {
+    let _turn = burn_rng_turn();
     recoat::train::train(&tiny_config(data, out, 1, 2)).unwrap();
 }
 

@@ -2,9 +2,7 @@
 //! junction lanes, vehicles stop for red lights and stop signs, change lanes smoothly into gaps
 //! and make U-turns where the road is wide.
 
-mod common;
-
-use common::synth_sample::{
+use crate::common::synth_sample::{
     DT, SEED, heading_of, is_connector, point_segment_distance, sample, wrap,
 };
 use recoat::synth::{boxes_overlap, generate_scenario};

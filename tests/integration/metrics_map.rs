@@ -3,9 +3,7 @@
 //! matches, the trajectory-type buckets, and the trajectory classifier under the current and
 //! the 2021 rules.
 
-mod common;
-
-use common::metrics::{
+use crate::common::metrics::{
     BREAKDOWN_STEPS, CURRENT, assert_close, at, gt_points, object, prediction, report, report_with,
     scenario, shifted, track_step, turning_vehicle, vehicle,
 };

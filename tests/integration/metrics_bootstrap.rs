@@ -2,10 +2,8 @@
 //! rate, paired comparisons of identical predictions differ by nothing, and the diagnosis counts
 //! a hand-made case exactly; `recoat eval --bootstrap / --compare / --diagnose` end to end.
 
-mod common;
-
-use common::metrics::{gt_points, object, prediction, scenario, shifted, vehicle};
-use common::{ok, recoat, recoat_in, stderr, synth_dataset};
+use crate::common::metrics::{gt_points, object, prediction, scenario, shifted, vehicle};
+use crate::common::{ok, recoat, recoat_in, stderr, synth_dataset};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use recoat::metrics::{

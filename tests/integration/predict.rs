@@ -1,9 +1,7 @@
 //! `recoat predict`, `eval` and `validate-submission` through the binary, on synthetic and real
 //! scenarios.
 
-mod common;
-
-use common::{ok, recoat, synth};
+use crate::common::{ok, recoat, synth};
 use std::path::{Path, PathBuf};
 
 #[test]

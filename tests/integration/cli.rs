@@ -1,8 +1,6 @@
 //! The `recoat` binary end to end: output formats, exit codes and one-line errors on bad input.
 
-mod common;
-
-use common::{recoat_in, shared_file, stderr};
+use crate::common::{recoat_in, shared_file, stderr};
 use std::path::Path;
 use std::process::{Command, Output};
 

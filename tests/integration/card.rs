@@ -2,9 +2,7 @@
 //! `recoat train --config vehicle.toml`, `recoat predict scenario.tfrecord`, `recoat eval`. The
 //! tiny config and a small synthetic data set in the default layout keep it fast.
 
-mod common;
-
-use common::{jsonl, recoat_in, stderr, stdout};
+use crate::common::{jsonl, recoat_in, stderr, stdout};
 use std::process::Output;
 
 fn ok(out: Output) -> Output {

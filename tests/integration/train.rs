@@ -2,10 +2,8 @@
 //! and resumed run ends with the same weights as an uninterrupted one, bad configs and empty data
 //! are clear errors.
 
-mod common;
-
+use crate::common::{burn_rng_turn, first_file, synth_dataset};
 use burn::module::Module;
-use common::{first_file, synth_dataset};
 use recoat::config::{
     BestBy, DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection,
 };
@@ -13,9 +11,6 @@ use recoat::model::{DeviceKind, LossConfig, ReCoAt, ReCoAtConfig};
 use recoat::train::{resume, train};
 use recoat::womd::AgentType;
 use std::path::{Path, PathBuf};
-
-/// Burn's RNG is process-wide: runs that must be reproducible take turns.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
     TrainConfig {
@@ -70,7 +65,7 @@ fn step_losses(out: &Path) -> Vec<f64> {
 
 #[test]
 fn tiny_model_loss_falls() {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     let data = synth_dataset(&dir.path().join("data"), 12, 11, 1);
     let mut c = config(&data, &dir.path().join("run"), 10);
@@ -107,7 +102,7 @@ fn tiny_model_loss_falls() {
 
 #[test]
 fn stopped_and_resumed_run_ends_with_the_same_weights() {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     let data = synth_dataset(&dir.path().join("data"), 16, 5, 1);
     let straight = config(&data, &dir.path().join("straight"), 2);
@@ -130,7 +125,7 @@ fn stopped_and_resumed_run_ends_with_the_same_weights() {
 
 #[test]
 fn the_running_average_is_what_best_keeps_and_a_resumed_run_continues_it_exactly() {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     let data = synth_dataset(&dir.path().join("data"), 16, 5, 1);
     let averaging = |name: &str| {
@@ -211,7 +206,7 @@ fn the_running_average_is_what_best_keeps_and_a_resumed_run_continues_it_exactly
 
 #[test]
 fn best_checkpoint_is_the_epoch_its_criterion_ranks_first() {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     let data = synth_dataset(&dir.path().join("data"), 12, 21, 1);
     for (best_by, key, higher_is_better) in [
@@ -326,6 +321,8 @@ fn shipped_configs_hold_the_papers_settings() {
 
 #[test]
 fn empty_data_is_a_clear_error() {
+    // Training seeds Burn's generator and initialises a network before it finds no data.
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     // Scenarios with no cyclist to predict are not found by accident: ask for cyclists in a set
     // whose tracks to predict were removed.
@@ -347,7 +344,7 @@ fn empty_data_is_a_clear_error() {
 
 #[test]
 fn corrupt_records_are_counted_and_skipped_or_fatal_with_strict() {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = burn_rng_turn();
     let dir = tempfile::tempdir().unwrap();
     let data = synth_dataset(&dir.path().join("data"), 6, 9, 1);
     let file = first_file(&data);

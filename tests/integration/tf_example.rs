@@ -3,9 +3,7 @@
 //! mixing both formats, a hand-built Example with what the sample lacks, and one-line errors for
 //! what is neither format.
 
-mod common;
-
-use common::{ok, read_all, recoat, shared_file};
+use crate::common::{ok, read_all, recoat, shared_file};
 use recoat::data::build_examples;
 use recoat::raster::{RASTER_BYTES, Rasterizer, palette};
 use recoat::womd::tf_example::proto::{

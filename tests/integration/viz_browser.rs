@@ -3,9 +3,7 @@
 //! blank, and moving the slider (the page's `#step=N` sets it and fires its input event, as a
 //! user's drag does) changes the frame. Skipped, with the reason printed, without Chromium.
 
-mod common;
-
-use common::{ok, recoat, synth};
+use crate::common::{self, ok, recoat, synth};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

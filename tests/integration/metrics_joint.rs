@@ -3,9 +3,7 @@
 //! over both members, undefined modes, the partner overlap, the trajectory-type priority of
 //! the buckets, and what a joint prediction must be for.
 
-mod common;
-
-use common::metrics::{
+use crate::common::metrics::{
     assert_close, at, gt_points, joint_report, moving, object, prediction, report, scenario,
     shifted, track_step, turning_vehicle, vehicle,
 };

@@ -4,9 +4,7 @@
 //! thresholds scale with the current speed in the ground truth's heading frame, and only the
 //! first six modes count.
 
-mod common;
-
-use common::metrics::{
+use crate::common::metrics::{
     CURRENT, assert_close, at, gt_points, moved_at, moving, object, prediction, report, scenario,
     shifted, vehicle,
 };

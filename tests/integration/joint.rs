@@ -3,9 +3,7 @@
 //! checks, and `predict --joint` / `eval` / `validate-submission` end to end, with a tiny model
 //! on synthetic scenarios and with the baseline on the real ones.
 
-mod common;
-
-use common::{jsonl, ok, read_all, recoat, synth_dataset, tiny_vehicle_model};
+use crate::common::{jsonl, ok, read_all, recoat, synth_dataset, tiny_vehicle_model};
 use recoat::metrics::{JointPrediction, JointTrajectory, interacting_pair};
 use recoat::predict::AgentPrediction;
 use recoat::predict::check::{is_joint, validate};

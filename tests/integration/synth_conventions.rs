@@ -2,9 +2,7 @@
 //! deterministic generation with unique ids, proto round trips, and invalid states as in real
 //! data.
 
-mod common;
-
-use common::synth_sample::{NOW, SAMPLE, SEED, sample};
+use crate::common::synth_sample::{NOW, SAMPLE, SEED, sample};
 use recoat::synth::generate_scenario;
 use recoat::womd::{AgentType, ObjectState, Scenario};
 use std::collections::HashSet;

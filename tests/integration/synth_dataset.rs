@@ -1,9 +1,7 @@
 //! The synthetic dataset writer: sharded, reproducible files that read back in order, errors for
 //! bad configs and unwritable directories, and all-or-nothing output.
 
-mod common;
-
-use common::synth_sample::SEED;
+use crate::common::synth_sample::SEED;
 use recoat::synth::{SynthConfig, SynthError, generate_scenario, shard_path, write_dataset};
 use recoat::womd::{Scenario, ScenarioReader};
 use std::collections::HashSet;

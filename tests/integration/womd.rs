@@ -1,9 +1,7 @@
 //! WOMD reading on the real samples in `../shared/data/womd/` (skipped where absent) and on
 //! hand-made bytes.
 
-mod common;
-
-use common::shared_file;
+use crate::common::shared_file;
 use prost::Message;
 use rand::{Rng, SeedableRng};
 use recoat::womd::{ScenarioReader, TfRecordWriter, inspect, proto};
@@ -70,7 +68,7 @@ fn real_scenarios_round_trip_through_the_view() {
 
 #[test]
 fn tf_example_file_reads_as_a_scenario() {
-    // The format's own checks are in tests/tf_example.rs.
+    // The format's own checks are in the `tf_example` module.
     let Some(path) = shared_file("motion_data_one_example.tfrecord") else {
         return;
     };
