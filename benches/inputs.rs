@@ -3,10 +3,9 @@
 
 use burn::prelude::*;
 use burn::tensor::Distribution;
-use recoat::features::{
-    FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
-};
+use recoat::features::{HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM};
 use recoat::model::{LossTarget, ModelInput};
+use recoat::womd::timing::PREDICTION_POINTS;
 
 /// Uniform in `[low, high)`.
 pub fn uniform<const D: usize>(
@@ -38,8 +37,8 @@ pub fn batch(size: usize, image_side: usize, device: &Device) -> (ModelInput, Lo
         path_mask: Tensor::ones([size, MAX_PATHS], device),
     };
     let target = LossTarget {
-        future: uniform([size, FUTURE_POINTS, 2], -50.0, 50.0, device),
-        future_mask: Tensor::ones([size, FUTURE_POINTS], device),
+        future: uniform([size, PREDICTION_POINTS, 2], -50.0, 50.0, device),
+        future_mask: Tensor::ones([size, PREDICTION_POINTS], device),
         speed: uniform([size], 0.0, 15.0, device),
     };
     (input, target)

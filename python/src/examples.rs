@@ -9,8 +9,9 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use recoat::data::feed::{Fed, ScenarioFeed};
 use recoat::data::{DataConfig, DataError, Example};
-use recoat::features::{FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS};
+use recoat::features::{HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS};
 use recoat::raster::RASTER_SIZE;
+use recoat::womd::timing::PREDICTION_POINTS;
 use recoat::womd::{AgentType, expand_inputs};
 use std::collections::VecDeque;
 use std::sync::Mutex;
@@ -122,10 +123,13 @@ fn example_dict(py: Python<'_>, example: Example) -> PyResult<Bound<'_, PyDict>>
     let paths = s.paths.iter().flat_map(|p| flat(p)).collect();
     d.set_item("paths", array(py, paths, &[MAX_PATHS, PATH_POINTS, 2])?)?;
     d.set_item("path_mask", array(py, s.path_mask.to_vec(), &[MAX_PATHS])?)?;
-    d.set_item("future", array(py, flat(&s.future), &[FUTURE_POINTS, 2])?)?;
+    d.set_item(
+        "future",
+        array(py, flat(&s.future), &[PREDICTION_POINTS, 2])?,
+    )?;
     d.set_item(
         "future_mask",
-        array(py, s.future_mask.to_vec(), &[FUTURE_POINTS])?,
+        array(py, s.future_mask.to_vec(), &[PREDICTION_POINTS])?,
     )?;
     d.set_item("current_speed", s.current_speed)?;
     if !example.image.is_empty() {

@@ -4,10 +4,11 @@
 
 use super::error::ConfigError;
 use super::schema::{DataSection, OptimizerSection, Overrides, TrainConfig, TrainingSection};
-use crate::features::{FUTURE_POINTS, STATE_DIM};
+use crate::features::STATE_DIM;
 use crate::metrics::MAX_TRAJECTORIES;
 use crate::model::{LossConfig, ReCoAtConfig};
 use crate::raster::{RASTER_BYTES, RASTER_SIZE};
+use crate::womd::timing::PREDICTION_POINTS;
 use crate::womd::{AgentType, WomdError, expand_inputs};
 use std::path::Path;
 
@@ -194,10 +195,10 @@ fn check_heads(m: &ReCoAtConfig) -> Check {
         MAX_TRAJECTORIES,
     )?;
     check(
-        dec.future_points == FUTURE_POINTS,
+        dec.future_points == PREDICTION_POINTS,
         "model.decoder.future_points",
         format!(
-            "is {}, must be {FUTURE_POINTS} (2 Hz over 8 s)",
+            "is {}, must be {PREDICTION_POINTS} (2 Hz over 8 s)",
             dec.future_points
         ),
     )?;

@@ -3,9 +3,10 @@
 
 use super::Example;
 use crate::features::{
-    AgentSample, FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
+    AgentSample, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
 };
 use crate::model::{LossTarget, ModelInput};
+use crate::womd::timing::PREDICTION_POINTS;
 use burn::tensor::{Device, Tensor, TensorData};
 
 /// The per-channel mean and standard deviation of ImageNet, the normalisation torchvision's
@@ -107,12 +108,12 @@ pub fn make_batch(examples: &[&Example], device: &Device) -> Batch {
     let target = LossTarget {
         future: tensor(
             samples.iter().flat_map(|s| s.future.concat()).collect(),
-            [b, FUTURE_POINTS, 2],
+            [b, PREDICTION_POINTS, 2],
             device,
         ),
         future_mask: tensor(
             samples.iter().flat_map(|s| mask(&s.future_mask)).collect(),
-            [b, FUTURE_POINTS],
+            [b, PREDICTION_POINTS],
             device,
         ),
         speed: tensor(

@@ -4,6 +4,7 @@
 use super::lanes::LaneGraph;
 use super::polyline::{distance, usable_point};
 use super::sample::*;
+use crate::womd::timing::{PREDICTION_POINTS, STEPS_PER_POINT};
 use crate::womd::{AgentType, ObjectState, Scenario, Track};
 use std::fmt;
 
@@ -192,10 +193,10 @@ impl<'a> SceneIndex<'a> {
             }
         }
 
-        let mut future = [[0.0; 2]; FUTURE_POINTS];
-        let mut future_mask = [false; FUTURE_POINTS];
-        for k in 0..FUTURE_POINTS {
-            let step = current + (k + 1) * FUTURE_STRIDE;
+        let mut future = [[0.0; 2]; PREDICTION_POINTS];
+        let mut future_mask = [false; PREDICTION_POINTS];
+        for k in 0..PREDICTION_POINTS {
+            let step = current + (k + 1) * STEPS_PER_POINT;
             if let Some(local) = track.states.get(step).and_then(|s| local_state(&frame, s)) {
                 future[k] = [local[0], local[1]];
                 future_mask[k] = true;

@@ -1,6 +1,7 @@
 //! The per-agent sample every model input is built from: fixed-size arrays in the agent frame.
 
 use crate::womd::AgentType;
+use crate::womd::timing::PREDICTION_POINTS;
 
 /// Past steps per agent, ending at the current step (1 s at 10 Hz).
 pub const HISTORY_STEPS: usize = 10;
@@ -10,10 +11,6 @@ pub const STATE_DIM: usize = 5;
 pub const MAX_NEIGHBORS: usize = 10;
 /// Neighbours further than this at the current step are ignored (metres).
 pub const NEIGHBOR_RADIUS_M: f64 = 30.0;
-/// Future points at 2 Hz over 8 s: steps current+5, current+10, ..., current+80.
-pub const FUTURE_POINTS: usize = 16;
-/// 10 Hz track steps between two future points.
-pub const FUTURE_STRIDE: usize = 5;
 /// Candidate centrelines kept per vehicle.
 pub const MAX_PATHS: usize = 4;
 /// Points per resampled candidate centreline.
@@ -85,8 +82,8 @@ pub struct AgentSample {
     pub paths: [[[f32; 2]; PATH_POINTS]; MAX_PATHS],
     pub path_mask: [bool; MAX_PATHS],
     /// Ground-truth future positions at 2 Hz; invalid or absent steps are zero and unmasked.
-    pub future: [[f32; 2]; FUTURE_POINTS],
-    pub future_mask: [bool; FUTURE_POINTS],
+    pub future: [[f32; 2]; PREDICTION_POINTS],
+    pub future_mask: [bool; PREDICTION_POINTS],
     /// Speed at the current step (m/s), for the loss's speed weight.
     pub current_speed: f32,
 }

@@ -1,10 +1,8 @@
 //! Small hand-made scenarios (and a rigid motion of any scenario) for the unit tests of the
 //! features and the raster.
 
+use crate::womd::timing::{CURRENT_STEP, STEP_SECONDS, TRACK_STEPS};
 use crate::womd::*;
-
-pub const CURRENT: usize = 10;
-pub const STEPS: usize = 91;
 
 /// A valid state at (x, y) moving along `heading` at `speed`.
 pub fn state(x: f64, y: f64, heading: f64, speed: f64) -> ObjectState {
@@ -30,9 +28,9 @@ pub fn moving_track(
     heading: f64,
     speed: f64,
 ) -> Track {
-    let states = (0..STEPS)
+    let states = (0..TRACK_STEPS)
         .map(|step| {
-            let t = (step as f64 - CURRENT as f64) * 0.1;
+            let t = (step as f64 - CURRENT_STEP as f64) * STEP_SECONDS;
             state(
                 at[0] + speed * t * heading.cos(),
                 at[1] + speed * t * heading.sin(),
@@ -91,8 +89,8 @@ pub fn lane(id: i64, corners: &[[f64; 2]], exits: &[i64]) -> Lane {
 pub fn scenario(tracks: Vec<Track>, lanes: Vec<Lane>) -> Scenario {
     Scenario {
         id: "hand-made".into(),
-        timestamps: (0..STEPS).map(|s| s as f64 * 0.1).collect(),
-        current_time_index: CURRENT,
+        timestamps: (0..TRACK_STEPS).map(|s| s as f64 * STEP_SECONDS).collect(),
+        current_time_index: CURRENT_STEP,
         sdc_track_index: 0,
         tracks_to_predict: vec![RequiredPrediction {
             track_index: 0,

@@ -1,5 +1,6 @@
 use super::test_scenes::*;
 use super::*;
+use crate::womd::timing::CURRENT_STEP;
 use crate::womd::{AgentType, RequiredPrediction, Scenario};
 
 const EPS: f32 = 1e-4;
@@ -44,8 +45,8 @@ fn history_is_in_the_agent_frame() {
 #[test]
 fn invalid_or_nan_history_steps_are_zero_and_masked() {
     let mut sc = vehicle_at([0.0, 0.0], 0.0, 5.0);
-    sc.tracks[0].states[CURRENT - 3].valid = false;
-    sc.tracks[0].states[CURRENT - 5].x = f64::NAN;
+    sc.tracks[0].states[CURRENT_STEP - 3].valid = false;
+    sc.tracks[0].states[CURRENT_STEP - 5].x = f64::NAN;
     let s = build_sample(&sc, 0).unwrap();
     for slot in [4, 6] {
         assert!(
@@ -70,7 +71,7 @@ fn invalid_or_nan_history_steps_are_zero_and_masked() {
 fn future_is_every_half_second_masked_where_absent() {
     let mut sc = vehicle_at([0.0, 0.0], 1.0, 8.0);
     sc.tracks[0].states.truncate(50);
-    sc.tracks[0].states[CURRENT + 15].valid = false;
+    sc.tracks[0].states[CURRENT_STEP + 15].valid = false;
     let s = build_sample(&sc, 0).unwrap();
     for (k, p) in s.future.iter().enumerate() {
         let valid = k <= 6 && k != 2;
@@ -111,7 +112,7 @@ fn neighbours_are_nearest_first_within_30_m_and_padded() {
     }
     // Valid in the past but not now: not a neighbour.
     let mut gone = moving_track(99, AgentType::Vehicle, [1.0, 0.0], 0.0, 0.0);
-    gone.states[CURRENT].valid = false;
+    gone.states[CURRENT_STEP].valid = false;
     tracks.push(gone);
     let s = build_sample(&scenario(tracks, Vec::new()), 0).unwrap();
     let expected = [3.0f32, 5.0, 7.0, 9.0, 12.0, 14.0, 16.0, 18.0, 21.0, 25.0];
@@ -141,15 +142,15 @@ fn neighbours_are_nearest_first_within_30_m_and_padded() {
 #[test]
 fn agents_that_cannot_be_sampled_are_counted_by_reason() {
     let mut invalid = moving_track(2, AgentType::Vehicle, [5.0, 0.0], 0.0, 1.0);
-    invalid.states[CURRENT].valid = false;
+    invalid.states[CURRENT_STEP].valid = false;
     let mut nan = moving_track(3, AgentType::Cyclist, [5.0, 5.0], 0.0, 1.0);
-    nan.states[CURRENT].y = f64::NAN;
+    nan.states[CURRENT_STEP].y = f64::NAN;
     let mut nan_velocity = moving_track(4, AgentType::Cyclist, [5.0, 5.0], 0.0, 1.0);
-    nan_velocity.states[CURRENT].vx = f32::INFINITY;
+    nan_velocity.states[CURRENT_STEP].vx = f32::INFINITY;
     let mut far = moving_track(6, AgentType::Vehicle, [5.0, 5.0], 0.0, 1.0);
-    far.states[CURRENT].x = 1e300;
+    far.states[CURRENT_STEP].x = 1e300;
     let mut short = moving_track(5, AgentType::Pedestrian, [0.0, 5.0], 0.0, 1.0);
-    short.states.truncate(CURRENT);
+    short.states.truncate(CURRENT_STEP);
     let ok = moving_track(1, AgentType::Vehicle, [0.0, 0.0], 0.0, 1.0);
     let mut sc = scenario(vec![ok, invalid, nan, nan_velocity, short, far], Vec::new());
     sc.tracks_to_predict = (0..6)

@@ -1,9 +1,10 @@
 //! Trajectory-type classification of a ground-truth track (`ClassifyTrack`, spec §3), the buckets
 //! of the mAP metric, under the current or the 2021 rules.
 
-use super::config::{CURRENT_TRACK_STEP, Classifier};
+use super::config::Classifier;
 use super::ground_truth::GtState;
 use crate::womd::Track;
+use crate::womd::timing::CURRENT_STEP;
 
 /// `TrajectoryType`, in the official enum order (the order of the mAP buckets).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -82,7 +83,7 @@ const MAX_ABS_HEADING_DIFF_FOR_STRAIGHT: f32 = (std::f64::consts::PI / 6.0) as f
 /// The last track step after the current one with a valid state, found from the end (as
 /// `ClassifyTrack` reads the track); `None` if no future state is valid.
 pub(super) fn last_valid_future_step(track: &Track) -> Option<usize> {
-    (CURRENT_TRACK_STEP + 1..track.states.len())
+    (CURRENT_STEP + 1..track.states.len())
         .rev()
         .find(|&i| GtState::of(track, i).valid)
 }
@@ -94,7 +95,7 @@ pub(super) fn last_valid_future_step(track: &Track) -> Option<usize> {
 pub fn classify_track(track: &Track, classifier: Classifier) -> Option<TrajectoryType> {
     use TrajectoryType::*;
     let last = last_valid_future_step(track)?;
-    let start = GtState::of(track, CURRENT_TRACK_STEP);
+    let start = GtState::of(track, CURRENT_STEP);
     if !start.valid {
         return None;
     }

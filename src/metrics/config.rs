@@ -2,22 +2,11 @@
 //! arithmetic it implies.
 
 use super::MetricsError;
-
-/// Points per predicted trajectory: 8 s at 2 Hz, for track steps 15, 20, …, 90 (spec §1).
-pub const PREDICTION_POINTS: usize = 16;
-
-/// The current (last observed) track step: `track_history_samples` (spec §1).
-pub(crate) const CURRENT_TRACK_STEP: usize = 10;
-
-/// States every ground-truth track must have: 10 history + 80 future + the current one (spec §1).
-pub(crate) const TRACK_STEPS: usize = 91;
-
-/// Track steps (10 Hz) per prediction point (2 Hz).
-const TRACK_STEPS_PER_POINT: usize = 5;
+use crate::womd::timing::{CURRENT_STEP, PREDICTION_POINTS, STEPS_PER_POINT};
 
 /// The track step a prediction point stands for: `PredictionToTrackStep` (spec §1).
 pub(crate) fn track_step(point: usize) -> usize {
-    (point + 1) * TRACK_STEPS_PER_POINT + CURRENT_TRACK_STEP
+    (point + 1) * STEPS_PER_POINT + CURRENT_STEP
 }
 
 /// Which `ClassifyTrack` rules bucket the trajectories for mAP (spec §3, §6); `eval
@@ -55,7 +44,7 @@ pub struct StepConfig {
 }
 
 /// The configurable part of `MotionMetricsConfig`. The sampling (10 Hz tracks of 91 states,
-/// 16 predicted points at 2 Hz, current step 10) is fixed by [`PREDICTION_POINTS`]. Values are
+/// 16 predicted points at 2 Hz, current step 10) is fixed by [`crate::womd::timing`]. Values are
 /// f32 as in the proto, so comparisons see the same numbers as the official op.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MetricsConfig {
@@ -165,6 +154,7 @@ impl MetricsConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::womd::timing::TRACK_STEPS;
 
     #[test]
     fn challenge_steps_map_to_track_steps_40_60_90() {

@@ -40,7 +40,7 @@ pub use bootstrap::{
     MetricIntervals, ScenarioMetrics, Verdict,
 };
 pub use classify::{TrajectoryType, classify_track};
-pub use config::{Classifier, MetricsConfig, PREDICTION_POINTS, StepConfig};
+pub use config::{Classifier, MetricsConfig, StepConfig};
 pub use diagnosis::{
     BucketDiagnosis, CalibrationBin, DiagnosisAccumulator, DiagnosisReport, StepDiagnosis,
 };
@@ -49,6 +49,8 @@ pub use joint::{JointPrediction, JointTrajectory, interacting_pair};
 pub(crate) use object::predicted_box;
 pub use prediction::{MAX_TRAJECTORIES, ObjectPrediction, ScenarioPrediction, ScoredTrajectory};
 pub use report::{MetricValues, MetricsReport, PerMetric};
+
+use crate::womd::timing::{CURRENT_STEP, PREDICTION_POINTS, TRACK_STEPS};
 
 /// Why a scenario's predictions cannot be scored. Scenario-level errors name the scenario, and
 /// object-level ones the object too.
@@ -64,7 +66,8 @@ pub enum MetricsError {
         predicted_id: String,
     },
     #[error(
-        "scenario {scenario_id}: Invalid Scenario track size: track {object_id} has {found} states, expected 91"
+        "scenario {scenario_id}: Invalid Scenario track size: track {object_id} has {found} states, expected {expected}",
+        expected = TRACK_STEPS
     )]
     TrackSize {
         scenario_id: String,
@@ -72,7 +75,8 @@ pub enum MetricsError {
         found: usize,
     },
     #[error(
-        "scenario {scenario_id}: current_time_index is {found}; the metrics score predictions from step 10 (1 s of history) only"
+        "scenario {scenario_id}: current_time_index is {found}; the metrics score predictions from step {current} (1 s of history) only",
+        current = CURRENT_STEP
     )]
     CurrentTimeIndex { scenario_id: String, found: usize },
     #[error(
@@ -122,7 +126,8 @@ pub enum MetricsError {
     #[error("scenario {scenario_id}: object {object_id} has no trajectories")]
     NoTrajectories { scenario_id: String, object_id: i32 },
     #[error(
-        "scenario {scenario_id}: object {object_id}: trajectory {index}: Invalid predicted trajectory length: {found} points, expected 16"
+        "scenario {scenario_id}: object {object_id}: trajectory {index}: Invalid predicted trajectory length: {found} points, expected {expected}",
+        expected = PREDICTION_POINTS
     )]
     TrajectoryLength {
         scenario_id: String,

@@ -12,10 +12,11 @@
 //! once per segment.
 
 use super::classify::{TrajectoryType, classify_track};
-use super::config::{CURRENT_TRACK_STEP, MetricsConfig, PREDICTION_POINTS, StepConfig, track_step};
+use super::config::{MetricsConfig, StepConfig, track_step};
 use super::geometry::OrientedBox;
 use super::ground_truth::GtState;
 use super::reads::{Steps, member_reads, scenario_reads};
+use crate::womd::timing::{CURRENT_STEP, PREDICTION_POINTS};
 use crate::womd::{AgentType, Scenario, Track};
 
 /// Objects predicted together, with their modes in submission order.
@@ -197,7 +198,7 @@ impl ScenarioTruth {
         let mut states = Vec::with_capacity(scenario.tracks.len() * points);
         let mut non_finite = 0;
         for track in &scenario.tracks {
-            let candidate = GtState::of(track, CURRENT_TRACK_STEP).valid;
+            let candidate = GtState::of(track, CURRENT_STEP).valid;
             non_finite += scenario_reads(candidate, read_points).flagged_non_finite(track);
             if !candidate {
                 continue;
@@ -347,7 +348,7 @@ impl MemberTruth {
         Self {
             centers,
             frames,
-            scale: config.speed_scale(GtState::of(track, CURRENT_TRACK_STEP).speed()),
+            scale: config.speed_scale(GtState::of(track, CURRENT_STEP).speed()),
         }
     }
 

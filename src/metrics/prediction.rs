@@ -2,8 +2,8 @@
 //! their validation against the scenario (`ValidatePredictions`, `ValidateTracks`; spec §2).
 
 use super::MetricsError;
-use super::config::{CURRENT_TRACK_STEP, PREDICTION_POINTS, TRACK_STEPS};
 use super::object::{Group, Mode};
+use crate::womd::timing::{CURRENT_STEP, PREDICTION_POINTS, TRACK_STEPS};
 use crate::womd::{Scenario, Track};
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -115,7 +115,7 @@ pub(crate) fn check_scenario(scenario: &Scenario, predicted_id: &str) -> Result<
     }
     // The step arithmetic (prediction point k is track step 15 + 5k) assumes the current step
     // is 10, as in every WOMD split; anything else would be scored against the wrong steps.
-    if scenario.current_time_index != CURRENT_TRACK_STEP {
+    if scenario.current_time_index != CURRENT_STEP {
         return Err(MetricsError::CurrentTimeIndex {
             scenario_id: scenario.id.clone(),
             found: scenario.current_time_index,

@@ -4,9 +4,10 @@
 //! such states over whole files.
 
 use super::classify::last_valid_future_step;
-use super::config::{CURRENT_TRACK_STEP, TRACK_STEPS, track_step};
+use super::config::track_step;
 use super::ground_truth::GtState;
 use crate::womd::Track;
+use crate::womd::timing::{CURRENT_STEP, TRACK_STEPS};
 
 /// A set of track steps: bit `s` stands for step `s` (a track has 91, so they fit in a u128).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,7 +55,7 @@ impl Steps {
 /// What the metrics read of every track of a scenario: its current state (whether it is an
 /// overlap candidate) and, for a candidate, its state at every prediction point (`points`).
 pub(super) fn scenario_reads(candidate: bool, points: Steps) -> Steps {
-    let current = Steps::one(CURRENT_TRACK_STEP);
+    let current = Steps::one(CURRENT_STEP);
     match candidate {
         true => current.union(points),
         false => current,
@@ -66,8 +67,8 @@ pub(super) fn scenario_reads(candidate: bool, points: Steps) -> Steps {
 /// states the trajectory-type classification scans, from the last step back to the last valid
 /// one (all future steps if none is).
 pub(super) fn member_reads(track: &Track, points: Steps) -> Steps {
-    let candidate = GtState::of(track, CURRENT_TRACK_STEP).valid;
-    let scanned = Steps::from(last_valid_future_step(track).unwrap_or(CURRENT_TRACK_STEP + 1));
+    let candidate = GtState::of(track, CURRENT_STEP).valid;
+    let scanned = Steps::from(last_valid_future_step(track).unwrap_or(CURRENT_STEP + 1));
     points
         .union(scanned)
         .minus(scenario_reads(candidate, points))
@@ -84,7 +85,7 @@ mod tests {
         assert!(steps(Steps::points(0)).eq([15]));
         assert!(steps(Steps::from(87)).eq(87..91));
         let current = scenario_reads(false, Steps::points(15));
-        assert!(steps(current).eq([CURRENT_TRACK_STEP]));
+        assert!(steps(current).eq([CURRENT_STEP]));
         assert!(
             steps(Steps::from(80).minus(Steps::points(15))).eq([81, 82, 83, 84, 86, 87, 88, 89])
         );

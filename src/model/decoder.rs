@@ -12,7 +12,7 @@ use burn::tensor::activation::elu;
 
 use super::dense::{Dense, forward_stack, init_stack};
 use super::init::GLOROT_UNIFORM;
-use crate::features::FUTURE_POINTS;
+use crate::womd::timing::PREDICTION_POINTS;
 
 /// Configuration of a [`MultiModalDecoder`].
 #[derive(Config, Debug, PartialEq)]
@@ -33,7 +33,7 @@ pub struct MultiModalDecoderConfig {
     #[config(default = 6)]
     pub num_modes: usize,
     /// Points per trajectory.
-    #[config(default = "FUTURE_POINTS")]
+    #[config(default = "PREDICTION_POINTS")]
     pub future_points: usize,
     /// Dropout after every dense layer except the output layers.
     #[config(default = 0.5)]

@@ -59,7 +59,8 @@ use std::path::Path;
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
 
-use crate::features::{FUTURE_POINTS, MAX_NEIGHBORS};
+use crate::features::MAX_NEIGHBORS;
+use crate::womd::timing::PREDICTION_POINTS;
 
 /// Side of the square raster in pixels.
 const IMAGE_SIZE: usize = 240;
@@ -458,7 +459,7 @@ pub fn layer_table(config: &ReCoAtConfig, device: &Device) -> String {
         + decoder.score_head.num_params();
     rows.push((
         format!("decoder.decoders (x{modes})"),
-        format!("[B, {modes}, {FUTURE_POINTS}, 2] + [B, {modes}]"),
+        format!("[B, {modes}, {PREDICTION_POINTS}, 2] + [B, {modes}]"),
         decoder_params,
     ));
 

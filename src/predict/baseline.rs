@@ -2,11 +2,9 @@
 //! trajectory each with probability 1.
 
 use super::AgentPrediction;
-use crate::features::{FUTURE_POINTS, FUTURE_STRIDE, is_finite_state};
+use crate::features::is_finite_state;
+use crate::womd::timing::{PREDICTION_POINTS, STEP_SECONDS, STEPS_PER_POINT};
 use crate::womd::{ObjectState, Scenario};
-
-/// Seconds between 10 Hz track steps.
-const TRACK_DT: f64 = 0.1;
 
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
@@ -48,9 +46,9 @@ impl Baseline {
         } else {
             (0.0, 0.0)
         };
-        let points = (1..=FUTURE_POINTS)
+        let points = (1..=PREDICTION_POINTS)
             .map(|k| {
-                let t = (k * FUTURE_STRIDE) as f64 * TRACK_DT;
+                let t = (k * STEPS_PER_POINT) as f64 * STEP_SECONDS;
                 let distance = travelled(speed, accel, t);
                 [
                     (current.x + ux * distance) as f32,
@@ -83,18 +81,19 @@ fn longitudinal_acceleration(history: &[ObjectState]) -> f64 {
     let Some(first) = (window..last).find(|&i| history[i].valid) else {
         return 0.0;
     };
-    let dt = (last - first) as f64 * TRACK_DT;
+    let dt = (last - first) as f64 * STEP_SECONDS;
     (history[last].speed() as f64 - history[first].speed() as f64) / dt
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::womd::timing::{CURRENT_STEP, TRACK_STEPS};
     use crate::womd::{AgentType, RequiredPrediction, Track};
 
     fn scenario_with_speeds(speed_at: impl Fn(usize) -> f32) -> Scenario {
         let mut x = 0.0;
-        let states = (0..91)
+        let states = (0..TRACK_STEPS)
             .map(|i| {
                 let v = speed_at(i);
                 let s = ObjectState {
@@ -107,13 +106,13 @@ mod tests {
                     valid: true,
                     ..Default::default()
                 };
-                x += v as f64 * 0.1;
+                x += v as f64 * STEP_SECONDS;
                 s
             })
             .collect();
         Scenario {
             id: "s".into(),
-            current_time_index: 10,
+            current_time_index: CURRENT_STEP,
             tracks: vec![Track {
                 id: 42,
                 agent_type: AgentType::Vehicle,
@@ -131,7 +130,7 @@ mod tests {
     fn constant_velocity_extrapolates_the_current_velocity() {
         let scenario = scenario_with_speeds(|_| 10.0);
         let p = Baseline::ConstantVelocity.predict(&scenario, 0).unwrap();
-        let x_now = scenario.tracks[0].states[10].x as f32;
+        let x_now = scenario.tracks[0].states[CURRENT_STEP].x as f32;
         assert_eq!(p.track_id, 42);
         assert_eq!(p.trajectories[0].len(), 16);
         assert!((p.trajectories[0][0][0] - (x_now + 5.0)).abs() < 1e-4);
@@ -146,7 +145,7 @@ mod tests {
         let p = Baseline::ConstantAcceleration
             .predict(&scenario, 0)
             .unwrap();
-        let x_now = scenario.tracks[0].states[10].x as f32;
+        let x_now = scenario.tracks[0].states[CURRENT_STEP].x as f32;
         let traj = &p.trajectories[0];
         assert!(
             (traj[0][0] - (x_now + 8.0 * 0.5 - 0.25)).abs() < 1e-3,
@@ -160,16 +159,16 @@ mod tests {
     #[test]
     fn invalid_current_state_gives_none() {
         let mut scenario = scenario_with_speeds(|_| 1.0);
-        scenario.tracks[0].states[10].valid = false;
+        scenario.tracks[0].states[CURRENT_STEP].valid = false;
         assert!(Baseline::ConstantVelocity.predict(&scenario, 0).is_none());
     }
 
     #[test]
     fn non_finite_current_state_gives_none_and_a_huge_speed_a_non_finite_prediction() {
         let mut scenario = scenario_with_speeds(|_| 1.0);
-        scenario.tracks[0].states[10].vx = f32::NAN;
+        scenario.tracks[0].states[CURRENT_STEP].vx = f32::NAN;
         assert!(Baseline::ConstantVelocity.predict(&scenario, 0).is_none());
-        scenario.tracks[0].states[10].vx = f32::MAX;
+        scenario.tracks[0].states[CURRENT_STEP].vx = f32::MAX;
         let p = Baseline::ConstantVelocity.predict(&scenario, 0).unwrap();
         assert_eq!(
             p.first_non_finite().as_deref(),

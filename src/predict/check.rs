@@ -1,11 +1,12 @@
 //! The server's checks of a submission, single-object and interaction alike, against the
 //! scenarios it answers: what `validate-submission` and `eval` run, and what `predict` writes.
 
-use super::submission::{SubmissionError, TRAJECTORY_POINTS, read_submission};
+use super::submission::{SubmissionError, read_submission};
 use crate::metrics::{MAX_TRAJECTORIES, interacting_pair};
 use crate::womd::proto;
 use crate::womd::proto::challenge_scenario_predictions::PredictionSet as PredictionKind;
 use crate::womd::proto::motion_challenge_submission::SubmissionType;
+use crate::womd::timing::PREDICTION_POINTS;
 use crate::womd::{Scenario, read_scenarios};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -195,9 +196,9 @@ fn check_count(at: &str, what: &str, count: usize, problems: &mut Vec<String>) {
 /// 16 finite points.
 fn check_trajectory(at: &str, trajectory: Option<&proto::Trajectory>, problems: &mut Vec<String>) {
     let (x, y) = trajectory.map_or((&[][..], &[][..]), |t| (&t.center_x[..], &t.center_y[..]));
-    if x.len() != TRAJECTORY_POINTS || y.len() != TRAJECTORY_POINTS {
+    if x.len() != PREDICTION_POINTS || y.len() != PREDICTION_POINTS {
         problems.push(format!(
-            "{at}: {} x and {} y values ({TRAJECTORY_POINTS} required)",
+            "{at}: {} x and {} y values ({PREDICTION_POINTS} required)",
             x.len(),
             y.len()
         ));

@@ -10,7 +10,8 @@ use super::records::{AgentPrediction, InteractionPrediction, write_jsonl};
 use super::run::{
     CHUNK_SCENARIOS, PredictOptions, PredictSummary, RunError, load_predictor, write_outputs,
 };
-use crate::metrics::{MAX_TRAJECTORIES, PREDICTION_POINTS, interacting_pair, predicted_box};
+use crate::metrics::{MAX_TRAJECTORIES, interacting_pair, predicted_box};
+use crate::womd::timing::PREDICTION_POINTS;
 use crate::womd::{RequiredPrediction, Scenario};
 
 /// What `predict --joint` does beyond marginal prediction.

@@ -4,11 +4,11 @@
 
 use super::records::{AgentPrediction, InteractionPrediction, ScenarioOutput};
 use crate::data::{Example, build_examples};
-use crate::features::{FUTURE_POINTS, FUTURE_STRIDE};
 use crate::raster::{
     GLYPH_PX, RASTER_BYTES, RASTER_SIZE, RasterError, RasterView, Rasterizer, draw_text,
     encode_png, file_stem, rgb_to_pixmap,
 };
+use crate::womd::timing::{PREDICTION_POINTS, STEPS_PER_POINT};
 use crate::womd::{AgentType, Scenario};
 use std::path::{Path, PathBuf};
 use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, PixmapPaint, Stroke, Transform};
@@ -174,8 +174,8 @@ pub fn draw_joint_prediction(
         let Some(track) = scenario.tracks.iter().find(|t| t.id == *id) else {
             continue;
         };
-        let truth: Vec<(f32, f32)> = (1..=FUTURE_POINTS)
-            .filter_map(|k| track.states.get(now + k * FUTURE_STRIDE))
+        let truth: Vec<(f32, f32)> = (1..=PREDICTION_POINTS)
+            .filter_map(|k| track.states.get(now + k * STEPS_PER_POINT))
             .filter(|s| s.valid)
             .map(|s| canvas.to_pixel([s.x, s.y]))
             .collect();

@@ -10,9 +10,6 @@ use prost::Message;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Points per trajectory (2 Hz over 8 s).
-pub const TRAJECTORY_POINTS: usize = 16;
-
 /// The submission's header, from command-line flags.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SubmissionMetadata {

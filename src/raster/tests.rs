@@ -1,6 +1,7 @@
 use super::*;
 use crate::features::test_scenes::*;
 use crate::features::{AgentSample, SampleFilter, build_sample, build_samples};
+use crate::womd::timing::{CURRENT_STEP, TRACK_STEPS};
 use crate::womd::{
     AgentType, LaneSignal, MapPoint, MapPolygon, RoadEdge, RoadEdgeType, RoadLine, RoadLineType,
     Scenario, SignalState, StopSign,
@@ -166,7 +167,7 @@ fn street() -> Scenario {
         state,
         stop_point: MapPoint { x: 40.0, y, z: 0.0 },
     };
-    sc.signals = (0..STEPS)
+    sc.signals = (0..TRACK_STEPS)
         .map(|_| {
             vec![
                 signal(SignalState::Go, 0.0),
@@ -174,7 +175,7 @@ fn street() -> Scenario {
             ]
         })
         .collect();
-    sc.signals[CURRENT][0] = signal(SignalState::Stop, 0.0);
+    sc.signals[CURRENT_STEP][0] = signal(SignalState::Stop, 0.0);
     sc
 }
 
@@ -313,15 +314,15 @@ fn bad_geometry_is_left_out_and_bad_requests_are_errors() {
         polygon: points(&[[f64::NAN, 0.0], [1.0, 1.0]]),
     });
     sc.map.stop_signs[0].position.x = f64::NAN;
-    sc.signals[CURRENT][1].stop_point.y = f64::NAN;
+    sc.signals[CURRENT_STEP][1].stop_point.y = f64::NAN;
     let mut huge = moving_track(6, AgentType::Vehicle, [-10.0, 8.0], 0.0, 1.0);
-    huge.states[CURRENT].length = 1e30;
+    huge.states[CURRENT_STEP].length = 1e30;
     sc.tracks.push(huge);
     let mut nan_agent = moving_track(5, AgentType::Vehicle, [3.0, 3.0], 0.0, 1.0);
-    nan_agent.states[CURRENT].heading = f32::NAN;
-    nan_agent.states[CURRENT - 2].x = f64::NAN;
+    nan_agent.states[CURRENT_STEP].heading = f32::NAN;
+    nan_agent.states[CURRENT_STEP - 2].x = f64::NAN;
     sc.tracks.push(nan_agent);
-    sc.tracks[0].states[CURRENT - 1].y = f64::NAN;
+    sc.tracks[0].states[CURRENT_STEP - 1].y = f64::NAN;
     let rgb = render(&sc);
     assert_eq!(pixel(&rgb, 48, 120), rgb_of(palette::TARGET));
     let (col, row) = pixel_of(AgentType::Vehicle, [30.0, 8.0]);
@@ -360,7 +361,7 @@ fn bad_geometry_is_left_out_and_bad_requests_are_errors() {
         Err(RasterError::ScenarioMismatch { .. })
     ));
     let mut gone = sc.clone();
-    gone.tracks[0].states[CURRENT].valid = false;
+    gone.tracks[0].states[CURRENT_STEP].valid = false;
     assert!(matches!(
         r.draw(&SceneGeometry::new(&gone), &sample),
         Err(RasterError::TargetNotInScene(0))

@@ -3,11 +3,8 @@
 //! 9.1 s), and the longitudinal integrator drivers and pedestrians share.
 
 use super::geometry::Pose;
+use crate::womd::timing::{STEP_SECONDS, TRACK_STEPS};
 
-/// Recorded steps (9.1 s at 10 Hz) and the step that is "now".
-pub(crate) const STEPS: usize = 91;
-pub(crate) const CURRENT_STEP: usize = 10;
-pub(crate) const DT: f64 = 0.1;
 /// Simulated before recording starts, so spawn artefacts have settled.
 pub(crate) const WARM_UP_STEPS: usize = 30;
 
@@ -48,7 +45,7 @@ impl History {
             kind,
             body,
             is_sdc,
-            samples: vec![None; STEPS],
+            samples: vec![None; TRACK_STEPS],
         }
     }
 }
@@ -60,12 +57,14 @@ pub(crate) struct Step(pub usize);
 impl Step {
     /// Seconds since the first recorded step (negative during the warm-up).
     pub fn time(self) -> f64 {
-        (self.0 as f64 - WARM_UP_STEPS as f64) * DT
+        (self.0 as f64 - WARM_UP_STEPS as f64) * STEP_SECONDS
     }
 
     /// Index into the recorded steps, if this step is recorded.
     pub fn recorded(self) -> Option<usize> {
-        self.0.checked_sub(WARM_UP_STEPS).filter(|&i| i < STEPS)
+        self.0
+            .checked_sub(WARM_UP_STEPS)
+            .filter(|&i| i < TRACK_STEPS)
     }
 }
 
@@ -73,12 +72,12 @@ impl Step {
 /// position by the trapezoid rule so that reported speeds match position differences);
 /// returns the new (arc length, speed, acceleration actually applied).
 pub(crate) fn integrate(s: f64, v: f64, a: f64) -> (f64, f64, f64) {
-    let (v_next, a) = if v + a * DT < 0.0 {
-        (0.0, -v / DT)
+    let (v_next, a) = if v + a * STEP_SECONDS < 0.0 {
+        (0.0, -v / STEP_SECONDS)
     } else {
-        (v + a * DT, a)
+        (v + a * STEP_SECONDS, a)
     };
-    (s + (v + v_next) / 2.0 * DT, v_next, a)
+    (s + (v + v_next) / 2.0 * STEP_SECONDS, v_next, a)
 }
 
 #[cfg(test)]
@@ -89,7 +88,7 @@ mod tests {
     fn integration_never_reverses_and_matches_mean_speed() {
         let (s, v, a) = integrate(10.0, 2.0, -1.0);
         assert!((v - 1.9).abs() < 1e-12 && (a + 1.0).abs() < 1e-12);
-        assert!((s - (10.0 + 1.95 * DT)).abs() < 1e-12);
+        assert!((s - (10.0 + 1.95 * STEP_SECONDS)).abs() < 1e-12);
         let (s, v, a) = integrate(10.0, 0.3, -7.0);
         assert_eq!(v, 0.0);
         assert!((a + 3.0).abs() < 1e-12 && (s - 10.015).abs() < 1e-12);

@@ -1,11 +1,12 @@
 //! From simulated histories to a WOMD [`Scenario`]: tracks (dropping any driver whose box ever
 //! overlaps another's), the tracks to predict, occlusions, signal states and the scenario id.
 
-use super::agents::{CURRENT_STEP, DT, History, Kind, STEPS};
+use super::agents::{History, Kind};
 use super::geometry::{boxes_overlap, wrap_angle};
 use super::layout::{Control, Layout};
 use super::network::{self, LaneRole, Network};
 use super::sim;
+use crate::womd::timing::{CURRENT_STEP, STEP_SECONDS, TRACK_STEPS};
 use crate::womd::{
     AgentType, LaneSignal, ObjectState, RequiredPrediction, RoadMap, Scenario, Track,
 };
@@ -63,7 +64,7 @@ pub(crate) fn scenario(seed: u64, index: usize) -> Scenario {
         objects_of_interest(&tracks, &tracks_to_predict, sdc_track_index, &mut rng);
     Scenario {
         id: scenario_id(seed, index),
-        timestamps: (0..STEPS).map(|i| i as f64 * DT).collect(),
+        timestamps: (0..TRACK_STEPS).map(|i| i as f64 * STEP_SECONDS).collect(),
         current_time_index: CURRENT_STEP,
         sdc_track_index,
         signals: signal_states(&layout, &network, &map),
@@ -132,7 +133,7 @@ fn drop_overlapping(agents: &mut Vec<Agent>) {
     let reach = |s: &ObjectState| f64::from(s.length).hypot(f64::from(s.width)) / 2.0;
     let mut dropped = vec![false; agents.len()];
     let mut present: Vec<(f64, usize)> = Vec::with_capacity(drivers.len());
-    for step in 0..STEPS {
+    for step in 0..TRACK_STEPS {
         // Sweep along x: only drivers whose x ranges meet can overlap.
         present.clear();
         let at = |i: usize| &agents[i].states[step];
@@ -250,7 +251,9 @@ fn occlude(tracks: &mut [Track], protected: &[usize], rng: &mut impl Rng) {
         if protected.contains(&i) {
             continue;
         }
-        let valid: Vec<usize> = (0..STEPS).filter(|&t| track.states[t].valid).collect();
+        let valid: Vec<usize> = (0..TRACK_STEPS)
+            .filter(|&t| track.states[t].valid)
+            .collect();
         if valid.len() < 20 {
             continue;
         }
@@ -297,7 +300,7 @@ fn objects_of_interest(
 /// stop point where it starts at the stop line.
 fn signal_states(layout: &Layout, network: &Network, map: &RoadMap) -> Vec<Vec<LaneSignal>> {
     let Control::Signals(plan) = &layout.control else {
-        return vec![Vec::new(); STEPS];
+        return vec![Vec::new(); TRACK_STEPS];
     };
     let signalled: Vec<(i64, usize, crate::womd::MapPoint)> = network
         .lanes
@@ -310,9 +313,9 @@ fn signal_states(layout: &Layout, network: &Network, map: &RoadMap) -> Vec<Vec<L
             _ => None,
         })
         .collect();
-    (0..STEPS)
+    (0..TRACK_STEPS)
         .map(|step| {
-            let time = step as f64 * DT;
+            let time = step as f64 * STEP_SECONDS;
             signalled
                 .iter()
                 .map(|&(lane, group, stop_point)| LaneSignal {

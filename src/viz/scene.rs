@@ -6,14 +6,13 @@
 use super::VizError;
 use super::inputs::Group;
 use super::text::{draw_label, text_width};
+use crate::womd::timing::{STEP_SECONDS, STEPS_PER_POINT};
 use crate::womd::{AgentType, MapPoint, ObjectState, Scenario, SignalColor, Track};
 use tiny_skia::{
     ColorU8, FillRule, LineCap, LineJoin, Paint, Path, PathBuilder, Pixmap, Stroke, StrokeDash,
     Transform,
 };
 
-/// Steps between two predicted points (2 Hz at 10 Hz).
-const PREDICTION_STRIDE: usize = 5;
 /// Metres of map kept around the agents.
 const MARGIN_M: f64 = 8.0;
 /// The narrowest crop, in metres, so that a lone agent is not drawn a screen wide.
@@ -366,7 +365,7 @@ impl<'a> Scene<'a> {
                         points
                             .iter()
                             .enumerate()
-                            .map(|(k, &p)| (now + (k + 1) * PREDICTION_STRIDE, p)),
+                            .map(|(k, &p)| (now + (k + 1) * STEPS_PER_POINT, p)),
                     )
                     .collect();
                 let px = |p: [f32; 2]| self.view.to_pixel(p[0] as f64, p[1] as f64);
@@ -447,12 +446,16 @@ impl<'a> Scene<'a> {
         let f = self.font;
         let line = f * 1.5;
         let last = self.num_steps().saturating_sub(1);
-        let t = s.timestamps.get(step).copied().unwrap_or(step as f64 * 0.1);
+        let t = s
+            .timestamps
+            .get(step)
+            .copied()
+            .unwrap_or(step as f64 * STEP_SECONDS);
         let phase = if step <= s.current_time_index {
             "history".to_string()
         } else {
             let after = step - s.current_time_index;
-            format!("+{:.1} s predicted", after as f64 * 0.1)
+            format!("+{:.1} s predicted", after as f64 * STEP_SECONDS)
         };
         draw_label(out, 8.0, 8.0 + f, panel.title, f * 1.1, palette::TEXT);
         let clock = format!("t = {t:.1} s   step {step}/{last}   {phase}");

@@ -10,6 +10,7 @@ mod scenario_wire;
 pub mod stats;
 pub mod tf_example;
 pub mod tfrecord;
+pub mod timing;
 
 pub use inputs::expand_inputs;
 pub use scenario::*;

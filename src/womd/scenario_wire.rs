@@ -13,15 +13,13 @@
 use super::proto;
 use super::scenario::*;
 use super::scenario_proto::{add_feature, track_from_proto};
+use super::timing::TRACK_STEPS;
 use prost::Message;
 
 /// `Scenario.tracks`: field 2, length-delimited.
 const TRACKS_KEY: u64 = 2 << 3 | 2;
 /// `Scenario.map_features`: field 8, length-delimited.
 const MAP_FEATURES_KEY: u64 = 8 << 3 | 2;
-
-/// Real tracks have 91 states; more only costs a reallocation.
-const USUAL_STATES: usize = 91;
 
 impl Scenario {
     /// Decodes one serialized `Scenario` proto and checks what later stages rely on: track ids
@@ -81,7 +79,8 @@ fn merge(rest: &mut proto::Scenario, run: &[u8]) -> Option<()> {
 /// A `Track`: `id` (1) and `object_type` (2) as int32 varints, `states` (3) as messages.
 fn decode_track(bytes: &[u8]) -> Option<Track> {
     let (mut id, mut object_type) = (0, 0);
-    let mut states = Vec::with_capacity(USUAL_STATES);
+    // Real tracks have this many states; more only costs a reallocation.
+    let mut states = Vec::with_capacity(TRACK_STEPS);
     for_each_field(bytes, |key, wire| {
         match key {
             0x08 => id = wire.varint()? as i32,

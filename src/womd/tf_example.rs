@@ -15,6 +15,7 @@
 //! (`traffic_light_state/past/state[step * 16 + slot]`), `roadgraph_samples/xyz` is
 //! `[sample * 3 + axis]`.
 
+use super::timing::STEP_SECONDS;
 use super::{
     AgentType, Lane, LaneSignal, LaneType, MapPoint, MapPolygon, ObjectState, RequiredPrediction,
     RoadEdge, RoadEdgeType, RoadLine, RoadLineType, RoadMap, Scenario, SignalState, StopSign,
@@ -31,9 +32,6 @@ pub mod proto {
 
 /// The three periods of a WOMD tf.Example, in time order.
 const PERIODS: [&str; 3] = ["past", "current", "future"];
-
-/// Seconds per 10 Hz step, for steps no agent is valid at.
-const STEP_SECONDS: f64 = 0.1;
 
 /// Decodes one record as a WOMD tf.Example: `Ok(None)` if it is none (not a tf.Example, or one
 /// without WOMD's `state/id` feature), an error naming the feature if it is one but malformed.

@@ -1,6 +1,7 @@
 //! Features built from the real WOMD scenarios in `../shared/data/womd/` (skipped when absent).
 
 use recoat::features::*;
+use recoat::womd::timing::STEPS_PER_POINT;
 use recoat::womd::{AgentType, Scenario, ScenarioReader};
 use std::path::Path;
 
@@ -69,7 +70,7 @@ fn every_agent_to_predict_gets_a_consistent_sample() {
                     .enumerate()
                     .filter(|(k, _)| s.future_mask[*k])
                 {
-                    let step = scenario.current_time_index + (k + 1) * FUTURE_STRIDE;
+                    let step = scenario.current_time_index + (k + 1) * STEPS_PER_POINT;
                     let [x, y] = s.frame.to_global(*p);
                     assert!((x - track.states[step].x).hypot(y - track.states[step].y) < 1e-2);
                 }

@@ -12,11 +12,10 @@ use recoat::predict::joint_submission::{build_joint_submission, joint_submission
 use recoat::predict::records::{InteractionPrediction, read_joint_jsonl, write_jsonl};
 use recoat::predict::submission::SubmissionMetadata;
 use recoat::womd::proto;
+use recoat::womd::timing::TRACK_STEPS;
 use recoat::womd::{AgentType, ObjectState, RequiredPrediction, Scenario, Track};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-const STEPS: usize = 91;
 
 /// A 4 m x 2 m vehicle standing at `at`.
 fn parked(id: i32, at: [f64; 2]) -> Track {
@@ -31,7 +30,7 @@ fn parked(id: i32, at: [f64; 2]) -> Track {
     Track {
         id,
         agent_type: AgentType::Vehicle,
-        states: vec![state; STEPS],
+        states: vec![state; TRACK_STEPS],
     }
 }
 

@@ -7,13 +7,12 @@ use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::Distribution;
+use recoat::womd::timing::PREDICTION_POINTS;
 
 use crate::common::{
     burn_rng_turn, input_on, max_abs_difference, ok, recoat, synth_dataset, tiny_without_dropout,
 };
-use recoat::features::{
-    FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
-};
+use recoat::features::{HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM};
 use recoat::model::{
     DeviceKind, LossConfig, LossTarget, ModelInput, ReCoAt, ReCoAtConfig, autodiff_device, device,
     recoat_loss,
@@ -64,12 +63,12 @@ fn batch(size: usize, image_side: usize) -> (ModelInput, LossTarget) {
         path_mask: mask(size, MAX_PATHS),
     };
     let target = LossTarget {
-        future: uniform(vec![size, FUTURE_POINTS, 2], -50.0, 50.0).reshape([
+        future: uniform(vec![size, PREDICTION_POINTS, 2], -50.0, 50.0).reshape([
             size,
-            FUTURE_POINTS,
+            PREDICTION_POINTS,
             2,
         ]),
-        future_mask: Tensor::ones([size, FUTURE_POINTS], &flex),
+        future_mask: Tensor::ones([size, PREDICTION_POINTS], &flex),
         speed: uniform(vec![size], 0.0, 15.0),
     };
     (input, target)

@@ -3,13 +3,14 @@
 //! nothing, agent types never predicted report -1, and merged shards equal one pass.
 
 use crate::common::metrics::{
-    BREAKDOWN_STEPS, CURRENT, assert_close, at, gt_points, moving, object, prediction, report,
-    report_with, scenario, shifted, vehicle,
+    BREAKDOWN_STEPS, assert_close, at, gt_points, moving, object, prediction, report, report_with,
+    scenario, shifted, vehicle,
 };
 use recoat::metrics::{
     MetricValues, MetricsAccumulator, MetricsConfig, MetricsError, ObjectPrediction,
     ScenarioPrediction,
 };
+use recoat::womd::timing::CURRENT_STEP;
 use recoat::womd::{AgentType, Scenario, Track};
 
 #[test]
@@ -37,7 +38,7 @@ fn a_current_time_index_other_than_10_is_an_error() {
 fn types_never_predicted_report_minus_one_and_predicted_ones_zero_at_least() {
     // A pedestrian whose future is invalid throughout still has a bundle: zeros, not -1.
     let mut pedestrian = moving(2, AgentType::Pedestrian, [0.0, 50.0], 0.0, 1.0);
-    for state in &mut pedestrian.states[CURRENT + 1..] {
+    for state in &mut pedestrian.states[CURRENT_STEP + 1..] {
         state.valid = false;
     }
     let s = scenario("s", vec![vehicle(1, [0.0, 0.0], 12.5), pedestrian], &[0, 1]);

@@ -5,10 +5,11 @@
 //! first six modes count.
 
 use crate::common::metrics::{
-    CURRENT, assert_close, at, gt_points, moved_at, moving, object, prediction, report, scenario,
-    shifted, vehicle,
+    assert_close, at, gt_points, moved_at, moving, object, prediction, report, scenario, shifted,
+    vehicle,
 };
 use recoat::metrics::MetricValues;
+use recoat::womd::timing::CURRENT_STEP;
 use recoat::womd::{AgentType, Track};
 use std::f32::consts::FRAC_PI_2;
 
@@ -123,7 +124,7 @@ fn non_finite_ground_truth_is_invalid_and_counted_never_a_hit_or_a_nan() {
     );
     // A NaN speed at the current step would scale the thresholds to NaN: every mode a hit.
     let mut c = vehicle(1, [0.0, 0.0], 12.5);
-    c.states[CURRENT].vx = f32::NAN;
+    c.states[CURRENT_STEP].vx = f32::NAN;
     let s = scenario("s", vec![c], &[0]);
     let off = moved_at(&gt_points(&s.tracks[0]), 5, 50.0, 0.0);
     let p = prediction(&s, vec![object(&s.tracks[0], vec![(off, 1.0)])]);
@@ -146,17 +147,17 @@ fn only_the_ground_truth_states_the_metrics_read_are_counted_as_non_finite() {
     // Not predicted and invalid at the current step: no overlap candidate, so its states at the
     // points are not read.
     let mut absent = vehicle(2, [0.0, 50.0], 12.5);
-    absent.states[CURRENT].valid = false;
+    absent.states[CURRENT_STEP].valid = false;
     nan_at(&mut absent, 20);
     // Not predicted, NaN at the current step (read to tell candidates): counted, and then no
     // candidate, so the NaN at point step 50 is not read.
     let mut broken = vehicle(3, [0.0, -50.0], 12.5);
-    nan_at(&mut broken, CURRENT);
+    nan_at(&mut broken, CURRENT_STEP);
     nan_at(&mut broken, 50);
     // Predicted though invalid at the current step: its own metrics read its points, so the NaN
     // at point step 30 counts; step 31 is no point and the track is valid at the last step.
     let mut late = vehicle(4, [0.0, 100.0], 12.5);
-    late.states[CURRENT].valid = false;
+    late.states[CURRENT_STEP].valid = false;
     nan_at(&mut late, 30);
     nan_at(&mut late, 31);
     let s = scenario("s", vec![scanned, absent, broken, late], &[0, 3]);
@@ -200,7 +201,7 @@ fn thresholds_scale_with_the_speed_at_the_current_step() {
     // Positions move at 12.5 m/s; only the stored velocity at step 10 sets the scale.
     let with_current_speed = |speed: f32| {
         let mut track = vehicle(1, [0.0, 0.0], 12.5);
-        track.states[CURRENT].vx = speed;
+        track.states[CURRENT_STEP].vx = speed;
         track
     };
     // v < 1.4: scale 0.5, lateral threshold 0.5.
@@ -222,7 +223,7 @@ fn thresholds_scale_with_the_speed_at_the_current_step() {
     );
     // The speed is the norm of (vx, vy): 3-4-5 m/s gives 0.5 + 0.5 · 3.6 / 9.6 = 0.6875.
     let mut diagonal = with_current_speed(3.0);
-    diagonal.states[CURRENT].vy = 4.0;
+    diagonal.states[CURRENT_STEP].vy = 4.0;
     assert_eq!(miss_rate_at_step_5(diagonal.clone(), 0.0, 0.68), 0.0);
     assert_eq!(miss_rate_at_step_5(diagonal, 0.0, 0.70), 1.0);
 }

@@ -4,12 +4,13 @@
 //! the 2021 rules.
 
 use crate::common::metrics::{
-    BREAKDOWN_STEPS, CURRENT, assert_close, at, gt_points, object, prediction, report, report_with,
+    BREAKDOWN_STEPS, assert_close, at, gt_points, object, prediction, report, report_with,
     scenario, shifted, track_step, turning_vehicle, vehicle,
 };
 use recoat::metrics::{
     Classifier, MetricValues, MetricsAccumulator, MetricsConfig, TrajectoryType, classify_track,
 };
+use recoat::womd::timing::CURRENT_STEP;
 use recoat::womd::{AgentType, ObjectState, Track};
 use std::f32::consts::{FRAC_PI_2, PI};
 
@@ -232,7 +233,7 @@ fn trajectory_classes_under_both_rule_sets() {
         10.0,
     );
     for (step, state) in across.states.iter_mut().enumerate() {
-        state.heading = if step <= CURRENT { 3.0 } else { -3.0 };
+        state.heading = if step <= CURRENT_STEP { 3.0 } else { -3.0 };
     }
     assert_eq!(classify_track(&across, Classifier::Current), Some(Straight));
     assert_eq!(classify_track(&across, Classifier::V2021), Some(RightTurn));
@@ -241,12 +242,12 @@ fn trajectory_classes_under_both_rule_sets() {
 #[test]
 fn classification_needs_the_current_state_and_a_later_valid_one() {
     let mut track = turning_vehicle(1, [50.0, 0.0], 0.0, 10.0);
-    for state in &mut track.states[CURRENT + 1..] {
+    for state in &mut track.states[CURRENT_STEP + 1..] {
         state.valid = false;
     }
     assert_eq!(classify_track(&track, Classifier::Current), None);
     let mut track = turning_vehicle(1, [50.0, 0.0], 0.0, 10.0);
-    track.states[CURRENT].valid = false;
+    track.states[CURRENT_STEP].valid = false;
     assert_eq!(classify_track(&track, Classifier::Current), None);
     // The last valid state, not the last state, ends the trajectory.
     let mut track = turning_vehicle(1, [50.0, 0.0], 0.0, 10.0);

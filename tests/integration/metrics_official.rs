@@ -2,14 +2,13 @@
 //! constant velocity does not; and (ignored, needs the official op) random marginal and joint
 //! predictions score as `scripts/official_metrics.py` scores them.
 
-use crate::common::metrics::{
-    CURRENT, joint_report, object, prediction, report, report_with, track_step,
-};
+use crate::common::metrics::{joint_report, object, prediction, report, report_with, track_step};
 use crate::common::{read_all, shared_data};
 use recoat::metrics::{
     JointPrediction, JointTrajectory, MetricValues, MetricsConfig, MetricsReport,
-    PREDICTION_POINTS, ScenarioPrediction, interacting_pair,
+    ScenarioPrediction, interacting_pair,
 };
+use recoat::womd::timing::{CURRENT_STEP, PREDICTION_POINTS};
 use recoat::womd::{Scenario, Track};
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
@@ -17,8 +16,8 @@ use std::path::{Path, PathBuf};
 /// Ground truth at the 16 points, holding the last valid position over invalid ones.
 fn held_ground_truth(track: &Track) -> Vec<[f32; 2]> {
     let mut last = [
-        track.states[CURRENT].x as f32,
-        track.states[CURRENT].y as f32,
+        track.states[CURRENT_STEP].x as f32,
+        track.states[CURRENT_STEP].y as f32,
     ];
     (0..PREDICTION_POINTS)
         .map(|i| {
@@ -62,7 +61,7 @@ fn real_scenario_ground_truth_is_perfect_and_constant_velocity_is_not() {
     }
 
     let constant_velocity = predict(&|t: &Track| {
-        let s = &t.states[CURRENT];
+        let s = &t.states[CURRENT_STEP];
         (0..PREDICTION_POINTS)
             .map(|i| {
                 let dt = (i + 1) as f64 * 0.5;

@@ -4,9 +4,10 @@
 //! first argmax of the normalised confidences) is the one tested.
 
 use crate::common::metrics::{
-    BREAKDOWN_STEPS, CURRENT, assert_close, at, gt_points, object, prediction, report, scenario,
-    shifted, vehicle,
+    BREAKDOWN_STEPS, assert_close, at, gt_points, object, prediction, report, scenario, shifted,
+    vehicle,
 };
+use recoat::womd::timing::CURRENT_STEP;
 use recoat::womd::{ObjectState, Scenario};
 
 /// A vehicle along +x at 12.5 m/s (point i at x = 6.25 (i + 1), y = 0, boxes 4 × 2, 2.25 m
@@ -73,7 +74,7 @@ fn overlap_needs_positive_area_and_counts_up_to_the_measurement_step() {
 fn overlap_candidates_and_box_sizes() {
     let overlapping = [50.0, 1.5];
     // A candidate must be valid at the current step, even if valid when the boxes meet.
-    let parked_invalid_now = |s: &mut Scenario| s.tracks[1].states[CURRENT].valid = false;
+    let parked_invalid_now = |s: &mut Scenario| s.tracks[1].states[CURRENT_STEP].valid = false;
     assert_eq!(
         overlap_rates(overlapping, parked_invalid_now, ground_truth_mode),
         [0.0; 3]

@@ -8,11 +8,10 @@ use burn::store::ModuleSnapshot;
 use burn::tensor::activation::softmax;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use recoat::womd::timing::PREDICTION_POINTS;
 
 use crate::common::{burn_rng_turn, input_on, max_abs_difference, tiny_without_dropout};
-use recoat::features::{
-    FUTURE_POINTS, HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM,
-};
+use recoat::features::{HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM};
 use recoat::model::{
     BlockKind, DeviceKind, DistanceAttentionConfig, LossConfig, LossTarget, ModelInput,
     ModelOutput, PathEncoderConfig, ReCoAt, ReCoAtConfig, ResNetConfig, StemConfig, layer_table,
@@ -84,7 +83,7 @@ fn synthetic(batch: usize, seed: u64, device: &Device) -> Synthetic {
             }
             path_mask.push(if path < valid_paths { 1.0 } else { 0.0 });
         }
-        for point in 0..FUTURE_POINTS {
+        for point in 0..PREDICTION_POINTS {
             let x = v * 0.5 * (point + 1) as f32;
             future.extend([x, curvature * x * x]);
             future_mask.push(1.0);
@@ -106,15 +105,18 @@ fn synthetic(batch: usize, seed: u64, device: &Device) -> Synthetic {
             path_mask: tensor(path_mask, [batch, MAX_PATHS], device),
         },
         target: LossTarget {
-            future: tensor(future, [batch, FUTURE_POINTS, 2], device),
-            future_mask: tensor(future_mask, [batch, FUTURE_POINTS], device),
+            future: tensor(future, [batch, PREDICTION_POINTS, 2], device),
+            future_mask: tensor(future_mask, [batch, PREDICTION_POINTS], device),
             speed: tensor(speed, [batch], device),
         },
     }
 }
 
 fn assert_output_shapes(output: &ModelOutput, batch: usize, modes: usize) {
-    assert_eq!(output.trajectories.dims(), [batch, modes, FUTURE_POINTS, 2]);
+    assert_eq!(
+        output.trajectories.dims(),
+        [batch, modes, PREDICTION_POINTS, 2]
+    );
     assert_eq!(output.logits.dims(), [batch, modes]);
     assert_eq!(output.probabilities.dims(), [batch, modes]);
     assert!(values(&output.trajectories).iter().all(|v| v.is_finite()));

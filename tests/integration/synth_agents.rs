@@ -2,8 +2,9 @@
 //! accelerations, vehicles that never overlap, multimodal futures for every agent type, and
 //! pedestrians on sidewalks and crosswalks.
 
-use crate::common::synth_sample::{DT, NOW, is_connector, sample, wrap};
+use crate::common::synth_sample::{is_connector, sample, wrap};
 use recoat::synth::boxes_overlap;
+use recoat::womd::timing::{CURRENT_STEP, STEP_SECONDS};
 use recoat::womd::{AgentType, MapPoint, ObjectState, Track};
 use std::collections::HashMap;
 
@@ -47,8 +48,8 @@ fn velocities_speeds_and_accelerations_are_physical() {
             {
                 let (before, now, after) = (&w[0], &w[1], &w[2]);
                 let fd = (
-                    (after.x - before.x) / (2.0 * DT),
-                    (after.y - before.y) / (2.0 * DT),
+                    (after.x - before.x) / (2.0 * STEP_SECONDS),
+                    (after.y - before.y) / (2.0 * STEP_SECONDS),
                 );
                 let (vx, vy) = (f64::from(now.vx), f64::from(now.vy));
                 let speed = vx.hypot(vy);
@@ -72,7 +73,7 @@ fn velocities_speeds_and_accelerations_are_physical() {
             }
             if track.agent_type == AgentType::Vehicle {
                 for (a, b) in valid_pairs(track) {
-                    let accel = f64::from(b.vx - a.vx).hypot(f64::from(b.vy - a.vy)) / DT;
+                    let accel = f64::from(b.vx - a.vx).hypot(f64::from(b.vy - a.vy)) / STEP_SECONDS;
                     assert!(accel <= 8.0, "{} track {}: |a| = {accel}", s.id, track.id);
                 }
             }
@@ -121,7 +122,7 @@ fn futures_are_multimodal_and_all_types_are_predicted() {
             .iter()
             .filter(|t| t.agent_type == AgentType::Vehicle)
         {
-            let (now, end) = (&track.states[NOW], &track.states[90]);
+            let (now, end) = (&track.states[CURRENT_STEP], &track.states[90]);
             if !(now.valid && end.valid) || (end.x - now.x).hypot(end.y - now.y) < 10.0 {
                 continue;
             }

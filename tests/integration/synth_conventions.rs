@@ -2,8 +2,9 @@
 //! deterministic generation with unique ids, proto round trips, and invalid states as in real
 //! data.
 
-use crate::common::synth_sample::{NOW, SAMPLE, SEED, sample};
+use crate::common::synth_sample::{SAMPLE, SEED, sample};
 use recoat::synth::generate_scenario;
+use recoat::womd::timing::CURRENT_STEP;
 use recoat::womd::{AgentType, ObjectState, Scenario};
 use std::collections::HashSet;
 
@@ -24,7 +25,7 @@ fn every_scenario_follows_womd_conventions() {
         for (i, t) in s.timestamps.iter().enumerate() {
             assert!((t - i as f64 * 0.1).abs() < 1e-9);
         }
-        assert_eq!(s.current_time_index, NOW);
+        assert_eq!(s.current_time_index, CURRENT_STEP);
         assert!(
             (20..=80).contains(&s.tracks.len()),
             "{}: {} tracks",
@@ -58,11 +59,14 @@ fn every_scenario_follows_womd_conventions() {
         for r in &s.tracks_to_predict {
             let track = &s.tracks[r.track_index];
             assert!(
-                track.states[NOW].valid,
+                track.states[CURRENT_STEP].valid,
                 "{}: predicted track {} invalid now",
                 s.id, track.id
             );
-            let future_valid = track.states[NOW + 1..].iter().filter(|st| st.valid).count();
+            let future_valid = track.states[CURRENT_STEP + 1..]
+                .iter()
+                .filter(|st| st.valid)
+                .count();
             assert!(
                 future_valid >= 72,
                 "{}: predicted track {} valid at {future_valid}/80",

@@ -3,9 +3,10 @@
 //! and make U-turns where the road is wide.
 
 use crate::common::synth_sample::{
-    DT, SEED, heading_of, is_connector, point_segment_distance, sample, wrap,
+    SEED, heading_of, is_connector, point_segment_distance, sample, wrap,
 };
 use recoat::synth::{boxes_overlap, generate_scenario};
+use recoat::womd::timing::STEP_SECONDS;
 use recoat::womd::{AgentType, Lane, MapPoint, ObjectState, Scenario, SignalState, Track};
 use std::collections::{HashMap, HashSet};
 
@@ -328,7 +329,7 @@ fn vehicles_change_lanes_smoothly_into_gaps() {
                     s.id,
                     track.id
                 );
-                let seconds = (change.arrived_at - change.left_at) as f64 * DT;
+                let seconds = (change.arrived_at - change.left_at) as f64 * STEP_SECONDS;
                 assert!(
                     (1.0..=6.0).contains(&seconds) && change.largest_step < 0.3,
                     "{} track {}: {change:?}",

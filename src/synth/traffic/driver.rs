@@ -2,10 +2,11 @@
 //! with), where it is on its route, its Intelligent Driver Model acceleration and braking
 //! curve, and the pose and box it shows, lane changes under way included.
 
-use crate::synth::agents::{Body, DT, History, Kind, Step};
+use crate::synth::agents::{Body, History, Kind, Step};
 use crate::synth::geometry::{Pose, Vec2, smootherstep};
 use crate::synth::network::{Network, SimLane};
 use crate::womd::ObjectState;
+use crate::womd::timing::STEP_SECONDS;
 use rand::Rng;
 
 const MAX_SPEED: f64 = 25.0;
@@ -130,7 +131,8 @@ impl Driver {
     /// The acceleration that keeps the driver on its comfortable braking curve to a halt
     /// `distance` ahead: none needed until the curve is reached, then steady braking.
     pub(super) fn stop_within(&self, distance: f64) -> f64 {
-        ((2.0 * self.params.comfortable_deceleration * distance.max(0.0)).sqrt() - self.v) / DT
+        ((2.0 * self.params.comfortable_deceleration * distance.max(0.0)).sqrt() - self.v)
+            / STEP_SECONDS
     }
 
     /// Where the driver is and which way it faces: the tangent of the path it follows, lane

@@ -32,9 +32,10 @@ mod routes;
 
 pub(crate) use following::Traffic;
 
-use crate::synth::agents::{DT, History, Sample, Step, integrate};
+use crate::synth::agents::{History, Sample, Step, integrate};
 use crate::synth::network::LaneRole;
 use crate::synth::reservations::{Holder, Reservations};
+use crate::womd::timing::STEP_SECONDS;
 use rand::Rng;
 
 const MAX_DECELERATION: f64 = 7.0;
@@ -72,7 +73,7 @@ impl Traffic<'_> {
         }
         if a < 0.0 && me.v < CREEP_SPEED {
             // Come to rest rather than creep up on the obstacle as the IDM does.
-            a = a.min(-me.v / DT);
+            a = a.min(-me.v / STEP_SECONDS);
         }
         a
     }
@@ -367,7 +368,7 @@ mod tests {
     fn a_driver_moves_over_to_the_lane_its_turn_needs() {
         let (net, [inner, outer], left, trace, drivers) = left_turn_from_the_outer_lane(false);
         assert_eq!(drivers[0].route, left);
-        let changing = trace.iter().filter(|step| step[0].3).count() as f64 * DT;
+        let changing = trace.iter().filter(|step| step[0].3).count() as f64 * STEP_SECONDS;
         assert!((2.5..=7.0).contains(&changing), "changed over {changing} s");
         // Steadily across from the outer lane's centre line to the inner one's.
         let on_approach: Vec<&ObjectState> = (trace.iter())

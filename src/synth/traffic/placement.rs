@@ -5,11 +5,12 @@
 use super::driver::{Driver, DriverParams, Wish, cyclist, vehicle};
 use super::following::Traffic;
 use super::routes::random_route;
-use crate::synth::agents::{Body, DT, Kind};
+use crate::synth::agents::{Body, Kind};
 use crate::synth::geometry::boxes_overlap;
 use crate::synth::layout::Layout;
 use crate::synth::network::{LaneRole, Network};
 use crate::synth::reservations::{Holder, Reservations};
+use crate::womd::timing::STEP_SECONDS;
 use rand::Rng;
 
 /// New drivers enter at the map edge only with this much free road ahead, m.
@@ -32,7 +33,7 @@ impl<'a> Traffic<'a> {
             network,
             drivers: Vec::new(),
             occupancy: vec![Vec::new(); network.lanes.len()],
-            entry_probability: rng.random_range(0.03..0.12) * DT,
+            entry_probability: rng.random_range(0.03..0.12) * STEP_SECONDS,
             max_drivers: target_vehicles + 12,
         };
         traffic.place_sdc(rng);

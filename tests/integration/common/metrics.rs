@@ -3,17 +3,16 @@
 
 use recoat::metrics::{
     JointPrediction, MetricValues, MetricsAccumulator, MetricsConfig, MetricsReport,
-    ObjectPrediction, PREDICTION_POINTS, ScenarioPrediction, ScoredTrajectory,
+    ObjectPrediction, ScenarioPrediction, ScoredTrajectory,
 };
+use recoat::womd::timing::{CURRENT_STEP, PREDICTION_POINTS, STEPS_PER_POINT, TRACK_STEPS};
 use recoat::womd::{AgentType, ObjectState, RequiredPrediction, Scenario, Track};
 
-pub const STEPS: usize = 91;
-pub const CURRENT: usize = 10;
 pub const BREAKDOWN_STEPS: [usize; 3] = [5, 9, 15];
 
 /// The track step of prediction point `i`.
 pub fn track_step(i: usize) -> usize {
-    (i + 1) * 5 + CURRENT
+    (i + 1) * STEPS_PER_POINT + CURRENT_STEP
 }
 
 /// A 4 m × 2 m object moving at `speed` along `heading`, at `start` at the current step. At the
@@ -21,9 +20,9 @@ pub fn track_step(i: usize) -> usize {
 pub fn moving(id: i32, agent_type: AgentType, start: [f64; 2], heading: f32, speed: f32) -> Track {
     let (sin, cos) = f64::from(heading).sin_cos();
     let v = f64::from(speed);
-    let states = (0..STEPS)
+    let states = (0..TRACK_STEPS)
         .map(|step| {
-            let t = (step as f64 - CURRENT as f64) / 10.0;
+            let t = (step as f64 - CURRENT_STEP as f64) / 10.0;
             ObjectState {
                 x: start[0] + cos * v * t,
                 y: start[1] + sin * v * t,
@@ -52,9 +51,10 @@ pub fn vehicle(id: i32, start: [f64; 2], speed: f32) -> Track {
 /// A vehicle from the origin (heading 0, at `speed`) at the current step to `end` with
 /// `end_heading` at the last step, interpolated in between.
 pub fn turning_vehicle(id: i32, end: [f64; 2], end_heading: f32, speed: f32) -> Track {
-    let states = (0..STEPS)
+    let states = (0..TRACK_STEPS)
         .map(|step| {
-            let f = step.saturating_sub(CURRENT) as f64 / (STEPS - 1 - CURRENT) as f64;
+            let f =
+                step.saturating_sub(CURRENT_STEP) as f64 / (TRACK_STEPS - 1 - CURRENT_STEP) as f64;
             ObjectState {
                 x: end[0] * f,
                 y: end[1] * f,
@@ -77,8 +77,8 @@ pub fn turning_vehicle(id: i32, end: [f64; 2], end_heading: f32, speed: f32) -> 
 pub fn scenario(id: &str, tracks: Vec<Track>, predicted: &[usize]) -> Scenario {
     Scenario {
         id: id.into(),
-        timestamps: (0..STEPS).map(|s| s as f64 / 10.0).collect(),
-        current_time_index: CURRENT,
+        timestamps: (0..TRACK_STEPS).map(|s| s as f64 / 10.0).collect(),
+        current_time_index: CURRENT_STEP,
         tracks,
         tracks_to_predict: predicted
             .iter()

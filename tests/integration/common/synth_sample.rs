@@ -7,8 +7,6 @@ use std::sync::OnceLock;
 
 pub const SEED: u64 = 2024;
 pub const SAMPLE: usize = 30;
-pub const DT: f64 = 0.1;
-pub const NOW: usize = 10;
 
 pub fn sample() -> &'static [Scenario] {
     static SAMPLE_SCENARIOS: OnceLock<Vec<Scenario>> = OnceLock::new();
