@@ -4,12 +4,13 @@
 //! connector over it) and, at traffic lights, until the parallel road has green; then in the
 //! middle until it holds the far half. A few stand still.
 
-use super::agents::{Body, DT, History, Kind, Sample, Step, integrate};
+use super::agents::{Body, History, Kind, Sample, Step, integrate};
 use super::geometry::{Path, Vec2, connect};
 use super::layout::{CORNER_START, CROSSWALK_FAR, CROSSWALK_NEAR, Control, Layout};
 use super::network::Network;
 use super::reservations::{Holder, Reservations};
 use crate::womd::SignalState;
+use crate::womd::timing::STEP_SECONDS;
 use rand::Rng;
 
 const MAX_ACCELERATION: f64 = 0.8;
@@ -118,7 +119,7 @@ impl Pedestrians {
                         target.min((2.0 * WAITING_DECELERATION * (to_gate - 0.1).max(0.0)).sqrt());
                 }
             }
-            let wanted = ((target - w.v) / DT).clamp(-MAX_DECELERATION, MAX_ACCELERATION);
+            let wanted = ((target - w.v) / STEP_SECONDS).clamp(-MAX_DECELERATION, MAX_ACCELERATION);
             let a = wanted.clamp(w.a - JERK_PER_STEP, w.a + JERK_PER_STEP);
             (w.s, w.v, w.a) = integrate(w.s, w.v, a);
             if w.s > w.path.length() {
@@ -168,6 +169,53 @@ fn walker(
     };
     let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
     let extra = rng.random_range(1.5..3.0);
+    let legs = walk_legs(layout, &walk, arm, side, extra, rng);
+    let (points, leg_starts) = join_legs(&legs);
+    let mut gates = crosswalk_gates(layout, network, &walk, arm, side, &leg_starts);
+    let cruise = if standing {
+        0.0
+    } else {
+        rng.random_range(0.8..1.8)
+    };
+    let mut s = 0.0;
+    let mut held = Vec::new();
+    // Some are caught on the near half of the crosswalk, if it is free.
+    if gates.len() == 2
+        && rng.random_bool(0.3)
+        && reservations.try_acquire(gates[0].resource, holder)
+    {
+        s = rng.random_range(gates[0].at..gates[1].at - 0.5);
+        held.push(gates.remove(0));
+    }
+    let body = Body {
+        length: rng.random_range(0.5..1.0),
+        width: rng.random_range(0.5..0.9),
+        height: rng.random_range(1.5..1.9),
+    };
+    Walker {
+        path: Path::new(&points),
+        s,
+        v: cruise * rng.random_range(0.8..1.0),
+        a: 0.0,
+        cruise,
+        gates,
+        held,
+        active: true,
+        history: History::new(Kind::Pedestrian, body, false),
+    }
+}
+
+/// The legs of `walk`, setting off along arm `arm` on its `side` (+1 or -1) of the road, `extra`
+/// metres beyond the kerb; where along the arm it starts (and crosses) is drawn here.
+fn walk_legs(
+    layout: &Layout,
+    walk: &Walk,
+    arm: usize,
+    side: f64,
+    extra: f64,
+    rng: &mut impl Rng,
+) -> Vec<Vec<Vec2>> {
+    let arms = layout.arms.len();
     let sidewalk = |arm: usize, side: f64, from: f64, to: f64| {
         let a = &layout.arms[arm];
         let offset = side * (layout.half_width(arm) + extra);
@@ -177,7 +225,7 @@ fn walker(
             .collect::<Vec<Vec2>>()
     };
     let arm_end = layout.arms[arm].length;
-    let legs = match walk {
+    match walk {
         Walk::Across => {
             let at = rng.random_range(CROSSWALK_NEAR + 0.8..CROSSWALK_FAR - 0.8);
             let origin = rng.random_range(at + 4.0..at + 18.0);
@@ -220,67 +268,48 @@ fn walker(
             rng.random_range(CORNER_START + 2.0..60.0),
             arm_end,
         )],
-    };
-    let (points, leg_starts) = join_legs(&legs);
-    let mut gates = Vec::new();
-    if let (Walk::Across, &[_, _, start, end, _], Some(halves)) =
-        (&walk, leg_starts.as_slice(), network.crosswalks[arm])
-    {
-        // halves[0] lies on the + side of the arm.
-        let (near, far) = if side > 0.0 {
-            (halves[0], halves[1])
-        } else {
-            (halves[1], halves[0])
-        };
-        let middle = (start + end) / 2.0;
-        // Walk while the other road, the one parallel to the crosswalk, has green.
-        let walk_with = Some(1 - layout.arms[arm].road);
-        gates = vec![
-            Gate {
-                at: start - KERB_CLEARANCE,
-                until: middle + MIDDLE_CLEARANCE,
-                resource: near,
-                walk_with,
-            },
-            Gate {
-                at: middle,
-                until: end + KERB_CLEARANCE,
-                resource: far,
-                walk_with: None,
-            },
-        ];
     }
-    let cruise = if standing {
-        0.0
+}
+
+/// The reservations of a walk across arm `arm`'s crosswalk (legs beginning at `leg_starts`): the
+/// near half from before the kerb to past the middle, the far half from the middle to past the
+/// far kerb; none for the other walks.
+fn crosswalk_gates(
+    layout: &Layout,
+    network: &Network,
+    walk: &Walk,
+    arm: usize,
+    side: f64,
+    leg_starts: &[f64],
+) -> Vec<Gate> {
+    let (Walk::Across, &[_, _, start, end, _], Some(halves)) =
+        (walk, leg_starts, network.crosswalks[arm])
+    else {
+        return Vec::new();
+    };
+    // halves[0] lies on the + side of the arm.
+    let (near, far) = if side > 0.0 {
+        (halves[0], halves[1])
     } else {
-        rng.random_range(0.8..1.8)
+        (halves[1], halves[0])
     };
-    let mut s = 0.0;
-    let mut held = Vec::new();
-    // Some are caught on the near half of the crosswalk, if it is free.
-    if gates.len() == 2
-        && rng.random_bool(0.3)
-        && reservations.try_acquire(gates[0].resource, holder)
-    {
-        s = rng.random_range(gates[0].at..gates[1].at - 0.5);
-        held.push(gates.remove(0));
-    }
-    let body = Body {
-        length: rng.random_range(0.5..1.0),
-        width: rng.random_range(0.5..0.9),
-        height: rng.random_range(1.5..1.9),
-    };
-    Walker {
-        path: Path::new(&points),
-        s,
-        v: cruise * rng.random_range(0.8..1.0),
-        a: 0.0,
-        cruise,
-        gates,
-        held,
-        active: true,
-        history: History::new(Kind::Pedestrian, body, false),
-    }
+    let middle = (start + end) / 2.0;
+    // Walk while the other road, the one parallel to the crosswalk, has green.
+    let walk_with = Some(1 - layout.arms[arm].road);
+    vec![
+        Gate {
+            at: start - KERB_CLEARANCE,
+            until: middle + MIDDLE_CLEARANCE,
+            resource: near,
+            walk_with,
+        },
+        Gate {
+            at: middle,
+            until: end + KERB_CLEARANCE,
+            resource: far,
+            walk_with: None,
+        },
+    ]
 }
 
 /// Joins legs (each starting where the previous one ends) into one polyline, rounding the sharp

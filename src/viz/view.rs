@@ -6,7 +6,8 @@
 use super::VizError;
 use super::inputs::{Group, Method, load_inputs};
 use super::scene::{WorldView, agent_color, palette};
-use crate::womd::{LaneType, MapPoint, Scenario, SignalColor};
+use crate::womd::timing::STEP_SECONDS;
+use crate::womd::{LaneType, MapPoint, MapPolygon, RoadMap, Scenario, SignalColor};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use tiny_skia::ColorU8;
@@ -155,35 +156,50 @@ fn cm(v: f64) -> f64 {
     (v * 100.0).round() / 100.0
 }
 
+/// Positions relative to a scene's origin, to the centimetre.
+struct Frame {
+    origin: [f64; 2],
+}
+
+impl Frame {
+    fn rel(&self, x: f64, y: f64) -> [f64; 2] {
+        [cm(x - self.origin[0]), cm(y - self.origin[1])]
+    }
+
+    /// A flat x, y list.
+    fn flat(&self, points: &[MapPoint]) -> Vec<f64> {
+        points.iter().flat_map(|p| self.rel(p.x, p.y)).collect()
+    }
+
+    /// A flat x, y list of predicted points.
+    fn flat32(&self, points: &[[f32; 2]]) -> Vec<f64> {
+        points
+            .iter()
+            .flat_map(|p| self.rel(p[0] as f64, p[1] as f64))
+            .collect()
+    }
+
+    fn polygons(&self, features: &[MapPolygon]) -> Vec<Vec<f64>> {
+        features.iter().map(|f| self.flat(&f.polygon)).collect()
+    }
+}
+
 impl SceneData {
     fn new(scenario: &Scenario, methods: &[Method]) -> Self {
         let groups: Vec<&[Group]> = methods.iter().map(|m| m.groups(&scenario.id)).collect();
         let fit =
             WorldView::of_scenario(scenario, groups.iter().flat_map(|g| g.iter()), 1000, 1000);
         let extent = 1000.0 / fit.scale;
-        let origin = [
-            (fit.x0 + extent / 2.0).round(),
-            (fit.y0 + extent / 2.0).round(),
-        ];
-        let rel = |x: f64, y: f64| [cm(x - origin[0]), cm(y - origin[1])];
-        let flat = |points: &[MapPoint]| -> Vec<f64> {
-            points.iter().flat_map(|p| rel(p.x, p.y)).collect()
+        let frame = Frame {
+            origin: [
+                (fit.x0 + extent / 2.0).round(),
+                (fit.y0 + extent / 2.0).round(),
+            ],
         };
-        let flat32 = |points: &[[f32; 2]]| -> Vec<f64> {
-            points
-                .iter()
-                .flat_map(|p| rel(p[0] as f64, p[1] as f64))
-                .collect()
-        };
-        let [bx0, by0] = rel(fit.x0, fit.y0);
-        let map = &scenario.map;
-        let polygons = |features: &[crate::womd::MapPolygon]| -> Vec<Vec<f64>> {
-            features.iter().map(|f| flat(&f.polygon)).collect()
-        };
-        let predict: Vec<i32> = scenario.predicted_tracks().map(|(_, t)| t.id).collect();
+        let [bx0, by0] = frame.rel(fit.x0, fit.y0);
         Self {
             id: scenario.id.clone(),
-            origin,
+            origin: frame.origin,
             bounds: [bx0, by0, cm(bx0 + extent), cm(by0 + extent)],
             steps: scenario.num_steps(),
             current: scenario.current_time_index,
@@ -193,93 +209,117 @@ impl SceneData {
                         .timestamps
                         .get(i)
                         .copied()
-                        .unwrap_or(i as f64 * 0.1))
+                        .unwrap_or(i as f64 * STEP_SECONDS))
                 })
                 .collect(),
-            map: MapData {
-                lanes: map
-                    .lanes
-                    .iter()
-                    .map(|l| LaneData {
-                        bike: l.lane_type == LaneType::BikeLane,
-                        p: flat(&l.polyline),
-                    })
-                    .collect(),
-                lines: map
-                    .road_lines
-                    .iter()
-                    .map(|l| LineData {
-                        yellow: l.line_type.is_yellow(),
-                        broken: l.line_type.is_broken(),
-                        p: flat(&l.polyline),
-                    })
-                    .collect(),
-                edges: map.road_edges.iter().map(|e| flat(&e.polyline)).collect(),
-                crosswalks: polygons(&map.crosswalks),
-                speed_bumps: polygons(&map.speed_bumps),
-                driveways: polygons(&map.driveways),
-                stop_signs: map
-                    .stop_signs
-                    .iter()
-                    .map(|s| rel(s.position.x, s.position.y))
-                    .collect(),
-            },
-            tracks: scenario
-                .tracks
-                .iter()
-                .enumerate()
-                .map(|(i, t)| TrackData {
-                    id: t.id,
-                    agent_type: t.agent_type.name(),
-                    predict: predict.contains(&t.id),
-                    sdc: i == scenario.sdc_track_index,
-                    s: t.states
-                        .iter()
-                        .map(|s| {
-                            (s.valid && s.is_finite()).then(|| {
-                                let [x, y] = rel(s.x, s.y);
-                                let r = |v: f32| cm(v as f64);
-                                [x, y, r(s.heading), r(s.length), r(s.width)]
-                            })
-                        })
-                        .collect(),
-                })
-                .collect(),
-            signals: scenario
-                .signals
-                .iter()
-                .map(|step| {
-                    step.iter()
-                        .map(|l| {
-                            let [x, y] = rel(l.stop_point.x, l.stop_point.y);
-                            let c = match l.state.color() {
-                                SignalColor::Unknown => 0.0,
-                                SignalColor::Red => 1.0,
-                                SignalColor::Yellow => 2.0,
-                                SignalColor::Green => 3.0,
-                            };
-                            [x, y, c]
-                        })
-                        .collect()
-                })
-                .collect(),
+            map: MapData::new(&scenario.map, &frame),
+            tracks: TrackData::of_scenario(scenario, &frame),
+            signals: signals(scenario, &frame),
             predictions: groups
                 .iter()
-                .map(|gs| {
-                    gs.iter()
-                        .map(|g| GroupData {
-                            joint: g.joint,
-                            tracks: g.track_ids(),
-                            modes: g
-                                .modes
-                                .iter()
-                                .map(|m| ModeData {
-                                    p: (m.probability as f64 * 1e4).round() / 1e4,
-                                    paths: m.paths.iter().map(|(_, p)| flat32(p)).collect(),
-                                })
-                                .collect(),
+                .map(|gs| gs.iter().map(|g| GroupData::new(g, &frame)).collect())
+                .collect(),
+        }
+    }
+}
+
+impl MapData {
+    fn new(map: &RoadMap, frame: &Frame) -> Self {
+        Self {
+            lanes: map
+                .lanes
+                .iter()
+                .map(|l| LaneData {
+                    bike: l.lane_type == LaneType::BikeLane,
+                    p: frame.flat(&l.polyline),
+                })
+                .collect(),
+            lines: map
+                .road_lines
+                .iter()
+                .map(|l| LineData {
+                    yellow: l.line_type.is_yellow(),
+                    broken: l.line_type.is_broken(),
+                    p: frame.flat(&l.polyline),
+                })
+                .collect(),
+            edges: map
+                .road_edges
+                .iter()
+                .map(|e| frame.flat(&e.polyline))
+                .collect(),
+            crosswalks: frame.polygons(&map.crosswalks),
+            speed_bumps: frame.polygons(&map.speed_bumps),
+            driveways: frame.polygons(&map.driveways),
+            stop_signs: map
+                .stop_signs
+                .iter()
+                .map(|s| frame.rel(s.position.x, s.position.y))
+                .collect(),
+        }
+    }
+}
+
+impl TrackData {
+    fn of_scenario(scenario: &Scenario, frame: &Frame) -> Vec<Self> {
+        let predict: Vec<i32> = scenario.predicted_tracks().map(|(_, t)| t.id).collect();
+        scenario
+            .tracks
+            .iter()
+            .enumerate()
+            .map(|(i, t)| Self {
+                id: t.id,
+                agent_type: t.agent_type.name(),
+                predict: predict.contains(&t.id),
+                sdc: i == scenario.sdc_track_index,
+                s: t.states
+                    .iter()
+                    .map(|s| {
+                        (s.valid && s.is_finite()).then(|| {
+                            let [x, y] = frame.rel(s.x, s.y);
+                            let r = |v: f32| cm(v as f64);
+                            [x, y, r(s.heading), r(s.length), r(s.width)]
                         })
-                        .collect()
+                    })
+                    .collect(),
+            })
+            .collect()
+    }
+}
+
+/// Per step, each lane signal's stop point and colour code.
+fn signals(scenario: &Scenario, frame: &Frame) -> Vec<Vec<[f64; 3]>> {
+    scenario
+        .signals
+        .iter()
+        .map(|step| {
+            step.iter()
+                .map(|l| {
+                    let [x, y] = frame.rel(l.stop_point.x, l.stop_point.y);
+                    let c = match l.state.color() {
+                        SignalColor::Unknown => 0.0,
+                        SignalColor::Red => 1.0,
+                        SignalColor::Yellow => 2.0,
+                        SignalColor::Green => 3.0,
+                    };
+                    [x, y, c]
+                })
+                .collect()
+        })
+        .collect()
+}
+
+impl GroupData {
+    fn new(group: &Group, frame: &Frame) -> Self {
+        Self {
+            joint: group.joint,
+            tracks: group.track_ids(),
+            modes: group
+                .modes
+                .iter()
+                .map(|m| ModeData {
+                    p: (m.probability as f64 * 1e4).round() / 1e4,
+                    paths: m.paths.iter().map(|(_, p)| frame.flat32(p)).collect(),
                 })
                 .collect(),
         }

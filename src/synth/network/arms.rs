@@ -215,32 +215,9 @@ impl Builder<'_> {
             LaneRole::Departure { arm }
         };
         let a = &self.layout.arms[arm];
-        let last = a.stations(STOP_LINE, a.length).count() as i32 - 1;
-        // Lane point i lies beside reference station STOP_LINE + i * SAMPLE_SPACING, counted
-        // from the map edge on approaches.
-        let index = |s: f64| {
-            let i = ((s - STOP_LINE) / SAMPLE_SPACING).round() as i32;
-            (if inward { last - i } else { i }).clamp(0, last)
-        };
-        let span = |from: f64, to: f64| {
-            let (i, j) = (index(from), index(to));
-            (i.min(j), i.max(j))
-        };
-        let boundaries = |stretches: &[Beside]| {
-            let mut segments: Vec<BoundarySegment> = stretches
-                .iter()
-                .map(|b| {
-                    let (start, end) = span(b.from, b.to);
-                    BoundarySegment {
-                        lane_start_index: start,
-                        lane_end_index: end,
-                        boundary_feature_id: b.id,
-                        boundary_type: b.line_type,
-                    }
-                })
-                .collect();
-            segments.sort_by_key(|b| b.lane_start_index);
-            segments
+        let lane_points = LanePoints {
+            inward,
+            last: a.stations(STOP_LINE, a.length).count() as i32 - 1,
         };
         // Bumps are only on straight arms, where lane and reference arc lengths agree.
         let bump_on_lane = |s_arm: f64| {
@@ -252,7 +229,8 @@ impl Builder<'_> {
         };
         let bumps: Vec<f64> = a.speed_bump.map(bump_on_lane).into_iter().collect();
         // Neighbours where the lines between them are broken.
-        let (first, end) = span(if inward { a.solid_from } else { STOP_LINE }, a.length);
+        let (first, end) =
+            lane_points.span(if inward { a.solid_from } else { STOP_LINE }, a.length);
         let neighbor = |id: i64| LaneNeighbor {
             feature_id: id,
             self_start_index: first,
@@ -291,8 +269,8 @@ impl Builder<'_> {
                 .into_iter()
                 .collect();
             lane.right_neighbors = ids.get(j + 1).map(|&k| neighbor(k)).into_iter().collect();
-            lane.left_boundaries = boundaries(left);
-            lane.right_boundaries = boundaries(right);
+            lane.left_boundaries = lane_points.boundaries(left);
+            lane.right_boundaries = lane_points.boundaries(right);
             lanes.car.push(self.add_lane(
                 lane,
                 sim_lane(role, false, &points, road.speed_limit(), bumps.clone()),
@@ -300,18 +278,7 @@ impl Builder<'_> {
         }
         // Drivers change lanes over the broken lines, on departures once clear of the junction.
         let opening = if inward { 0.0 } else { DEPARTURE_CHANGES_FROM };
-        for (j, &lane) in lanes.car.iter().enumerate() {
-            let sim = &mut self.lanes[lane];
-            sim.left = j.checked_sub(1).map(|k| lanes.car[k]);
-            sim.right = lanes.car.get(j + 1).copied();
-            if sim.left.is_some() || sim.right.is_some() {
-                let (from, to) = (
-                    sim.path.arc_length_at_index(f64::from(first)),
-                    sim.path.arc_length_at_index(f64::from(end)),
-                );
-                sim.change_window = (from.max(opening), to);
-            }
-        }
+        self.link_neighbours(&lanes.car, (first, end), opening);
         if let (Some(offset), Some(separator)) = (road.bike_lane_offset(), &lines.bike_separator) {
             let id = self.id();
             let points = self.arm_line(arm, STOP_LINE, a.length, sign * offset, inward);
@@ -321,14 +288,72 @@ impl Builder<'_> {
                 road.speed_limit_mph,
                 self.map_points(&points),
             );
-            lane.left_boundaries = boundaries(std::slice::from_ref(separator));
-            lane.right_boundaries = boundaries(&lines.kerb);
+            lane.left_boundaries = lane_points.boundaries(std::slice::from_ref(separator));
+            lane.right_boundaries = lane_points.boundaries(&lines.kerb);
             lanes.bike = Some(self.add_lane(
                 lane,
                 sim_lane(role, true, &points, road.speed_limit(), bumps),
             ));
         }
         lanes
+    }
+
+    /// Links the side-by-side car lanes `car` (from the centre outward) as each other's left and
+    /// right neighbours, changing lanes between their points `first..=end`, not before arc length
+    /// `opening`.
+    fn link_neighbours(&mut self, car: &[usize], (first, end): (i32, i32), opening: f64) {
+        for (j, &lane) in car.iter().enumerate() {
+            let sim = &mut self.lanes[lane];
+            sim.left = j.checked_sub(1).map(|k| car[k]);
+            sim.right = car.get(j + 1).copied();
+            if sim.left.is_some() || sim.right.is_some() {
+                let (from, to) = (
+                    sim.path.arc_length_at_index(f64::from(first)),
+                    sim.path.arc_length_at_index(f64::from(end)),
+                );
+                sim.change_window = (from.max(opening), to);
+            }
+        }
+    }
+}
+
+/// Where the points of a lane along one side of an arm lie: point i beside reference station
+/// `STOP_LINE + i * SAMPLE_SPACING`, counted from the map edge on approaches (`inward`).
+struct LanePoints {
+    inward: bool,
+    /// The index of the last point.
+    last: i32,
+}
+
+impl LanePoints {
+    /// The point beside reference arc length `s`.
+    fn index(&self, s: f64) -> i32 {
+        let i = ((s - STOP_LINE) / SAMPLE_SPACING).round() as i32;
+        (if self.inward { self.last - i } else { i }).clamp(0, self.last)
+    }
+
+    /// The first and last points beside reference arc lengths `from..to`.
+    fn span(&self, from: f64, to: f64) -> (i32, i32) {
+        let (i, j) = (self.index(from), self.index(to));
+        (i.min(j), i.max(j))
+    }
+
+    /// The boundary segments of the lines `stretches`, in the order of the lane's points.
+    fn boundaries(&self, stretches: &[Beside]) -> Vec<BoundarySegment> {
+        let mut segments: Vec<BoundarySegment> = stretches
+            .iter()
+            .map(|b| {
+                let (start, end) = self.span(b.from, b.to);
+                BoundarySegment {
+                    lane_start_index: start,
+                    lane_end_index: end,
+                    boundary_feature_id: b.id,
+                    boundary_type: b.line_type,
+                }
+            })
+            .collect();
+        segments.sort_by_key(|b| b.lane_start_index);
+        segments
     }
 }
 
