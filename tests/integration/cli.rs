@@ -312,3 +312,25 @@ fn built_in_configs_are_listed_and_shown_from_an_empty_directory() {
         stderr(&out)
     );
 }
+
+/// A reader that goes away (`recoat inspect --json | head -0`) ends recoat as it ends any Unix
+/// tool, by SIGPIPE, not with a panic in `println!`.
+#[cfg(unix)]
+#[test]
+fn a_closed_output_pipe_ends_the_process_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let data = crate::common::synth(dir.path(), 2, 1);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_recoat"))
+        .args(["inspect", "--json", &data])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("runs");
+    // The read end closes before recoat writes anything.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{}", stderr(&out));
+    assert!(stderr(&out).is_empty(), "{}", stderr(&out));
+}

@@ -5,6 +5,8 @@
 //! Scheduled checkpoints (`--checkpoint-every-steps`) come mid-epoch, and a run killed after one
 //! resumes as if it had never been; one killed before its first checkpoint starts again. Also: a fresh run refuses a folder that holds one unless told
 //! to overwrite it, and a resume refuses a batch size that would move its place in the epoch.
+//! One writer per run folder: a second `--resume` or `--overwrite` while a run trains is refused
+//! at once, naming the first, and a run whose writer was SIGKILLed resumes without unlocking.
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -499,4 +501,90 @@ fn a_resume_mid_epoch_refuses_another_batch_size() {
         ],
     );
     assert!(same.status.success(), "{same:?}");
+}
+
+/// Trains on the synthetic set in `dir` (validating on it, so that `best/` is kept) until a
+/// first epoch is logged, then starts a second writer `second`: it must be refused at once with
+/// one error line that names the first process.
+fn refused_while_the_first_runs(dir: &Path, first: &Child, second: &[&str]) {
+    let refused = run(dir, second);
+    assert_eq!(refused.status.code(), Some(1), "{second:?}: {refused:?}");
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    let errors: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("error: "))
+        .collect();
+    let holder = format!("run: in use by another recoat (pid {} on ", first.id());
+    assert!(
+        errors.len() == 1 && errors[0].contains(&holder),
+        "{second:?}: {stderr}"
+    );
+}
+
+#[test]
+fn a_second_resume_or_overwrite_is_refused_while_a_run_trains_and_the_run_stays_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = setup(dir.path());
+    let validated = std::fs::read_to_string(&config)
+        .unwrap()
+        .replace("validation = []", "validation = [\"data\"]");
+    std::fs::write(&config, validated).unwrap();
+    let mut first = spawn_training(dir.path());
+    wait_for_lines(&dir.path().join("run/log.csv"), 2, &mut first);
+    refused_while_the_first_runs(dir.path(), &first, &["train", "--resume", "run"]);
+    refused_while_the_first_runs(
+        dir.path(),
+        &first,
+        &["train", "--config", "forever.toml", "--overwrite"],
+    );
+    // The first run, stopped as a preempted job is, has lost nothing to the refused ones: every
+    // step logged and saved, a log row per finished epoch, and a `best/` that predicts.
+    send(&first, "TERM");
+    let (status, stderr) = finish(first);
+    assert_eq!(status, Some(143), "{stderr}");
+    let steps = std::fs::read_to_string(dir.path().join("run/steps.csv")).unwrap();
+    let numbers: Vec<u64> = steps
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(numbers, (0..numbers.len() as u64).collect::<Vec<_>>());
+    assert_eq!(saved(dir.path(), "global_step"), numbers.len() as u64);
+    let epochs = std::fs::read_to_string(dir.path().join("run/log.csv")).unwrap();
+    assert_eq!(
+        epochs.lines().count() as u64 - 1,
+        saved(dir.path(), "epoch"),
+        "{epochs}"
+    );
+    succeed(
+        dir.path(),
+        &[
+            "predict",
+            "data",
+            "--models",
+            "run/best",
+            "--fallback",
+            "constant-velocity",
+        ],
+    );
+}
+
+#[test]
+fn a_run_whose_writer_was_killed_resumes_without_unlocking() {
+    let dir = tempfile::tempdir().unwrap();
+    setup(dir.path());
+    let mut first = spawn_training(dir.path());
+    wait_for_lines(&dir.path().join("run/steps.csv"), 4, &mut first);
+    send(&first, "KILL");
+    let (status, _) = finish(first);
+    assert_eq!(status, None, "killed by a signal");
+    // The dead run's lock file stays; the kernel released its lock.
+    assert!(dir.path().join("run/.lock").exists());
+    let logged = std::fs::read_to_string(dir.path().join("run/steps.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64
+        - 1;
+    resume_to(dir.path(), logged + 2);
+    assert_eq!(saved(dir.path(), "global_step"), logged + 2);
 }

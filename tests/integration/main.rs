@@ -10,6 +10,7 @@ mod common;
 mod card;
 mod cli;
 mod demo;
+mod error_lines;
 mod faults;
 mod features;
 mod interrupt;

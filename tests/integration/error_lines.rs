@@ -1,19 +1,14 @@
 //! Each failure is one line, `error: ` and the chain of causes, in which the cause's own text
 //! appears once: errors say only their own part, and `main` prints the chain.
 
+use crate::common::{ok, recoat, recoat_in, stderr};
 use std::path::Path;
-use std::process::Command;
 
 /// Runs the binary in `dir` and returns its stderr, after checking that it failed.
 fn failure(dir: &Path, args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_recoat"))
-        .args(args)
-        .current_dir(dir)
-        .env("BURN_DEVICE", "flex")
-        .output()
-        .expect("runs");
+    let out = recoat_in(dir, args);
     assert!(!out.status.success(), "{args:?} succeeded");
-    String::from_utf8(out.stderr).expect("UTF-8 stderr")
+    stderr(&out)
 }
 
 /// Checks that `stderr` is one line starting `error: `, with `cause` in it exactly once.
@@ -39,17 +34,8 @@ fn a_missing_file_is_named_once_with_its_cause() {
 #[test]
 fn a_corrupt_record_is_named_once_with_its_cause() {
     let dir = tempfile::tempdir().unwrap();
-    let synth = Command::new(env!("CARGO_BIN_EXE_recoat"))
-        .args(["synth", "--out", "data", "--scenarios", "1"])
-        .current_dir(dir.path())
-        .output()
-        .expect("runs");
-    assert!(
-        synth.status.success(),
-        "{}",
-        String::from_utf8_lossy(&synth.stderr)
-    );
-    let shard = String::from_utf8(synth.stdout).unwrap().trim().to_owned();
+    let synth = recoat_in(dir.path(), &["synth", "--out", "data", "--scenarios", "1"]);
+    let shard = ok(&synth).trim().to_owned();
     let path = dir.path().join(&shard);
     let mut bytes = std::fs::read(&path).unwrap();
     // Past the 12-byte header: a payload byte, which only the payload's CRC catches.
@@ -63,15 +49,10 @@ fn a_corrupt_record_is_named_once_with_its_cause() {
 #[test]
 fn an_unknown_config_key_is_named_once() {
     let dir = tempfile::tempdir().unwrap();
-    let config = Command::new(env!("CARGO_BIN_EXE_recoat"))
-        .args(["config", "show", "tiny"])
-        .output()
-        .expect("runs");
-    assert!(config.status.success());
     // A top-level key, before the config's first table.
     let text = format!(
         "bogus_setting = 1\n{}",
-        String::from_utf8(config.stdout).unwrap()
+        ok(&recoat(&["config", "show", "tiny"]))
     );
     std::fs::write(dir.path().join("bad.toml"), text).unwrap();
     let stderr = failure(dir.path(), &["model", "--config", "bad.toml"]);
