@@ -9,7 +9,7 @@ the file, never copied here). It reads every `crate::`, `super::` and `self::` p
 default), `use` trees and paths inside code alike (test modules included: a lower module's tests
 must not reach up either), resolves each to the file that defines the item (following a parent's
 `pub use` re-exports), and prints every upward edge and every circle. Exit 0: none; 1: some.
-`--graph` also prints the module-level edges. Run by `cargo test` (tests/layers.rs).
+`--graph` also prints the module-level edges. Run by `cargo test` (tests/integration/layers.rs).
 """
 
 import argparse

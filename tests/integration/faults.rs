@@ -1,7 +1,7 @@
 //! The fault-injection script, short: SIGKILL and SIGTERM at random moments with resumes, kills
 //! inside one epoch that lose at most the steps since the last scheduled save, and (where a tmpfs
 //! can be mounted) full disks under a checkpoint and a submission. The long run is
-//! `scripts/fault-injection.sh --trials 20` (see the README).
+//! `scripts/fault-injection.sh --trials 20` (docs/preemptible.md).
 
 #[test]
 fn killed_and_terminated_runs_resume_and_full_disks_keep_the_previous_files() {

@@ -1,4 +1,4 @@
-//! The LibTorch backend (`--features libtorch`, README "The LibTorch backend") against flex: the
+//! The LibTorch backend (`--features libtorch`, docs/devices.md, "The LibTorch backend") against flex: the
 //! same weights give the same outputs and, after one training step on the same batch, the same
 //! loss and the same updated network; a run trained on `--device libtorch` writes the checkpoint
 //! format every backend reads. `main.rs` compiles this module with the feature only.
