@@ -98,6 +98,16 @@ fn saved(dir: &Path, field: &str) -> u64 {
     progress[field].as_u64().unwrap()
 }
 
+/// The step numbers of the run's `steps.csv`, in its order.
+fn logged_steps(dir: &Path) -> Vec<u64> {
+    let steps = std::fs::read_to_string(dir.join("run/steps.csv")).unwrap();
+    steps
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
 /// Runs `recoat ARGS`, which must succeed.
 fn succeed(dir: &Path, args: &[&str]) -> Output {
     let output = run(dir, args);
@@ -204,12 +214,7 @@ fn the_first_ctrl_c_saves_and_says_where_and_the_run_resumes_from_there() {
         &["train", "--resume", "run", "--max-steps", &limit],
     );
     assert!(resumed.status.success(), "{resumed:?}");
-    let steps = std::fs::read_to_string(dir.path().join("run/steps.csv")).unwrap();
-    let numbers: Vec<u64> = steps
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
+    let numbers = logged_steps(dir.path());
     assert_eq!(numbers, (0..saved + 2).collect::<Vec<_>>());
 }
 
@@ -542,12 +547,7 @@ fn a_second_resume_or_overwrite_is_refused_while_a_run_trains_and_the_run_stays_
     send(&first, "TERM");
     let (status, stderr) = finish(first);
     assert_eq!(status, Some(143), "{stderr}");
-    let steps = std::fs::read_to_string(dir.path().join("run/steps.csv")).unwrap();
-    let numbers: Vec<u64> = steps
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
+    let numbers = logged_steps(dir.path());
     assert_eq!(numbers, (0..numbers.len() as u64).collect::<Vec<_>>());
     assert_eq!(saved(dir.path(), "global_step"), numbers.len() as u64);
     let epochs = std::fs::read_to_string(dir.path().join("run/log.csv")).unwrap();
@@ -580,11 +580,7 @@ fn a_run_whose_writer_was_killed_resumes_without_unlocking() {
     assert_eq!(status, None, "killed by a signal");
     // The dead run's lock file stays; the kernel released its lock.
     assert!(dir.path().join("run/.lock").exists());
-    let logged = std::fs::read_to_string(dir.path().join("run/steps.csv"))
-        .unwrap()
-        .lines()
-        .count() as u64
-        - 1;
+    let logged = logged_steps(dir.path()).len() as u64;
     resume_to(dir.path(), logged + 2);
     assert_eq!(saved(dir.path(), "global_step"), logged + 2);
 }
