@@ -2,8 +2,8 @@
 //! epoch), their trimming to a checkpoint for `--resume`, and the summary printed when a run
 //! ends.
 
+use super::error::TrainError;
 use super::parallel::StepLoss;
-use super::run::TrainError;
 use super::validation::Validation;
 use crate::checkpoint::Progress;
 use serde::Serialize;

@@ -4,6 +4,7 @@
 
 mod average;
 pub mod charts;
+mod error;
 mod log;
 pub mod nadam;
 pub mod parallel;
@@ -15,7 +16,8 @@ mod tests;
 mod trainer;
 mod validation;
 
+pub use error::TrainError;
 pub use log::{EpochLog, TrainSummary};
 pub use parallel::Replicas;
-pub use run::{TrainError, overwrite, resume, train};
+pub use run::{overwrite, resume, train};
 pub use validation::{Validation, validate};

@@ -5,10 +5,10 @@
 //! optimiser step consumes it and hands back the next one.
 
 use super::average::WeightAverage;
+use super::error::TrainError;
 use super::log::{self, EpochLog, StepLog, TrainSummary};
 use super::nadam::NadamConfig;
 use super::parallel::{Replicas, StepLoss};
-use super::run::TrainError;
 use super::saver::LastSaver;
 use super::schedule::ExponentialLrSchedule;
 use super::validation::{best_so_far, validate};

@@ -1,7 +1,7 @@
 //! Validation after each epoch, through the shared prediction and metrics code, and how
 //! validations rank.
 
-use super::run::TrainError;
+use super::error::TrainError;
 use crate::checkpoint::Progress;
 use crate::config::{BestBy, TrainConfig};
 use crate::metrics::{MetricValues, MetricsAccumulator, MetricsConfig};
