@@ -27,8 +27,9 @@ fn main() -> ExitCode {
     match recoat::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // Each error says only its own part, so the chain holds every cause once.
-            eprintln!("error: {e:#}");
+            // Each error says only its own part, so the chain holds every cause once; a message
+            // that lists several problems on lines of its own is printed on one line too.
+            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
             if e.is::<Interrupted>() {
                 let signal = recoat::interrupt::signal();
                 ExitCode::from(
