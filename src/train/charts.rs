@@ -53,20 +53,9 @@ pub(super) fn write_run_charts(run_dir: &Path) {
         crate::progress::status(format!(
             "warning: the charts of {} were not drawn: {}",
             run_dir.display(),
-            with_causes(&e)
+            crate::errors::chain(&e)
         ));
     }
-}
-
-/// `error` and its causes on one line, as `main` prints an error that ends a command.
-fn with_causes(error: &dyn std::error::Error) -> String {
-    let mut line = error.to_string();
-    let mut cause = error.source();
-    while let Some(e) = cause {
-        line += &format!(": {e}");
-        cause = e.source();
-    }
-    line
 }
 
 fn try_write_run_charts(run_dir: &Path) -> Result<Vec<PathBuf>, ChartsError> {
