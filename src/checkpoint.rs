@@ -120,7 +120,7 @@ impl RunLock {
     /// Claims the folder `out`, or fails at once with [`CheckpointError::Locked`], naming the
     /// holder, if another process holds it.
     pub fn acquire(out: &Path) -> Result<RunLock, CheckpointError> {
-        use std::io::{Read, Seek, Write};
+        use std::io::{Read, Write};
         // A missing folder is named as itself, not as its lock file.
         std::fs::metadata(out).map_err(io(out))?;
         let path = out.join(LOCK_FILE);
@@ -154,8 +154,8 @@ impl RunLock {
             host_name(),
             chrono::Utc::now().format("%Y-%m-%d %H:%M:%S UTC")
         );
+        // Nothing was read, so the cursor is at the start of the emptied file.
         file.set_len(0)
-            .and_then(|()| file.rewind())
             .and_then(|()| file.write_all(holder.as_bytes()))
             .map_err(io(&path))?;
         Ok(RunLock { _file: file })
