@@ -227,7 +227,7 @@ fn summary() -> Vec<(String, f64, Option<f64>)> {
 }
 
 fn main() {
-    let mut criterion = recoat_benches::criterion();
+    let mut criterion = recoat_benches::criterion().configure_from_args();
     pipeline(&mut criterion);
     training(&mut criterion);
     criterion.final_summary();
