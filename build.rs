@@ -6,6 +6,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "map.proto",
         "motion_submission.proto",
         "example.proto",
+        "onnx.proto",
     ];
     for file in files {
         println!("cargo:rerun-if-changed=proto/{file}");

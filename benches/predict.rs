@@ -64,7 +64,10 @@ fn scenarios(count: usize) -> Vec<Scenario> {
 fn predictor(config: &TrainConfig, batch_size: usize) -> Predictor {
     let device = device(DeviceKind::Cpu).unwrap();
     Predictor {
-        models: BTreeMap::from([(AgentType::Vehicle, config.model.init(&device).folded())]),
+        models: BTreeMap::from([(
+            AgentType::Vehicle,
+            config.model.init(&device).folded().into(),
+        )]),
         fallback: None,
         skip_unpredictable: false,
         blank_rasters: false,

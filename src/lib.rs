@@ -36,6 +36,8 @@ pub mod raster;
 // The Waymo metrics as pure functions of ground truth and predictions.
 pub mod metrics;
 
+pub mod onnx;
+
 // The network and its input and target types; the batcher in `data` fills those types, so the
 // model knows nothing of examples or files.
 #[cfg(feature = "network")]
@@ -51,6 +53,9 @@ pub mod config;
 // Run folders and checkpoints on disk.
 #[cfg(feature = "network")]
 pub mod checkpoint;
+
+#[cfg(feature = "network")]
+pub mod export;
 
 // Models and baselines to predictions, submissions and their checks, eval.
 pub mod predict;

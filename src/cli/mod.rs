@@ -9,11 +9,13 @@
 //! line, a skipped record) formats it with [`crate::errors::chain`].
 
 mod eval;
+mod export;
 mod predict;
 mod scenarios;
 mod train;
 
 pub use eval::EvalArgs;
+pub use export::ExportArgs;
 pub use predict::{MergeSubmissionsArgs, PredictArgs, ValidateSubmissionArgs};
 pub use scenarios::{AnimateArgs, InspectArgs, RenderArgs, SynthArgs, ViewArgs};
 pub use train::{ConfigArgs, DemoArgs, ModelArgs, TrainArgs};
@@ -69,6 +71,8 @@ pub enum Command {
     Devices,
     /// Merge the submissions of `predict --shard` tasks into one.
     MergeSubmissions(MergeSubmissionsArgs),
+    /// Export a trained model as an ONNX graph, for ONNX Runtime, TensorRT or tract.
+    Export(ExportArgs),
 }
 
 /// Runs one parsed command line.
@@ -91,6 +95,7 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::MergeSubmissions(args) => args.run(),
+        Command::Export(args) => args.run(),
     }
 }
 

@@ -4,6 +4,7 @@
 use crate::model::DeviceSpec;
 use crate::predict::PredictOptions;
 use crate::predict::baseline::Baseline;
+use crate::predict::engine::{Engine, ExecutionProvider};
 use crate::predict::manifest::{DefaultRuns, PredictManifest};
 use crate::predict::shard::Shard;
 use crate::predict::submission::SubmissionMetadata;
@@ -32,6 +33,15 @@ pub struct PredictArgs {
     /// libtorch, wgpu[:N] or cuda[:N] (`recoat devices` lists them).
     #[arg(long, default_value = "cpu")]
     device: DeviceSpec,
+    /// What runs the models: native (recoat's network, on --device) or onnxruntime (ONNX Runtime
+    /// on the graph `recoat export` writes; its library from ORT_DYLIB_PATH, else the system's:
+    /// docs/deploy.md).
+    #[arg(long, value_enum, default_value_t = Engine::Native)]
+    engine: Engine,
+    /// With --engine onnxruntime: where ONNX Runtime runs (cuda and tensorrt need
+    /// onnxruntime-gpu's library).
+    #[arg(long, value_enum, default_value_t = ExecutionProvider::Cpu)]
+    execution_provider: ExecutionProvider,
     /// Agents per forward pass.
     #[arg(long, default_value_t = 64, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
     batch_size: usize,
@@ -136,6 +146,8 @@ impl PredictArgs {
             baseline: self.baseline,
             fallback: self.fallback,
             device: self.device,
+            engine: self.engine,
+            execution_provider: self.execution_provider,
             batch_size: self.batch_size,
             shard: self.shard,
             jsonl: self.out,

@@ -1,5 +1,6 @@
-//! Stacks examples into the tensors of [`ModelInput`] and [`LossTarget`]; rasters are turned
-//! from bytes into the network's normalised floats here, in one pass.
+//! Stacks examples into the tensors of [`ModelInput`] and [`LossTarget`] (and into the host
+//! arrays an inference engine reads, [`InputArrays`]); rasters are turned from bytes into the
+//! network's normalised floats here, in one pass.
 
 use super::Example;
 use crate::features::{
@@ -35,10 +36,60 @@ fn tensor<const D: usize>(values: Vec<f32>, shape: [usize; D], device: &Device) 
     Tensor::from_data(TensorData::new(values, shape), device)
 }
 
+/// One of [`InputArrays`]' arrays as a tensor of its rank.
+fn from_array<const D: usize>(
+    (dims, values): (Vec<usize>, Vec<f32>),
+    device: &Device,
+) -> Tensor<D> {
+    let shape: [usize; D] = dims.try_into().expect("the field's rank");
+    tensor(values, shape, device)
+}
+
+/// The network's inputs for a batch as row-major host arrays, in [`ModelInput`]'s field order
+/// (the exported graph's input names, [`crate::model::INPUT_NAMES`]): what [`make_input`]
+/// puts on a device and what an inference engine is fed.
+#[derive(Clone)]
+pub struct InputArrays {
+    /// `(dims, values)` of images, history, history_mask, neighbors, neighbor_mask, paths and
+    /// path_mask.
+    pub arrays: [(Vec<usize>, Vec<f32>); 7],
+}
+
+impl InputArrays {
+    /// The input of the graph named `name`, `None` for a name that is not one.
+    pub fn named(&self, name: &str) -> Option<(&[usize], &[f32])> {
+        let index = crate::model::INPUT_NAMES.iter().position(|&n| n == name)?;
+        let (dims, values) = &self.arrays[index];
+        Some((dims, values))
+    }
+
+    /// The arrays as [`ModelInput`]'s tensors on `device`.
+    pub fn to_tensors(self, device: &Device) -> ModelInput {
+        let [
+            images,
+            history,
+            history_mask,
+            neighbors,
+            neighbor_mask,
+            paths,
+            path_mask,
+        ] = self.arrays;
+        ModelInput {
+            images: from_array(images, device),
+            history: from_array(history, device),
+            history_mask: from_array(history_mask, device),
+            neighbors: from_array(neighbors, device),
+            neighbor_mask: from_array(neighbor_mask, device),
+            paths: from_array(paths, device),
+            path_mask: from_array(path_mask, device),
+        }
+    }
+}
+
 /// The network's inputs for `samples` and their rasters (`images[i]` is the square HWC RGB
-/// raster of sample i, all of one size). Without rasters (all images empty) the image tensor is
+/// raster of sample i, all of one size). Without rasters (all images empty) the image array is
 /// a `[B, 3, 1, 1]` placeholder, for models that do not read it.
-pub fn make_input(samples: &[&AgentSample], images: &[&[u8]], device: &Device) -> ModelInput {
+pub fn input_arrays(samples: &[&AgentSample], images: &[&[u8]]) -> InputArrays {
     let b = samples.len();
     let image_bytes = images.first().map_or(0, |i| i.len());
     assert!(
@@ -65,39 +116,37 @@ pub fn make_input(samples: &[&AgentSample], images: &[&[u8]], device: &Device) -
     let flat = |f: &dyn Fn(&AgentSample) -> Vec<f32>| {
         samples.iter().flat_map(|s| f(s)).collect::<Vec<f32>>()
     };
-    ModelInput {
-        images: tensor(pixels, [b, 3, size, size], device),
-        history: tensor(
-            flat(&|s| s.history.concat()),
-            [b, HISTORY_STEPS, STATE_DIM],
-            device,
-        ),
-        history_mask: tensor(
-            flat(&|s| mask(&s.history_mask).collect()),
-            [b, HISTORY_STEPS],
-            device,
-        ),
-        neighbors: tensor(
-            flat(&|s| s.neighbors.iter().flat_map(|n| n.concat()).collect()),
-            [b, MAX_NEIGHBORS, HISTORY_STEPS, STATE_DIM],
-            device,
-        ),
-        neighbor_mask: tensor(
-            flat(&|s| mask(&s.neighbor_mask).collect()),
-            [b, MAX_NEIGHBORS],
-            device,
-        ),
-        paths: tensor(
-            flat(&|s| s.paths.iter().flat_map(|p| p.concat()).collect()),
-            [b, MAX_PATHS, PATH_POINTS, 2],
-            device,
-        ),
-        path_mask: tensor(
-            flat(&|s| mask(&s.path_mask).collect()),
-            [b, MAX_PATHS],
-            device,
-        ),
+    InputArrays {
+        arrays: [
+            (vec![b, 3, size, size], pixels),
+            (
+                vec![b, HISTORY_STEPS, STATE_DIM],
+                flat(&|s| s.history.concat()),
+            ),
+            (
+                vec![b, HISTORY_STEPS],
+                flat(&|s| mask(&s.history_mask).collect()),
+            ),
+            (
+                vec![b, MAX_NEIGHBORS, HISTORY_STEPS, STATE_DIM],
+                flat(&|s| s.neighbors.iter().flat_map(|n| n.concat()).collect()),
+            ),
+            (
+                vec![b, MAX_NEIGHBORS],
+                flat(&|s| mask(&s.neighbor_mask).collect()),
+            ),
+            (
+                vec![b, MAX_PATHS, PATH_POINTS, 2],
+                flat(&|s| s.paths.iter().flat_map(|p| p.concat()).collect()),
+            ),
+            (vec![b, MAX_PATHS], flat(&|s| mask(&s.path_mask).collect())),
+        ],
     }
+}
+
+/// [`input_arrays`] as tensors on `device`.
+pub fn make_input(samples: &[&AgentSample], images: &[&[u8]], device: &Device) -> ModelInput {
+    input_arrays(samples, images).to_tensors(device)
 }
 
 /// Inputs and loss targets for a batch of examples.

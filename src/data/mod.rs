@@ -12,7 +12,9 @@ pub mod feed;
 mod pipeline;
 
 #[cfg(feature = "network")]
-pub use batch::{Batch, make_batch, make_input};
+pub use batch::{
+    Batch, IMAGENET_MEAN, IMAGENET_STD, InputArrays, input_arrays, make_batch, make_input,
+};
 pub use cache::{EpochBatches, ExampleCache, Examples, TrainingData, example_bytes};
 pub use config::{DataConfig, DataError, DataStats};
 pub use example::{Example, build_examples};

@@ -417,6 +417,8 @@ fn score(
         models: models.to_vec(),
         fallback: Some(Baseline::ConstantVelocity),
         device: crate::model::DeviceKind::Cpu.into(),
+        engine: Default::default(),
+        execution_provider: Default::default(),
         batch_size: 64,
         shard: None,
         jsonl: jsonl.clone(),

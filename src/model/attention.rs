@@ -5,7 +5,7 @@ use burn::prelude::*;
 use burn::tensor::activation::softmax;
 
 /// Attention weights below this are set to zero.
-const NEGLIGIBLE_WEIGHT: f64 = 1e-12;
+pub(super) const NEGLIGIBLE_WEIGHT: f64 = 1e-12;
 
 /// Configuration of a [`DistanceAttention`].
 #[derive(Config, Debug, PartialEq)]
@@ -26,9 +26,9 @@ pub struct DistanceAttentionConfig {
 /// positions, values = their encodings.
 #[derive(Module, Debug)]
 pub struct DistanceAttention {
-    alpha: f64,
-    min_distance: f64,
-    padding_score: f64,
+    pub(super) alpha: f64,
+    pub(super) min_distance: f64,
+    pub(super) padding_score: f64,
 }
 
 impl DistanceAttentionConfig {

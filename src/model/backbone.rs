@@ -586,19 +586,19 @@ impl ResNet {
 /// [`ResNet`], one format for training and inference).
 #[derive(Clone, Debug)]
 pub struct FoldedResNet {
-    input_pool: usize,
-    stem: Conv2d,
-    max_pool: Option<MaxPool2d>,
-    blocks: Vec<FoldedBlock>,
-    projection: Dense,
-    flatten: bool,
+    pub(super) input_pool: usize,
+    pub(super) stem: Conv2d,
+    pub(super) max_pool: Option<MaxPool2d>,
+    pub(super) blocks: Vec<FoldedBlock>,
+    pub(super) projection: Dense,
+    pub(super) flatten: bool,
 }
 
 /// A [`Block`] with its batch norms folded.
 #[derive(Clone, Debug)]
-struct FoldedBlock {
-    units: Vec<Conv2d>,
-    shortcut: Option<Conv2d>,
+pub(super) struct FoldedBlock {
+    pub(super) units: Vec<Conv2d>,
+    pub(super) shortcut: Option<Conv2d>,
 }
 
 impl FoldedResNet {

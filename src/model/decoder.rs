@@ -74,7 +74,7 @@ impl ModeLinear {
 /// A hidden layer of every mode: [`ModeLinear`], ELU, dropout (the paper's dense layer).
 #[derive(Module, Debug)]
 pub struct ModeDense {
-    linear: ModeLinear,
+    pub(super) linear: ModeLinear,
     dropout: Dropout,
 }
 
@@ -149,8 +149,8 @@ pub struct MultiModalDecoder {
     pub score_layers: Vec<ModeDense>,
     /// Output layers of the scores.
     pub score_head: ModeLinear,
-    num_modes: usize,
-    future_points: usize,
+    pub(super) num_modes: usize,
+    pub(super) future_points: usize,
 }
 
 impl MultiModalDecoder {

@@ -23,7 +23,7 @@ pub struct DenseConfig {
 /// followed by dropout layers").
 #[derive(Module, Debug)]
 pub struct Dense {
-    linear: Linear,
+    pub(super) linear: Linear,
     dropout: Dropout,
 }
 

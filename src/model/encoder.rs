@@ -32,8 +32,8 @@ pub struct TrajectoryEncoderConfig {
 /// reads differently from an agent standing at the origin.
 #[derive(Module, Debug)]
 pub struct TrajectoryEncoder {
-    conv: Conv1d,
-    lstm: Lstm,
+    pub(super) conv: Conv1d,
+    pub(super) lstm: Lstm,
 }
 
 impl TrajectoryEncoderConfig {

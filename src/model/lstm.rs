@@ -31,12 +31,12 @@ pub struct LstmConfig {
 #[derive(Module, Debug)]
 pub struct Lstm {
     /// `[d_input, 4 d_hidden]`, gates input, forget, cell, output.
-    kernel: Param<Tensor<2>>,
+    pub(super) kernel: Param<Tensor<2>>,
     /// `[d_hidden, 4 d_hidden]`.
-    recurrent_kernel: Param<Tensor<2>>,
+    pub(super) recurrent_kernel: Param<Tensor<2>>,
     /// `[4 d_hidden]`.
-    bias: Param<Tensor<1>>,
-    d_hidden: usize,
+    pub(super) bias: Param<Tensor<1>>,
+    pub(super) d_hidden: usize,
 }
 
 impl LstmConfig {

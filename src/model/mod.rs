@@ -33,6 +33,7 @@ pub mod init;
 mod loss;
 mod lstm;
 mod norm;
+mod onnx;
 mod path;
 
 pub use attention::{DistanceAttention, DistanceAttentionConfig};
@@ -51,6 +52,7 @@ pub use encoder::{TrajectoryEncoder, TrajectoryEncoderConfig};
 pub use loss::{LossConfig, LossParts, LossTarget, recoat_loss};
 pub use lstm::{Lstm, LstmConfig};
 pub use norm::batch_norm;
+pub use onnx::INPUT_NAMES;
 pub use path::{PathEncoder, PathEncoderConfig};
 
 use std::fmt::Write;

@@ -31,8 +31,8 @@ pub struct PathEncoderConfig {
 /// Shared Conv1d point encoder, max-pooled over points, then over the valid paths.
 #[derive(Module, Debug)]
 pub struct PathEncoder {
-    point_conv: Conv1d,
-    feature_conv: Conv1d,
+    pub(super) point_conv: Conv1d,
+    pub(super) feature_conv: Conv1d,
 }
 
 impl PathEncoderConfig {

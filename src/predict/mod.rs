@@ -5,12 +5,16 @@
 
 pub mod baseline;
 pub mod check;
+#[cfg(feature = "network")]
+pub mod engine;
 pub mod eval;
 #[cfg(feature = "network")]
 pub mod joint;
 pub mod joint_submission;
 pub mod manifest;
 pub mod merge;
+#[cfg(feature = "onnxruntime")]
+mod onnxruntime;
 pub mod partial;
 pub mod pictures;
 #[cfg(feature = "network")]

@@ -11,9 +11,9 @@
 
 use super::AgentPrediction;
 use super::baseline::Baseline;
+use super::engine::{EngineError, Network, NetworkOutput};
 use super::records::ScenarioOutput;
-use crate::data::{Example, build_examples, make_input};
-use crate::model::{FoldedReCoAt, ModelOutput};
+use crate::data::{Example, build_examples, input_arrays};
 use crate::raster::{Rasterizer, blank};
 use crate::womd::{AgentType, Scenario};
 use crate::worker::catch_panic;
@@ -25,8 +25,8 @@ use std::sync::mpsc;
 
 /// Models by agent type, on one device, plus what to do for types without a model.
 pub struct Predictor {
-    /// Folded for inference ([`crate::model::ReCoAt::folded`]).
-    pub models: BTreeMap<AgentType, FoldedReCoAt>,
+    /// Folded for inference ([`crate::model::ReCoAt::folded`]), on their engine.
+    pub models: BTreeMap<AgentType, Network>,
     pub fallback: Option<Baseline>,
     /// Leave out agents that can be neither modelled nor handled by the fallback, instead of
     /// failing (validation scores only what the model can predict).
@@ -220,11 +220,15 @@ impl Predictor {
         }
     }
 
-    fn run_model(&self, model: &FoldedReCoAt, examples: &[&Example]) -> Vec<AgentPrediction> {
+    fn run_model(
+        &self,
+        model: &Network,
+        examples: &[&Example],
+    ) -> Result<Vec<AgentPrediction>, EngineError> {
         let samples: Vec<_> = examples.iter().map(|e| &e.sample).collect();
         let images: Vec<&[u8]> = examples.iter().map(|e| &e.image[..]).collect();
-        let output = model.forward(make_input(&samples, &images, &self.device));
-        to_predictions(&output, examples)
+        let output = model.run(input_arrays(&samples, &images), &self.device)?;
+        Ok(to_predictions(&output, examples))
     }
 }
 
@@ -344,20 +348,22 @@ impl<'a, S: Borrow<Scenario>> Batcher<'a, S> {
             .iter()
             .map(|&(number, index)| &self.pending[number - self.first].examples[index])
             .collect();
-        let predictions =
-            catch_panic(|| self.predictor.run_model(model, &examples)).map_err(|message| {
-                let mut scenarios: Vec<&str> = Vec::new();
-                for e in &examples {
-                    if scenarios.last() != Some(&e.sample.scenario_id.as_str()) {
-                        scenarios.push(&e.sample.scenario_id);
-                    }
+        let failed = |message: String| {
+            let mut scenarios: Vec<&str> = Vec::new();
+            for e in &examples {
+                if scenarios.last() != Some(&e.sample.scenario_id.as_str()) {
+                    scenarios.push(&e.sample.scenario_id);
                 }
-                PredictError::Worker {
-                    stage: "running the model",
-                    scenario: scenarios.join(", "),
-                    message,
-                }
-            })?;
+            }
+            PredictError::Worker {
+                stage: "running the model",
+                scenario: scenarios.join(", "),
+                message,
+            }
+        };
+        let predictions = catch_panic(|| self.predictor.run_model(model, &examples))
+            .map_err(failed)?
+            .map_err(|e| failed(crate::errors::chain(&e)))?;
         for ((number, index), prediction) in batch.into_iter().zip(predictions) {
             check_finite(&prediction, agent_type.name())?;
             let pending = &mut self.pending[number - self.first];
@@ -401,18 +407,14 @@ fn check_finite(prediction: &AgentPrediction, source_name: &str) -> Result<(), P
 }
 
 /// Model outputs (agent frame) to global-coordinate predictions.
-fn to_predictions(output: &ModelOutput, examples: &[&Example]) -> Vec<AgentPrediction> {
-    let [_, modes, points, _] = output.trajectories.dims();
-    let trajectories: Vec<f32> = output
-        .trajectories
-        .to_data()
-        .try_to_vec()
-        .expect("f32 trajectories");
-    let probabilities: Vec<f32> = output
-        .probabilities
-        .to_data()
-        .try_to_vec()
-        .expect("f32 probabilities");
+fn to_predictions(output: &NetworkOutput, examples: &[&Example]) -> Vec<AgentPrediction> {
+    let NetworkOutput {
+        modes,
+        points,
+        trajectories,
+        probabilities,
+    } = output;
+    let (modes, points) = (*modes, *points);
     examples
         .iter()
         .enumerate()
@@ -455,7 +457,7 @@ mod tests {
 
     fn predictor(model: ReCoAt, device: Device) -> Predictor {
         Predictor {
-            models: BTreeMap::from([(AgentType::Vehicle, model.folded())]),
+            models: BTreeMap::from([(AgentType::Vehicle, model.folded().into())]),
             fallback: None,
             skip_unpredictable: false,
             blank_rasters: false,

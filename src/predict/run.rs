@@ -2,6 +2,7 @@
 //! proto and archive, and pictures.
 
 use super::baseline::Baseline;
+use super::engine::{Engine, EngineError, ExecutionProvider, Network};
 use super::predictor::{PredictError, Predictor};
 use super::records::{AgentPrediction, group_by_scenario, write_jsonl};
 use super::shard::{Shard, read_shard};
@@ -24,6 +25,10 @@ pub struct PredictOptions {
     pub baseline: Option<Baseline>,
     pub fallback: Option<Baseline>,
     pub device: DeviceSpec,
+    /// What runs the models (`device` is the native engine's).
+    pub engine: Engine,
+    /// Where ONNX Runtime runs them, with [`Engine::OnnxRuntime`].
+    pub execution_provider: ExecutionProvider,
     pub batch_size: usize,
     /// Only this slice of the input scenarios (a job array's task).
     pub shard: Option<Shard>,
@@ -50,6 +55,8 @@ pub enum RunError {
     Picture(#[from] super::pictures::PictureError),
     #[error("device")]
     Device(#[source] DeviceError),
+    #[error("{}: the inference engine", .0.display())]
+    Engine(PathBuf, #[source] EngineError),
     #[error("{0} and {1} are both {2} models: give one model per agent type")]
     DuplicateType(PathBuf, PathBuf, &'static str),
     #[error("no scenarios in the given files")]
@@ -184,7 +191,14 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
         }
         let model = checkpoint::load_predicting_model(&dir, &config, &device)?;
         parameters += model.num_params();
-        models.insert(agent_type, model.folded());
+        let network = Network::new(
+            model.folded(),
+            &config,
+            options.engine,
+            options.execution_provider,
+        )
+        .map_err(|e| RunError::Engine(path.clone(), e))?;
+        models.insert(agent_type, network);
     }
     let predictor = Predictor {
         models,

@@ -57,7 +57,7 @@ pub fn validate(
 ) -> Result<Validation, TrainError> {
     let agent_type = config.data.agent_type;
     let predictor = Predictor {
-        models: BTreeMap::from([(agent_type, model.clone().folded())]),
+        models: BTreeMap::from([(agent_type, model.clone().folded().into())]),
         fallback: None,
         skip_unpredictable: true,
         blank_rasters: false,

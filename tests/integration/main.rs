@@ -28,6 +28,7 @@ mod metrics_map;
 mod metrics_official;
 mod metrics_overlap;
 mod model;
+mod onnx;
 mod predict;
 mod raster;
 mod scale;

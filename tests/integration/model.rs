@@ -10,7 +10,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use recoat::womd::timing::PREDICTION_POINTS;
 
-use crate::common::{burn_rng_turn, input_on, max_abs_difference, tiny_without_dropout};
+use crate::common::{
+    RandomVectors, burn_rng_turn, input_on, max_abs_difference, tiny_without_dropout,
+};
 use recoat::features::{HISTORY_STEPS, MAX_NEIGHBORS, MAX_PATHS, PATH_POINTS, STATE_DIM};
 use recoat::model::{
     BlockKind, DeviceKind, DistanceAttentionConfig, LossConfig, LossTarget, ModelInput,
@@ -568,28 +570,6 @@ fn write_safetensors(
     file.extend(header);
     file.extend(data);
     std::fs::write(path, file).unwrap();
-}
-
-/// Replaces every one-dimensional parameter and buffer (batch-norm scales, shifts, running means
-/// and variances; biases) with values drawn from `[0.5, 1.5)`, so that the batch norms are far
-/// from the identity they start as.
-struct RandomVectors(ChaCha8Rng);
-
-impl burn::module::ModuleMapper for RandomVectors {
-    fn map_float<const D: usize>(
-        &mut self,
-        param: burn::module::Param<Tensor<D>>,
-    ) -> burn::module::Param<Tensor<D>> {
-        if D != 1 {
-            return param;
-        }
-        param.map(|tensor| {
-            let shape = tensor.shape();
-            let n = shape.num_elements();
-            let drawn: Vec<f32> = (0..n).map(|_| self.0.random_range(0.5..1.5)).collect();
-            Tensor::from_data(TensorData::new(drawn, shape), &tensor.device())
-        })
-    }
 }
 
 #[test]

@@ -7,6 +7,8 @@ pub mod metrics;
 pub mod synth_sample;
 
 use burn::prelude::*;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
 use recoat::config::TrainConfig;
 use recoat::model::{ModelInput, ReCoAtConfig};
 use recoat::synth::{SynthConfig, write_dataset};
@@ -200,5 +202,27 @@ pub fn input_on(input: &ModelInput, device: &Device) -> ModelInput {
         neighbor_mask: input.neighbor_mask.clone().to_device(device),
         paths: input.paths.clone().to_device(device),
         path_mask: input.path_mask.clone().to_device(device),
+    }
+}
+
+/// Replaces every one-dimensional parameter and buffer (batch-norm scales, shifts, running means
+/// and variances; biases) with values drawn from `[0.5, 1.5)`, so that the batch norms are far
+/// from the identity they start as.
+pub struct RandomVectors(pub ChaCha8Rng);
+
+impl burn::module::ModuleMapper for RandomVectors {
+    fn map_float<const D: usize>(
+        &mut self,
+        param: burn::module::Param<Tensor<D>>,
+    ) -> burn::module::Param<Tensor<D>> {
+        if D != 1 {
+            return param;
+        }
+        param.map(|tensor| {
+            let shape = tensor.shape();
+            let n = shape.num_elements();
+            let drawn: Vec<f32> = (0..n).map(|_| self.0.random_range(0.5..1.5)).collect();
+            Tensor::from_data(TensorData::new(drawn, shape), &tensor.device())
+        })
     }
 }
