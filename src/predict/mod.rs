@@ -13,6 +13,8 @@ pub mod joint;
 pub mod joint_submission;
 pub mod manifest;
 pub mod merge;
+#[cfg(feature = "network")]
+pub mod network;
 #[cfg(feature = "onnxruntime")]
 mod onnxruntime;
 pub mod partial;

@@ -89,7 +89,7 @@ impl OrtNetwork {
         })
     }
 
-    /// See [`super::engine::Network::run`].
+    /// See [`super::network::Network::run`].
     pub fn run(&self, input: &InputArrays) -> Result<NetworkOutput, EngineError> {
         let mut values = Vec::with_capacity(self.inputs.len());
         for name in &self.inputs {

@@ -11,7 +11,8 @@
 
 use super::AgentPrediction;
 use super::baseline::Baseline;
-use super::engine::{EngineError, Network, NetworkOutput};
+use super::engine::{EngineError, NetworkOutput};
+use super::network::Network;
 use super::records::ScenarioOutput;
 use crate::data::{Example, build_examples, input_arrays};
 use crate::raster::{Rasterizer, blank};

@@ -2,7 +2,8 @@
 //! proto and archive, and pictures.
 
 use super::baseline::Baseline;
-use super::engine::{Engine, EngineError, ExecutionProvider, Network};
+use super::engine::{Engine, EngineError, ExecutionProvider};
+use super::network::Network;
 use super::predictor::{PredictError, Predictor};
 use super::records::{AgentPrediction, group_by_scenario, write_jsonl};
 use super::shard::{Shard, read_shard};
