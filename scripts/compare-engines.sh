@@ -15,6 +15,8 @@
 #   RECOAT_ORT_PYTHON   the Python that has onnxruntime (default python3)
 #   ORT_DYLIB_PATH      ONNX Runtime's library for recoat's engine (default: the one in
 #                       RECOAT_ORT_PYTHON's onnxruntime package)
+#   RECOAT_COMPARE_BENCHES  criterion's filter (default `vehicle`: the network alone and
+#                       `Predictor` end to end; `vehicle/network` for the network alone)
 #   CARGO_TARGET_DIR    as for cargo
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -52,5 +54,6 @@ for engine in native onnxruntime; do
   done
 done
 
-echo "== criterion: cargo bench --bench predict -- vehicle"
-cargo bench --locked -p recoat-benches --bench predict -- vehicle 2>&1 | grep -E "^vehicle|time:|thrpt:"
+filter=${RECOAT_COMPARE_BENCHES:-vehicle}
+echo "== criterion: cargo bench --bench predict -- $filter"
+cargo bench --locked -p recoat-benches --bench predict -- "$filter" 2>&1 | grep -E "^vehicle|time:|thrpt:"

@@ -5,6 +5,7 @@
 //! The graph's inputs are [`super::ModelInput`]'s tensors under their field names, those the network
 //! reads only; its outputs are `trajectories` and `probabilities`.
 
+use burn::module::Param;
 use burn::nn::conv::{Conv1d, Conv2d};
 use burn::nn::pool::MaxPool2d;
 use burn::nn::{Linear, PaddingConfig1d, PaddingConfig2d};
@@ -134,7 +135,7 @@ const TRAJECTORIES_DOC: &str = "Six trajectories of 16 points (x, y), 2 Hz over 
      agent frame.";
 const PROBABILITIES_DOC: &str = "The six trajectories' probabilities (softmax of the scores).";
 
-/// The values and shape of `tensor`, row-major.
+/// `tensor` as an initializer named `name`.
 fn weights<const D: usize>(g: &mut Graph, name: &str, tensor: Tensor<D>) -> Value {
     let dims = tensor.dims();
     let values = tensor
@@ -475,60 +476,62 @@ fn linear(g: &mut Graph, name: &str, layer: &Linear, x: &Value) -> Value {
 
 /// Burn's [`Conv1d`]: `[B, d_input, length]` to `[B, d_output, length / stride]`.
 fn conv1d(g: &mut Graph, name: &str, conv: &Conv1d, x: &Value) -> Value {
-    let mut attributes = vec![
-        Attribute::Ints("kernel_shape", ints(&[conv.kernel_size])),
-        Attribute::Ints("strides", ints(&[conv.stride])),
-        Attribute::Ints("dilations", ints(&[conv.dilation])),
-        Attribute::Int("group", conv.groups as i64),
-    ];
-    attributes.push(match conv.padding {
+    let padding = match conv.padding {
         // Burn's "same" puts an odd padding's extra element at the end, as ONNX's SAME_UPPER.
         PaddingConfig1d::Same => Attribute::Str("auto_pad", "SAME_UPPER"),
         PaddingConfig1d::Valid => Attribute::Ints("pads", vec![0, 0]),
         PaddingConfig1d::Explicit(left, right) => Attribute::Ints("pads", ints(&[left, right])),
-    });
-    let weight = weights(g, &format!("{name}.weight"), conv.weight.val());
-    convolution(
-        g,
-        name,
-        attributes,
-        x,
-        weight,
-        conv.bias.as_ref().map(|b| b.val()),
-    )
+    };
+    let geometry = ConvGeometry {
+        kernel: &[conv.kernel_size],
+        stride: &[conv.stride],
+        dilation: &[conv.dilation],
+        groups: conv.groups,
+        padding,
+    };
+    convolution(g, name, x, conv.weight.val(), conv.bias.as_ref(), geometry)
 }
 
 /// Burn's [`Conv2d`]: `[B, d_input, h, w]` to `[B, d_output, h / stride, w / stride]`.
 fn conv2d(g: &mut Graph, name: &str, conv: &Conv2d, x: &Value) -> Value {
-    let mut attributes = vec![
-        Attribute::Ints("kernel_shape", ints(&conv.kernel_size)),
-        Attribute::Ints("strides", ints(&conv.stride)),
-        Attribute::Ints("dilations", ints(&conv.dilation)),
-        Attribute::Int("group", conv.groups as i64),
-    ];
-    attributes.push(padding_2d(&conv.padding));
-    let weight = weights(g, &format!("{name}.weight"), conv.weight.val());
-    convolution(
-        g,
-        name,
-        attributes,
-        x,
-        weight,
-        conv.bias.as_ref().map(|b| b.val()),
-    )
+    let geometry = ConvGeometry {
+        kernel: &conv.kernel_size,
+        stride: &conv.stride,
+        dilation: &conv.dilation,
+        groups: conv.groups,
+        padding: padding_2d(&conv.padding),
+    };
+    convolution(g, name, x, conv.weight.val(), conv.bias.as_ref(), geometry)
 }
 
-fn convolution(
+/// A convolution's geometry, per spatial dimension, and its padding attribute.
+struct ConvGeometry<'a> {
+    kernel: &'a [usize],
+    stride: &'a [usize],
+    dilation: &'a [usize],
+    groups: usize,
+    padding: Attribute,
+}
+
+/// A Conv node of `weight` (`[d_output, d_input / groups, kernel...]`) and `bias`.
+fn convolution<const D: usize>(
     g: &mut Graph,
     name: &str,
-    attributes: Vec<Attribute>,
     x: &Value,
-    weight: Value,
-    bias: Option<Tensor<1>>,
+    weight: Tensor<D>,
+    bias: Option<&Param<Tensor<1>>>,
+    geometry: ConvGeometry,
 ) -> Value {
-    let mut inputs = vec![x.clone(), weight];
+    let attributes = vec![
+        Attribute::Ints("kernel_shape", ints(geometry.kernel)),
+        Attribute::Ints("strides", ints(geometry.stride)),
+        Attribute::Ints("dilations", ints(geometry.dilation)),
+        Attribute::Int("group", geometry.groups as i64),
+        geometry.padding,
+    ];
+    let mut inputs = vec![x.clone(), weights(g, &format!("{name}.weight"), weight)];
     if let Some(bias) = bias {
-        inputs.push(weights(g, &format!("{name}.bias"), bias));
+        inputs.push(weights(g, &format!("{name}.bias"), bias.val()));
     }
     let inputs: Vec<&Value> = inputs.iter().collect();
     g.node("Conv", &inputs, attributes)
@@ -557,8 +560,8 @@ fn max_pool2d(g: &mut Graph, pool: &MaxPool2d, x: &Value) -> Value {
     g.node("MaxPool", &[x], attributes)
 }
 
-/// The graph's inputs, [`super::ModelInput`]'s fields in its order; a network's graph has those it
-/// reads.
+/// The names of the graph's inputs, [`super::ModelInput`]'s fields in its order; a network's
+/// graph declares those it reads (history and its mask first).
 pub const INPUT_NAMES: [&str; 7] = [
     "images",
     "history",
