@@ -1,7 +1,9 @@
 //! Why mAP is what it is: per breakdown, the true and false positives by score rank, how often
 //! the top-scored mode is the one that matches, how many modes match per object (each one after
-//! the first is a false positive for mAP), how far apart the modes lie, and a calibration table
-//! (scores against the share of modes that match), and the AP of each trajectory-type bucket.
+//! the first is a false positive for mAP), how far apart the modes lie, the reliability of the
+//! mode probabilities against "this mode matches" and "this mode is mAP's true positive" (a
+//! table, the expected calibration error and the Brier score each, see `calibration`), and the
+//! AP of each trajectory-type bucket.
 //!
 //! It counts the objects mAP counts — classified, with valid ground truth at the step — with
 //! the matching rule of the metrics (`object::step_matches`), so its true and false positives
@@ -9,6 +11,7 @@
 
 use super::MetricsError;
 use super::accumulator::Predictions;
+use super::calibration::{Reliability, true_positives};
 use super::classify::TrajectoryType;
 use super::config::MetricsConfig;
 use super::object::{Group, group_agent_type, group_trajectory_type, step_matches};
@@ -18,9 +21,6 @@ use crate::womd::{AgentType, Scenario};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write;
-
-/// Calibration bins of equal width over scores in [0, 1]; scores outside go to the end bins.
-const CALIBRATION_BINS: usize = 10;
 
 /// Counts for one (type, step).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -38,7 +38,11 @@ pub struct StepDiagnosis {
     /// object's modes at the step, and their count.
     pub mode_distance_total: f64,
     pub mode_distance_objects: u64,
-    pub calibration: Vec<CalibrationBin>,
+    /// The modes' probabilities against whether they match.
+    pub calibration: Reliability,
+    /// The modes' probabilities against whether they are mAP's true positive (the object's
+    /// highest-scored match).
+    pub true_positive_calibration: Reliability,
     /// mAP's buckets that hold objects: their AP, whose mean is mAP. A rare bucket weighs as
     /// much as a common one, which makes mAP jump with a few objects.
     pub buckets: Vec<BucketDiagnosis>,
@@ -54,16 +58,6 @@ pub struct BucketDiagnosis {
     pub average_precision: f64,
 }
 
-/// Modes whose score falls in `[low, high)` (the last bin includes 1) and how many match.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CalibrationBin {
-    pub low: f32,
-    pub high: f32,
-    pub modes: u64,
-    pub matches: u64,
-    pub score_total: f64,
-}
-
 impl StepDiagnosis {
     fn new(modes: usize) -> Self {
         Self {
@@ -74,15 +68,8 @@ impl StepDiagnosis {
             top_mode_matches: 0,
             mode_distance_total: 0.0,
             mode_distance_objects: 0,
-            calibration: (0..CALIBRATION_BINS)
-                .map(|i| CalibrationBin {
-                    low: i as f32 / CALIBRATION_BINS as f32,
-                    high: (i + 1) as f32 / CALIBRATION_BINS as f32,
-                    modes: 0,
-                    matches: 0,
-                    score_total: 0.0,
-                })
-                .collect(),
+            calibration: Reliability::default(),
+            true_positive_calibration: Reliability::default(),
             buckets: Vec::new(),
             samples: vec![(0, PrecisionSamples::default()); TrajectoryType::ALL.len()],
         }
@@ -149,13 +136,13 @@ impl StepDiagnosis {
             return; // ground truth invalid at the step: not in mAP
         };
         self.objects += 1;
+        let confidences: Vec<f32> = modes.iter().map(|m| m.confidence).collect();
+        let hits = true_positives(&confidences, &matches);
         let mut order: Vec<usize> = (0..modes.len()).collect();
-        order.sort_by(|&a, &b| modes[b].confidence.total_cmp(&modes[a].confidence));
-        let mut found = false;
+        order.sort_by(|&a, &b| confidences[b].total_cmp(&confidences[a]));
         let mut samples = Vec::with_capacity(order.len());
         for (rank, &index) in order.iter().enumerate() {
-            let true_positive = matches[index] && !found;
-            found |= matches[index];
+            let true_positive = hits[index];
             match true_positive {
                 true => self.true_positives_by_rank[rank] += 1,
                 false => self.false_positives_by_rank[rank] += 1,
@@ -186,13 +173,9 @@ impl StepDiagnosis {
             self.mode_distance_total += pairs.iter().sum::<f64>() / pairs.len() as f64;
             self.mode_distance_objects += 1;
         }
-        for (mode, &is_match) in modes.iter().zip(&matches) {
-            let bin = ((mode.confidence * CALIBRATION_BINS as f32).floor().max(0.0) as usize)
-                .min(CALIBRATION_BINS - 1);
-            let bin = &mut self.calibration[bin];
-            bin.modes += 1;
-            bin.matches += u64::from(is_match);
-            bin.score_total += f64::from(mode.confidence);
+        for ((&confidence, &is_match), &hit) in confidences.iter().zip(&matches).zip(&hits) {
+            self.calibration.add(confidence, is_match);
+            self.true_positive_calibration.add(confidence, hit);
         }
     }
 }
@@ -258,7 +241,20 @@ impl DiagnosisAccumulator {
                 );
             }
         }
-        DiagnosisReport { breakdown }
+        let calibration_by_type = (self.bundles.iter())
+            .map(|(agent_type, bundles)| {
+                let mut pooled = PooledCalibration::default();
+                for b in bundles {
+                    pooled.matches.merge(&b.calibration);
+                    pooled.true_positives.merge(&b.true_positive_calibration);
+                }
+                (agent_type.upper_name().to_string(), pooled)
+            })
+            .collect();
+        DiagnosisReport {
+            breakdown,
+            calibration_by_type,
+        }
     }
 }
 
@@ -266,6 +262,17 @@ impl DiagnosisAccumulator {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DiagnosisReport {
     pub breakdown: BTreeMap<String, StepDiagnosis>,
+    /// Per type (`VEHICLE` …), the reliability of its three horizons' breakdowns pooled.
+    pub calibration_by_type: BTreeMap<String, PooledCalibration>,
+}
+
+/// The reliability tables of a type's three horizons, pooled.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PooledCalibration {
+    /// Against "this mode matches".
+    pub matches: Reliability,
+    /// Against "this mode is mAP's true positive".
+    pub true_positives: Reliability,
 }
 
 impl DiagnosisReport {
@@ -297,18 +304,18 @@ impl DiagnosisReport {
             let counts: Vec<u64> = (0..d.objects_by_matching_modes.len() as u64).collect();
             text.push_str(&row("matching modes", &counts));
             text.push_str(&row("objects", &d.objects_by_matching_modes));
-            let _ = write!(text, "  {:<24}", "calibration (score)");
-            for bin in d.calibration.iter().filter(|b| b.modes > 0) {
-                let _ = write!(
-                    text,
-                    " {:.1}-{:.1}: {:.0} % of {}",
-                    bin.low,
-                    bin.high,
-                    100.0 * ratio(bin.matches, bin.modes),
-                    bin.modes
-                );
-            }
-            text.push('\n');
+            let _ = writeln!(
+                text,
+                "  {:<24}{}",
+                "calibration (match)",
+                d.calibration.to_line()
+            );
+            let _ = writeln!(
+                text,
+                "  {:<24}{}",
+                "calibration (mAP's TP)",
+                d.true_positive_calibration.to_line()
+            );
             let _ = write!(text, "  {:<24}", "AP by trajectory type");
             for b in &d.buckets {
                 let _ = write!(
@@ -318,6 +325,17 @@ impl DiagnosisReport {
                 );
             }
             text.push('\n');
+        }
+        for agent_type in AgentType::SCORED {
+            if let Some(pooled) = self.calibration_by_type.get(agent_type.upper_name()) {
+                let name = agent_type.upper_name();
+                let _ = writeln!(
+                    text,
+                    "{name} calibration, 3, 5 and 8 s pooled: against a match: {}\n{name} calibration, 3, 5 and 8 s pooled: against mAP's true positive: {}",
+                    pooled.matches.to_line(),
+                    pooled.true_positives.to_line()
+                );
+            }
         }
         text
     }

@@ -17,11 +17,14 @@
 //! - `accumulator`, `report`: streaming aggregation and the report.
 //! - `bootstrap`: intervals by resampling scenarios, and paired comparisons.
 //! - `diagnosis`: what makes mAP: ranks, matches per object, mode spread, calibration.
+//! - `calibration`: reliability tables, expected calibration error and Brier score of mode
+//!   probabilities.
 //!
 //! [`Scenario`]: crate::womd::Scenario
 
 mod accumulator;
 mod bootstrap;
+mod calibration;
 mod classify;
 mod config;
 mod diagnosis;
@@ -39,10 +42,11 @@ pub use bootstrap::{
     BootstrapReport, BootstrapSettings, Comparison, MetricDifference, MetricDifferences,
     MetricIntervals, ScenarioMetrics, Verdict,
 };
+pub use calibration::{ModeOutcomes, Reliability, ReliabilityBin, mode_outcomes};
 pub use classify::{TrajectoryType, classify_track};
 pub use config::{Classifier, MetricsConfig, StepConfig};
 pub use diagnosis::{
-    BucketDiagnosis, CalibrationBin, DiagnosisAccumulator, DiagnosisReport, StepDiagnosis,
+    BucketDiagnosis, DiagnosisAccumulator, DiagnosisReport, PooledCalibration, StepDiagnosis,
 };
 pub use joint::{JointPrediction, JointTrajectory, interacting_pair};
 #[cfg(feature = "network")]

@@ -191,9 +191,23 @@ fn the_diagnosis_counts_a_hand_made_case() {
         let expected = pairs.iter().map(|&d| f64::from(d)).sum::<f64>() / 15.0;
         assert!((d.mean_mode_distance() - expected).abs() < 1e-9);
         // Scores 0.35, 0.25 | 0.15, 0.12 | 0.08, 0.05 fall in bins 3, 2, 1, 1, 0, 0.
-        let bins: Vec<(u64, u64)> = d.calibration.iter().map(|b| (b.modes, b.matches)).collect();
-        assert_eq!(&bins[..4], [(2, 0), (2, 1), (1, 0), (1, 1)]);
-        assert!(bins[4..].iter().all(|&b| b == (0, 0)));
+        let bins = &d.calibration.bins;
+        let counts: Vec<(u64, u64)> = bins.iter().map(|b| (b.modes, b.hits)).collect();
+        assert_eq!(&counts[..4], [(2, 0), (2, 1), (1, 0), (1, 1)]);
+        assert!(counts[4..].iter().all(|&b| b == (0, 0)));
+        assert!((bins[1].mean_probability() - 0.135).abs() < 1e-6);
+        // ECE: (2·|0.065 - 0| + 2·|0.135 - 0.5| + |0.25 - 0| + |0.35 - 1|) / 6.
+        let ece = d.calibration.expected_calibration_error();
+        assert!((ece - 1.76 / 6.0).abs() < 1e-6, "{ece}");
+        // Brier: (0.65² + 0.25² + 0.85² + 0.12² + 0.08² + 0.05²) / 6.
+        let brier = d.calibration.brier_score();
+        assert!((brier - 1.2308 / 6.0).abs() < 1e-6, "{brier}");
+        // Against mAP's true positive only 0.35 hits (0.15 matches after it).
+        let tp = &d.true_positive_calibration;
+        let hits: Vec<u64> = tp.bins.iter().map(|b| b.hits).collect();
+        assert_eq!(&hits[..4], [0, 0, 0, 1]);
+        // (2·0.065 + 2·0.135 + 0.25 + 0.65) / 6.
+        assert!((tp.expected_calibration_error() - 1.3 / 6.0).abs() < 1e-6);
     }
     // A straight vehicle: one bucket, whose AP is mAP's.
     let d = &report.breakdown["VEHICLE_15"];
@@ -212,6 +226,15 @@ fn the_diagnosis_counts_a_hand_made_case() {
         report
             .to_text()
             .contains("2.00 matching modes per matched object")
+    );
+    // The type's three horizons pooled: 18 modes, the same ECE as each.
+    let pooled = &report.calibration_by_type["VEHICLE"].matches;
+    assert_eq!(pooled.modes(), 18);
+    assert!((pooled.expected_calibration_error() - 1.76 / 6.0).abs() < 1e-6);
+    let text = report.to_text();
+    assert!(
+        text.contains("VEHICLE calibration, 3, 5 and 8 s pooled: against a match: ECE 0.293"),
+        "{text}"
     );
 }
 
@@ -281,6 +304,15 @@ fn eval_reports_intervals_comparisons_and_the_diagnosis() {
     let fp = vehicles["false_positives_by_rank"][0].as_u64().unwrap();
     assert_eq!(tp + fp, objects);
     assert_eq!(vehicles["top_mode_matches"].as_u64().unwrap(), tp);
+    // Constant velocity gives its one mode probability 1: its ECE is its miss rate.
+    let ece = vehicles["calibration"]["expected_calibration_error"]
+        .as_f64()
+        .unwrap();
+    assert!((ece - fp as f64 / objects as f64).abs() < 1e-9, "{ece}");
+    let pooled = &diagnosed["diagnosis"]["calibration_by_type"]["VEHICLE"];
+    assert!(pooled["matches"]["brier_score"].as_f64().unwrap() > 0.0);
+    // One mode: it is the true positive exactly when it matches.
+    assert_eq!(pooled["matches"], pooled["true_positives"]);
     // mAP is the mean of the buckets' APs.
     let buckets = vehicles["buckets"].as_array().unwrap();
     let mean = buckets
