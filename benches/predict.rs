@@ -18,6 +18,7 @@ use std::time::Duration;
 mod inputs;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use recoat::calibration::Calibration;
 use recoat::config::TrainConfig;
 use recoat::model::{DeviceKind, device};
 use recoat::predict::predictor::Predictor;
@@ -66,6 +67,7 @@ fn predictor(config: &TrainConfig, batch_size: usize) -> Predictor {
     Predictor {
         models: BTreeMap::from([(AgentType::Vehicle, config.model.init(&device).folded())]),
         fallback: None,
+        calibration: Calibration::default(),
         skip_unpredictable: false,
         blank_rasters: false,
         device,

@@ -90,7 +90,7 @@ pub fn write_config(out: &Path, config: &TrainConfig) -> Result<(), CheckpointEr
 }
 
 /// The files and directories a run leaves in its output directory.
-const RUN_ENTRIES: [&str; 9] = [
+const RUN_ENTRIES: [&str; 10] = [
     LAST,
     BEST,
     ".last.tmp",
@@ -98,6 +98,7 @@ const RUN_ENTRIES: [&str; 9] = [
     ".best.tmp",
     ".best.old",
     CONFIG_FILE,
+    crate::calibration::CALIBRATION_FILE,
     "log.jsonl",
     "steps.csv",
 ];

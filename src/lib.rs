@@ -36,6 +36,9 @@ pub mod raster;
 // The Waymo metrics as pure functions of ground truth and predictions.
 pub mod metrics;
 
+// Temperatures that calibrate mode probabilities: their fit, their file, their application.
+pub mod calibration;
+
 // The network and its input and target types; the batcher in `data` fills those types, so the
 // model knows nothing of examples or files.
 #[cfg(feature = "network")]

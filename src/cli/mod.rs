@@ -16,7 +16,7 @@ mod train;
 pub use eval::EvalArgs;
 pub use predict::{MergeSubmissionsArgs, PredictArgs, ValidateSubmissionArgs};
 pub use scenarios::{AnimateArgs, InspectArgs, RenderArgs, SynthArgs, ViewArgs};
-pub use train::{ConfigArgs, DemoArgs, ModelArgs, TrainArgs};
+pub use train::{CalibrateArgs, ConfigArgs, DemoArgs, ModelArgs, TrainArgs};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -57,6 +57,8 @@ pub enum Command {
     Config(ConfigArgs),
     /// Train a type-specific ReCoAt model.
     Train(TrainArgs),
+    /// Fit a trained run's mode-probability temperature on its validation data (calibration.json).
+    Calibrate(CalibrateArgs),
     /// Predict 6 trajectories with probabilities for every agent to predict.
     Predict(PredictArgs),
     /// Score predictions with the Waymo motion metrics.
@@ -82,6 +84,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Model(args) => args.run(),
         Command::Config(args) => args.run(),
         Command::Train(args) => args.run(),
+        Command::Calibrate(args) => args.run(),
         Command::Predict(args) => args.run(),
         Command::Eval(args) => args.run(),
         Command::ValidateSubmission(args) => args.run(),

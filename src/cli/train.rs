@@ -1,4 +1,4 @@
-//! The subcommands about training: model, config, train, demo.
+//! The subcommands about training: model, config, train, calibrate, demo.
 
 use super::Interrupted;
 use crate::config::{BUILT_IN_CONFIGS, ConfigSource, GradientSync, Overrides, TrainConfig};
@@ -228,6 +228,34 @@ impl DemoArgs {
             report => report?,
         };
         println!("report: {}", report.display());
+        Ok(())
+    }
+}
+
+#[derive(Args)]
+pub struct CalibrateArgs {
+    /// Run folders (or checkpoint folders) to calibrate on their configs' validation data.
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    /// Device to run the models on (`recoat devices` lists them).
+    #[arg(long, default_value = "cpu")]
+    device: crate::model::DeviceSpec,
+}
+
+impl CalibrateArgs {
+    /// Fits each run's temperature and writes its `calibration.json`, holding the run's lock.
+    pub fn run(self) -> Result<()> {
+        let device = crate::model::device(self.device)?;
+        for run in &self.runs {
+            let _writer = crate::checkpoint::RunLock::acquire(run)?;
+            let stored = crate::train::calibrate_run(run, &device)?;
+            println!(
+                "{}: {} temperature {:.3}",
+                run.join(crate::calibration::CALIBRATION_FILE).display(),
+                stored.agent_type.name(),
+                stored.temperature
+            );
+        }
         Ok(())
     }
 }

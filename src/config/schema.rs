@@ -112,6 +112,11 @@ pub struct TrainingSection {
     /// [`crate::train`]'s `average`). Not in the paper: off (None) in its configs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub average_half_life_epochs: Option<f64>,
+    /// After training, fit a temperature for the mode probabilities on the validation data and
+    /// keep it beside `best/` (`calibration.json`), which `predict` then applies (see
+    /// [`crate::calibration`]). Not in the paper: off in its configs.
+    #[serde(default)]
+    pub calibrate: bool,
 }
 
 fn default_shuffle_buffer() -> usize {

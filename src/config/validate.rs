@@ -45,7 +45,12 @@ impl TrainConfig {
         check_heads(&self.model)?;
         check_loss(&self.loss)?;
         check_optimizer(&self.optimizer)?;
-        check_training(&self.training)
+        check_training(&self.training)?;
+        check(
+            !self.training.calibrate || !self.data.validation.is_empty(),
+            "training.calibrate",
+            "is on, but data.validation is empty: a calibration is fitted on validation data",
+        )
     }
 
     /// Checks that the training and validation data and the backbone weights exist, with the

@@ -40,6 +40,8 @@ pub enum DemoError {
     Evaluation(#[source] EvalError),
     #[error("demo: evaluation: no metrics by scenario")]
     NoMetricsByScenario,
+    #[error("demo: evaluation: no diagnosis")]
+    NoDiagnosis,
     #[error("demo: comparison: {0} was not scored")]
     NotScored(&'static str),
     #[error("demo: comparison")]

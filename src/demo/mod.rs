@@ -10,21 +10,24 @@
 //! training table (throughput, data wait, examples in memory), validation mAP against training
 //! time, training curves, pictures and the commands that repeat each step.
 
+use crate::calibration::StoredCalibration;
 use crate::checkpoint::RunLock;
 use crate::config::TrainConfig;
 use crate::metrics::{
-    BootstrapSettings, Classifier, Comparison, MetricDifference, MetricDifferences, MetricValues,
-    MetricsReport, ScenarioMetrics,
+    BootstrapSettings, Classifier, Comparison, DiagnosisReport, MetricDifference,
+    MetricDifferences, MetricValues, MetricsReport, ScenarioMetrics,
 };
 use crate::predict::baseline::Baseline;
-use crate::predict::eval::{EvalOptions, PredictionSource, score as score_predictions};
+use crate::predict::eval::{
+    EvalOptions, PredictionSource, Scored as ScoredPredictions, score as score_predictions,
+};
 use crate::predict::submission::SubmissionMetadata;
 use crate::predict::{PredictOptions, run as predict};
 use crate::progress::status;
 use crate::raster::save_pixmap_png;
 use crate::synth::{SynthConfig, write_dataset};
 use crate::train::charts::step_losses;
-use crate::train::{EpochLog, TrainSummary, train};
+use crate::train::{EpochLog, TrainError, TrainSummary, train};
 use crate::viz::chart::{Series, line_chart};
 use crate::womd::AgentType;
 use error::{io, viz};
@@ -115,6 +118,8 @@ struct Run {
     summary: TrainSummary,
     seconds: f64,
     held: String,
+    /// The calibration fitted after training.
+    calibration: Option<StoredCalibration>,
 }
 
 /// One method's scores.
@@ -123,6 +128,8 @@ struct Scored {
     test: MetricsReport,
     /// The test set's metrics by scenario, for the paired comparisons of the verdicts.
     test_by_scenario: ScenarioMetrics,
+    /// What makes the test set's mAP, the reliability of the mode probabilities included.
+    test_diagnosis: DiagnosisReport,
     /// On the validation set, for the constant-velocity line of the validation charts.
     validation: Option<MetricsReport>,
 }
@@ -214,8 +221,7 @@ fn score_methods(
             .map(|r| r.dir.clone())
             .collect();
         let png = (method.name == "recoat").then(|| pictures.to_owned());
-        let (test, test_by_scenario) =
-            score(out, &sets.test, method, &models, png, "test", commands)?;
+        let test = score(out, &sets.test, method, &models, png, "test", commands)?;
         let validation = match method.variant {
             None => Some(
                 score(
@@ -227,14 +233,15 @@ fn score_methods(
                     "validation",
                     &mut Vec::new(),
                 )?
-                .0,
+                .report,
             ),
             Some(_) => None,
         };
         scores.push(Scored {
             method,
-            test,
-            test_by_scenario,
+            test: test.report,
+            test_by_scenario: test.by_scenario.ok_or(DemoError::NoMetricsByScenario)?,
+            test_diagnosis: test.diagnosis.ok_or(DemoError::NoDiagnosis)?,
             validation,
         });
     }
@@ -315,6 +322,8 @@ impl RunPlan<'_> {
         t.seed = self.seed;
         t.out = dir.to_owned();
         t.time_limit_s = Some(self.seconds);
+        // Both methods are calibrated the same way, after training, on the validation set.
+        t.calibrate = true;
         config
     }
 }
@@ -344,13 +353,16 @@ fn train_run(out: &Path, plan: RunPlan, commands: &mut Vec<String>) -> Result<Ru
             dir,
         });
     }
+    let calibration = StoredCalibration::load(&dir)
+        .map_err(|e| DemoError::Training(TrainError::Calibration(e)))?;
     Ok(Run {
         agent_type: plan.agent_type,
         variant: plan.variant,
-        dir,
         held: summary.data.clone(),
         summary,
         seconds: started.elapsed().as_secs_f64(),
+        calibration,
+        dir,
     })
 }
 
@@ -399,7 +411,7 @@ fn compare_on_test(
 }
 
 /// Predicts `scenarios` with the method, writes its predictions and eval JSON, and scores it
-/// (and each scenario apart, for the paired comparisons).
+/// (and each scenario apart, for the paired comparisons), with the diagnosis.
 fn score(
     out: &Path,
     scenarios: &Path,
@@ -408,7 +420,7 @@ fn score(
     png: Option<PathBuf>,
     set: &str,
     commands: &mut Vec<String>,
-) -> Result<(MetricsReport, ScenarioMetrics), DemoError> {
+) -> Result<ScoredPredictions, DemoError> {
     let slug = method.slug();
     let jsonl = out.join(format!("predictions-{slug}-{set}.jsonl"));
     let options = PredictOptions {
@@ -429,6 +441,7 @@ fn score(
     predict(&options).map_err(DemoError::Prediction)?;
     let options = EvalOptions {
         by_scenario: true,
+        diagnose: true,
         ..EvalOptions::report_only(Classifier::Current)
     };
     let scored = score_predictions(
@@ -437,11 +450,13 @@ fn score(
         &options,
     )
     .map_err(DemoError::Evaluation)?;
-    let report = scored.report;
-    let by_scenario = scored.by_scenario.ok_or(DemoError::NoMetricsByScenario)?;
     let json = out.join(format!("eval-{slug}-{set}.json"));
-    let text = serde_json::to_string_pretty(&report).expect("a report serialises");
+    let text = serde_json::to_string_pretty(&scored.report).expect("a report serialises");
     std::fs::write(&json, text).map_err(io("evaluation"))?;
+    let diagnosis =
+        serde_json::to_string_pretty(&scored.diagnosis).expect("a diagnosis serialises");
+    let path = out.join(format!("diagnosis-{slug}-{set}.json"));
+    std::fs::write(path, diagnosis).map_err(io("evaluation"))?;
     let how = if models.is_empty() {
         "--baseline constant-velocity".to_string()
     } else {
@@ -459,11 +474,11 @@ fn score(
         jsonl.display()
     ));
     commands.push(format!(
-        "recoat eval --scenarios {} --predictions {} --json",
+        "recoat eval --scenarios {} --predictions {} --json --diagnose",
         scenarios.display(),
         jsonl.display()
     ));
-    Ok((report, by_scenario))
+    Ok(scored)
 }
 
 /// ReCoAt, LSTM-only and constant velocity in the charts.

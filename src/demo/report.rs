@@ -80,6 +80,7 @@ impl Report<'_> {
             md += &row(s.method.name, &s.test.average);
         }
         md += "\n";
+        md += &self.calibration_tables();
         md += &self.training_table(out);
         for chart in self.charts {
             let _ = writeln!(
@@ -215,6 +216,68 @@ impl Report<'_> {
             );
         }
         md += "\nData wait is the share of the training steps' time spent waiting for the next batch; seconds include validation after every epoch.\n\n";
+        md
+    }
+
+    /// The reliability of each method's mode probabilities on the test set, and each run's
+    /// temperature with what it did on the validation set.
+    fn calibration_tables(&self) -> String {
+        let mut md = String::from(
+            "## Calibration of the mode probabilities (test set)\n\nExpected calibration error (ECE) and Brier score of each mode's probability against \"this mode is mAP's true positive\" (the object's highest-scored mode that matches under the Waymo rule), in brackets the ECE against \"this mode matches\" (which probabilities that sum to 1 cannot follow where several modes match), the 3, 5 and 8 s horizons pooled per type; the vehicle ECE also per horizon. Lower is better. The models' probabilities are rescaled by the temperature each run fitted on the validation set after training ([calibration](docs/calibration.md)).\n\n| method | vehicle ECE (3 / 5 / 8 s) | vehicle Brier | pedestrian ECE | pedestrian Brier | cyclist ECE | cyclist Brier |\n|---|---|---|---|---|---|---|\n",
+        );
+        for s in self.scores {
+            let d = &s.test_diagnosis;
+            let ece = |name: &str| {
+                d.breakdown.get(name).map_or("-".to_string(), |b| {
+                    let tp = &b.true_positive_calibration;
+                    format!("{:.3}", tp.expected_calibration_error())
+                })
+            };
+            let pooled = |agent_type: AgentType| {
+                d.calibration_by_type.get(agent_type.upper_name()).map_or(
+                    ["-".to_string(), "-".to_string()],
+                    |r| {
+                        let (tp, m) = (&r.true_positives, &r.matches);
+                        [
+                            format!(
+                                "{:.3} ({:.3})",
+                                tp.expected_calibration_error(),
+                                m.expected_calibration_error()
+                            ),
+                            format!("{:.3}", tp.brier_score()),
+                        ]
+                    },
+                )
+            };
+            let [vehicle_ece, vehicle_brier] = pooled(AgentType::Vehicle);
+            let [pedestrian_ece, pedestrian_brier] = pooled(AgentType::Pedestrian);
+            let [cyclist_ece, cyclist_brier] = pooled(AgentType::Cyclist);
+            let _ = writeln!(
+                md,
+                "| {} | {vehicle_ece} ({} / {} / {}) | {vehicle_brier} | {pedestrian_ece} | {pedestrian_brier} | {cyclist_ece} | {cyclist_brier} |",
+                s.method.name,
+                ece("VEHICLE_5"),
+                ece("VEHICLE_9"),
+                ece("VEHICLE_15"),
+            );
+        }
+        md += "\n| run | temperature | validation ECE, before -> after | validation mAP by objects, before -> after |\n|---|---|---|---|\n";
+        for run in self.runs {
+            let Some(c) = &run.calibration else { continue };
+            let v = &c.validation;
+            let _ = writeln!(
+                md,
+                "| {} {} | {:.3} | {:.3} -> {:.3} | {:.3} -> {:.3} |",
+                run.variant.name(),
+                run.agent_type.name(),
+                c.temperature,
+                v.expected_calibration_error_before,
+                v.expected_calibration_error_after,
+                c.object_weighted_map_before,
+                c.object_weighted_map_after,
+            );
+        }
+        md += "\n";
         md
     }
 }

@@ -12,6 +12,7 @@
 use super::AgentPrediction;
 use super::baseline::Baseline;
 use super::records::ScenarioOutput;
+use crate::calibration::Calibration;
 use crate::data::{Example, build_examples, make_input};
 use crate::model::{FoldedReCoAt, ModelOutput};
 use crate::raster::{Rasterizer, blank};
@@ -28,6 +29,8 @@ pub struct Predictor {
     /// Folded for inference ([`crate::model::ReCoAt::folded`]).
     pub models: BTreeMap<AgentType, FoldedReCoAt>,
     pub fallback: Option<Baseline>,
+    /// Temperatures applied to the models' probabilities, by agent type (not to the fallback's).
+    pub calibration: Calibration,
     /// Leave out agents that can be neither modelled nor handled by the fallback, instead of
     /// failing (validation scores only what the model can predict).
     pub skip_unpredictable: bool,
@@ -358,7 +361,8 @@ impl<'a, S: Borrow<Scenario>> Batcher<'a, S> {
                     message,
                 }
             })?;
-        for ((number, index), prediction) in batch.into_iter().zip(predictions) {
+        for ((number, index), mut prediction) in batch.into_iter().zip(predictions) {
+            (self.predictor.calibration).apply(agent_type, &mut prediction.probabilities);
             check_finite(&prediction, agent_type.name())?;
             let pending = &mut self.pending[number - self.first];
             pending.predictions[index] = Some(prediction);
@@ -457,6 +461,7 @@ mod tests {
         Predictor {
             models: BTreeMap::from([(AgentType::Vehicle, model.folded())]),
             fallback: None,
+            calibration: Calibration::default(),
             skip_unpredictable: false,
             blank_rasters: false,
             device,

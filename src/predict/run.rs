@@ -9,13 +9,14 @@ use super::submission::{
     SubmissionError, SubmissionMetadata, build_submission, format_parameter_count,
     write_atomically, write_submission, write_submission_tar,
 };
+use crate::calibration::{CALIBRATION_FILE, Calibration, CalibrationError, StoredCalibration};
 use crate::checkpoint::{self, CheckpointError};
 use crate::model::{DeviceError, DeviceSpec, device, software_rasteriser};
 use crate::womd::proto::MotionChallengeSubmission;
 use crate::womd::{AgentType, Scenario, WomdError};
 use burn::module::Module;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 pub struct PredictOptions {
     pub inputs: Vec<PathBuf>,
@@ -42,6 +43,8 @@ pub enum RunError {
     Womd(#[from] WomdError),
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
     #[error(transparent)]
     Predict(#[from] PredictError),
     #[error(transparent)]
@@ -169,6 +172,7 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
         ));
     }
     let mut models = BTreeMap::new();
+    let mut calibration = Calibration::default();
     let mut sources: BTreeMap<AgentType, PathBuf> = BTreeMap::new();
     let mut parameters = 0;
     for path in &options.models {
@@ -185,14 +189,41 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
         let model = checkpoint::load_predicting_model(&dir, &config, &device)?;
         parameters += model.num_params();
         models.insert(agent_type, model.folded());
+        if let Some(temperature) = stored_temperature(&dir, agent_type)? {
+            calibration.insert(agent_type, temperature);
+        }
     }
     let predictor = Predictor {
         models,
         fallback: options.baseline.or(options.fallback),
+        calibration,
         skip_unpredictable: false,
         blank_rasters: options.blank_rasters,
         device,
         batch_size: options.batch_size,
     };
     Ok((predictor, parameters))
+}
+
+/// The temperature of the run that `checkpoint` belongs to (`calibration.json` in the folder
+/// above it), if the run has one for this checkpoint and type; a calibration fitted for another
+/// checkpoint of the run (one trained further since) is left out with a warning.
+fn stored_temperature(checkpoint: &Path, agent_type: AgentType) -> Result<Option<f64>, RunError> {
+    let run = checkpoint.parent().unwrap_or(checkpoint);
+    let Some(stored) = StoredCalibration::load(run)? else {
+        return Ok(None);
+    };
+    let step = checkpoint::load_progress(checkpoint)?.global_step;
+    if stored.global_step != step || stored.agent_type != agent_type {
+        crate::progress::status(format_args!(
+            "warning: {} was fitted for the {} checkpoint of step {}, not this {} one of step {step}: predicting without it (`recoat calibrate {}` fits it again)",
+            run.join(CALIBRATION_FILE).display(),
+            stored.agent_type.name(),
+            stored.global_step,
+            agent_type.name(),
+            run.display()
+        ));
+        return Ok(None);
+    }
+    Ok(Some(stored.temperature))
 }

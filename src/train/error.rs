@@ -24,6 +24,10 @@ pub enum TrainError {
     Predict(#[from] PredictError),
     #[error(transparent)]
     Metrics(#[from] MetricsError),
+    #[error(transparent)]
+    Calibration(#[from] crate::calibration::CalibrationError),
+    #[error("{0}: its config names no validation data to fit a calibration on")]
+    NoValidationToCalibrate(PathBuf),
     #[error("device")]
     Device(#[source] DeviceError),
     #[error("device: backbone weights")]

@@ -3,6 +3,7 @@
 //! predictor and [`crate::metrics`], and nothing below depends on this module.
 
 mod average;
+mod calibrate;
 pub mod charts;
 mod error;
 mod log;
@@ -16,6 +17,7 @@ mod tests;
 mod trainer;
 mod validation;
 
+pub use calibrate::calibrate_run;
 pub use error::TrainError;
 pub use log::{EpochLog, TrainSummary};
 pub use parallel::Replicas;

@@ -1,10 +1,12 @@
 //! Starting and resuming a run (the loop itself is [`Trainer`]'s).
 
+use super::calibrate::calibrate_run;
 use super::error::TrainError;
 use super::log::{self, TrainSummary};
 use super::trainer::{Start, Trainer, training_data};
 use crate::checkpoint::{self, Progress, RunLock};
 use crate::config::{Overrides, TrainConfig};
+use crate::model::device;
 use std::path::Path;
 
 /// Starts a fresh run; an output directory that holds a run already is refused (`overwrite`
@@ -85,10 +87,16 @@ pub fn resume(dir: &Path, overrides: &Overrides) -> Result<TrainSummary, TrainEr
     run(&config, saved.then_some(last.as_path()))
 }
 
-/// Trains from `resume_from`'s checkpoint, or from the start.
+/// Trains from `resume_from`'s checkpoint, or from the start; a run that finishes with
+/// `training.calibrate` fits its calibration.
 fn run(config: &TrainConfig, resume_from: Option<&Path>) -> Result<TrainSummary, TrainError> {
     let start = Start::open(config, resume_from)?;
     let data = training_data(config)?;
     let (trainer, model) = Trainer::new(config, &data, start, resume_from)?;
-    trainer.run(model)
+    let summary = trainer.run(model)?;
+    if config.training.calibrate && !summary.interrupted {
+        let device = device(config.training.device.main()).map_err(TrainError::Device)?;
+        calibrate_run(&config.training.out, &device)?;
+    }
+    Ok(summary)
 }

@@ -12,6 +12,7 @@ use super::parallel::{Replicas, StepLoss};
 use super::saver::LastSaver;
 use super::schedule::ExponentialLrSchedule;
 use super::validation::{best_so_far, validate};
+use crate::calibration::Calibration;
 use crate::checkpoint::{self, Extras, Progress};
 use crate::config::TrainConfig;
 use crate::data::{DataConfig, DataStats, Example, TrainingData};
@@ -358,7 +359,13 @@ impl<'a> Trainer<'a> {
         let validation = if config.data.validation.is_empty() {
             None
         } else {
-            Some(validate(config, &scored.valid(), &self.device)?)
+            let uncalibrated = Calibration::default();
+            Some(validate(
+                config,
+                &scored.valid(),
+                &uncalibrated,
+                &self.device,
+            )?)
         };
         let progress = &mut self.progress;
         let epoch = progress.epoch;

@@ -2,9 +2,10 @@
 //! validations rank.
 
 use super::error::TrainError;
+use crate::calibration::Calibration;
 use crate::checkpoint::Progress;
 use crate::config::{BestBy, TrainConfig};
-use crate::metrics::{MetricValues, MetricsAccumulator, MetricsConfig};
+use crate::metrics::{MetricValues, MetricsAccumulator, MetricsConfig, ScenarioPrediction};
 use crate::model::ReCoAt;
 use crate::predict::predictor::{Predictor, predicted_ids};
 use crate::predict::records::group_by_scenario;
@@ -49,25 +50,62 @@ pub(super) fn best_so_far(progress: &Progress, by: BestBy) -> Option<f64> {
     progress.best_validation.filter(|_| ranked_by == by)
 }
 
-/// The model's metrics on the validation data, for its own agent type only.
+/// The metrics config of validation: the config's classifier.
+pub(super) fn metrics_config(config: &TrainConfig) -> MetricsConfig {
+    MetricsConfig {
+        classifier: config.training.validation_classifier,
+        ..MetricsConfig::default()
+    }
+}
+
+/// The model's metrics on the validation data, for its own agent type only, its probabilities
+/// rescaled by `calibration` (none during training: a run's calibration is fitted after it).
 pub fn validate(
     config: &TrainConfig,
     model: &ReCoAt,
+    calibration: &Calibration,
     device: &Device,
 ) -> Result<Validation, TrainError> {
     let agent_type = config.data.agent_type;
-    let predictor = Predictor {
-        models: BTreeMap::from([(agent_type, model.clone().folded())]),
+    let mut metrics = MetricsAccumulator::new(metrics_config(config));
+    let predictor = validation_predictor(config, model, calibration, device);
+    each_validation_scenario(config, &predictor, |scored, prediction| {
+        Ok(metrics.add(scored, prediction)?)
+    })?;
+    Ok(Validation {
+        metrics: metrics.finish().type_average(agent_type),
+        object_weighted_map: metrics.object_weighted_map(agent_type).unwrap_or(0.0),
+    })
+}
+
+/// The predictor of validation: the model for the config's type alone, leaving out the agents
+/// it cannot predict.
+pub(super) fn validation_predictor(
+    config: &TrainConfig,
+    model: &ReCoAt,
+    calibration: &Calibration,
+    device: &Device,
+) -> Predictor {
+    Predictor {
+        models: BTreeMap::from([(config.data.agent_type, model.clone().folded())]),
         fallback: None,
+        calibration: calibration.clone(),
         skip_unpredictable: true,
         blank_rasters: false,
         device: device.clone(),
         batch_size: config.training.batch_size.max(32),
-    };
-    let mut metrics = MetricsAccumulator::new(MetricsConfig {
-        classifier: config.training.validation_classifier,
-        ..MetricsConfig::default()
-    });
+    }
+}
+
+/// Runs `predictor` over the validation data and hands `score` each scenario that has agents
+/// of the config's type to predict, its tracks to predict cut to the agents predicted, with
+/// their predictions.
+pub(super) fn each_validation_scenario(
+    config: &TrainConfig,
+    predictor: &Predictor,
+    mut score: impl FnMut(&Scenario, &ScenarioPrediction) -> Result<(), TrainError>,
+) -> Result<(), TrainError> {
+    let agent_type = config.data.agent_type;
     for path in expand_inputs(&config.data.validation)? {
         let of_type = ScenarioReader::open(&path)?.map(|record| {
             record.map(|r| {
@@ -87,13 +125,9 @@ pub fn validate(
                 let prediction = group_by_scenario(output.predictions)
                     .remove(&scenario.id)
                     .expect("one scenario");
-                metrics.add(&scored, &prediction)?;
-                Ok(())
+                score(&scored, &prediction)
             },
         )?;
     }
-    Ok(Validation {
-        metrics: metrics.finish().type_average(agent_type),
-        object_weighted_map: metrics.object_weighted_map(agent_type).unwrap_or(0.0),
-    })
+    Ok(())
 }

@@ -7,6 +7,7 @@
 
 mod common;
 
+mod calibration;
 mod card;
 mod cli;
 mod demo;

@@ -50,6 +50,7 @@ fn config(train_dir: &Path, out: &Path, epochs: usize) -> TrainConfig {
             validation_classifier: Default::default(),
             best_by: Default::default(),
             average_half_life_epochs: None,
+            calibrate: false,
         },
     }
 }
@@ -180,7 +181,7 @@ fn the_running_average_is_what_best_keeps_and_a_resumed_run_continues_it_exactly
         .map(|e| e["validation"]["object_weighted_map"].as_f64().unwrap())
         .collect();
     let figure = |model: &ReCoAt| {
-        recoat::train::validate(&straight, &model.valid(), &device)
+        recoat::train::validate(&straight, &model.valid(), &Default::default(), &device)
             .unwrap()
             .object_weighted_map
     };
