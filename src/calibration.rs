@@ -222,6 +222,12 @@ impl Calibration {
     }
 }
 
+/// The run folder that a checkpoint folder (`best/`, `last/`) belongs to: where its
+/// `calibration.json` lives.
+pub fn run_folder(checkpoint: &Path) -> &Path {
+    checkpoint.parent().unwrap_or(checkpoint)
+}
+
 /// A run's calibration as `calibration.json` holds it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

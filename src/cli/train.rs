@@ -247,11 +247,13 @@ impl CalibrateArgs {
     pub fn run(self) -> Result<()> {
         let device = crate::model::device(self.device)?;
         for run in &self.runs {
-            let _writer = crate::checkpoint::RunLock::acquire(run)?;
+            let checkpoint = crate::checkpoint::resolve(run)?;
+            let folder = crate::calibration::run_folder(&checkpoint);
+            let _writer = crate::checkpoint::RunLock::acquire(folder)?;
             let stored = crate::train::calibrate_run(run, &device)?;
             println!(
                 "{}: {} temperature {:.3}",
-                run.join(crate::calibration::CALIBRATION_FILE).display(),
+                folder.join(crate::calibration::CALIBRATION_FILE).display(),
                 stored.agent_type.name(),
                 stored.temperature
             );

@@ -223,7 +223,7 @@ impl Report<'_> {
     /// temperature with what it did on the validation set.
     fn calibration_tables(&self) -> String {
         let mut md = String::from(
-            "## Calibration of the mode probabilities (test set)\n\nExpected calibration error (ECE) and Brier score of each mode's probability against \"this mode is mAP's true positive\" (the object's highest-scored mode that matches under the Waymo rule), in brackets the ECE against \"this mode matches\" (which probabilities that sum to 1 cannot follow where several modes match), the 3, 5 and 8 s horizons pooled per type; the vehicle ECE also per horizon. Lower is better. The models' probabilities are rescaled by the temperature each run fitted on the validation set after training ([calibration](docs/calibration.md)).\n\n| method | vehicle ECE (3 / 5 / 8 s) | vehicle Brier | pedestrian ECE | pedestrian Brier | cyclist ECE | cyclist Brier |\n|---|---|---|---|---|---|---|\n",
+            "## Calibration of the mode probabilities (test set)\n\nExpected calibration error (ECE) and Brier score of each mode's probability against \"this mode is mAP's true positive\" (the object's highest-scored mode that matches under the Waymo rule), in brackets the ECE against \"this mode matches\" (which probabilities that sum to 1 cannot follow where several modes match), the 3, 5 and 8 s horizons pooled per type; the vehicle ECE also per horizon. Lower is better. The models' probabilities are rescaled by the temperature each run fitted on the validation set after training (`training.calibrate`, see docs/calibration.md in the repository).\n\n| method | vehicle ECE | vehicle ECE at 3 / 5 / 8 s | vehicle Brier | pedestrian ECE | pedestrian Brier | cyclist ECE | cyclist Brier |\n|---|---|---|---|---|---|---|---|\n",
         );
         for s in self.scores {
             let d = &s.test_diagnosis;
@@ -254,7 +254,7 @@ impl Report<'_> {
             let [cyclist_ece, cyclist_brier] = pooled(AgentType::Cyclist);
             let _ = writeln!(
                 md,
-                "| {} | {vehicle_ece} ({} / {} / {}) | {vehicle_brier} | {pedestrian_ece} | {pedestrian_brier} | {cyclist_ece} | {cyclist_brier} |",
+                "| {} | {vehicle_ece} | {} / {} / {} | {vehicle_brier} | {pedestrian_ece} | {pedestrian_brier} | {cyclist_ece} | {cyclist_brier} |",
                 s.method.name,
                 ece("VEHICLE_5"),
                 ece("VEHICLE_9"),

@@ -242,6 +242,18 @@ mod tests {
     }
 
     #[test]
+    fn the_true_positive_is_the_highest_scored_match() {
+        let confidences = [0.1, 0.4, 0.2, 0.4, 0.05, 0.0];
+        let matches = [true, false, true, true, true, false];
+        // 0.4 (mode 1) misses; the tie at 0.4 goes to mode order, so mode 3 is first to match.
+        assert_eq!(
+            true_positives(&confidences, &matches),
+            [false, false, false, true, false, false]
+        );
+        assert_eq!(true_positives(&confidences, &[false; 6]), [false; 6]);
+    }
+
+    #[test]
     fn overconfident_modes_show_their_gap() {
         let mut table = Reliability::default();
         // Scored 0.9, matching half the time: ECE 0.4; a 1.0 falls in the last bin.

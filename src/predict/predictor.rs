@@ -362,7 +362,9 @@ impl<'a, S: Borrow<Scenario>> Batcher<'a, S> {
                 }
             })?;
         for ((number, index), mut prediction) in batch.into_iter().zip(predictions) {
-            (self.predictor.calibration).apply(agent_type, &mut prediction.probabilities);
+            self.predictor
+                .calibration
+                .apply(agent_type, &mut prediction.probabilities);
             check_finite(&prediction, agent_type.name())?;
             let pending = &mut self.pending[number - self.first];
             pending.predictions[index] = Some(prediction);

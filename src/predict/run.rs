@@ -9,7 +9,9 @@ use super::submission::{
     SubmissionError, SubmissionMetadata, build_submission, format_parameter_count,
     write_atomically, write_submission, write_submission_tar,
 };
-use crate::calibration::{CALIBRATION_FILE, Calibration, CalibrationError, StoredCalibration};
+use crate::calibration::{
+    CALIBRATION_FILE, Calibration, CalibrationError, StoredCalibration, run_folder,
+};
 use crate::checkpoint::{self, CheckpointError};
 use crate::model::{DeviceError, DeviceSpec, device, software_rasteriser};
 use crate::womd::proto::MotionChallengeSubmission;
@@ -209,7 +211,7 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
 /// above it), if the run has one for this checkpoint and type; a calibration fitted for another
 /// checkpoint of the run (one trained further since) is left out with a warning.
 fn stored_temperature(checkpoint: &Path, agent_type: AgentType) -> Result<Option<f64>, RunError> {
-    let run = checkpoint.parent().unwrap_or(checkpoint);
+    let run = run_folder(checkpoint);
     let Some(stored) = StoredCalibration::load(run)? else {
         return Ok(None);
     };

@@ -5,7 +5,7 @@
 
 use super::error::TrainError;
 use super::validation::{each_validation_scenario, metrics_config, validate, validation_predictor};
-use crate::calibration::{Calibration, StoredCalibration, fit_temperature};
+use crate::calibration::{Calibration, StoredCalibration, fit_temperature, run_folder};
 use crate::checkpoint;
 use crate::metrics::{MetricsAccumulator, Predictions, mode_outcomes};
 use crate::progress::status;
@@ -13,7 +13,9 @@ use burn::tensor::Device;
 use std::path::Path;
 
 /// Fits the calibration of the checkpoint that `run` resolves to (its `best/`, else its
-/// `last/`) on the run's validation data and writes it to `calibration.json` in the run folder.
+/// `last/`, or `run` itself if it is a checkpoint folder) on the run's validation data and
+/// writes it to `calibration.json` in the checkpoint's run folder. The caller holds that
+/// folder's lock.
 pub fn calibrate_run(run: &Path, device: &Device) -> Result<StoredCalibration, TrainError> {
     let dir = checkpoint::resolve(run)?;
     let config = checkpoint::load_config(&dir)?;
@@ -45,7 +47,7 @@ pub fn calibrate_run(run: &Path, device: &Device) -> Result<StoredCalibration, T
         validation: fit,
     };
     // Beside the checkpoint's folder, where `predict` looks for it.
-    stored.save(dir.parent().unwrap_or(&dir))?;
+    stored.save(run_folder(&dir))?;
     let v = &stored.validation;
     status(format!(
         "calibration: {} temperature {:.3} on {} validation objects x horizons: ECE {:.3} -> {:.3}, Brier {:.4} -> {:.4}, mAP by objects {:.3} -> {:.3}",
