@@ -4,9 +4,11 @@ use super::calibrate::calibrate_run;
 use super::error::TrainError;
 use super::log::{self, TrainSummary};
 use super::trainer::{Start, Trainer, training_data};
+use crate::calibration::CalibrationError;
 use crate::checkpoint::{self, Progress, RunLock};
 use crate::config::{Overrides, TrainConfig};
 use crate::model::device;
+use crate::progress::status;
 use std::path::Path;
 
 /// Starts a fresh run; an output directory that holds a run already is refused (`overwrite`
@@ -96,7 +98,15 @@ fn run(config: &TrainConfig, resume_from: Option<&Path>) -> Result<TrainSummary,
     let summary = trainer.run(model)?;
     if config.training.calibrate && !summary.interrupted {
         let device = device(config.training.device.main()).map_err(TrainError::Device)?;
-        calibrate_run(&config.training.out, &device)?;
+        match calibrate_run(&config.training.out, &device) {
+            // The trained run stands; without objects to fit to, it predicts uncalibrated.
+            Err(TrainError::Calibration(e @ CalibrationError::NoOutcomes(_))) => {
+                status(format!("warning: no calibration: {e}"));
+            }
+            calibrated => {
+                calibrated?;
+            }
+        }
     }
     Ok(summary)
 }

@@ -124,4 +124,13 @@ fn short_demo_writes_a_complete_report() {
         assert!(text.contains(command), "{command}");
     }
     assert!(out.join("runs/recoat-vehicle/last/model.bpk").is_file());
+    // Both methods are calibrated after training, and the report says how well.
+    assert!(config.contains("calibrate = true"), "{config}");
+    for run in ["recoat-vehicle", "lstm-only-vehicle"] {
+        let stored = out.join("runs").join(run).join("calibration.json");
+        assert!(stored.is_file(), "{run}");
+    }
+    assert!(text.contains("## Calibration of the mode probabilities (test set)"));
+    assert!(text.contains("| recoat vehicle | "), "{text}");
+    assert!(out.join("diagnosis-recoat-test.json").is_file());
 }
