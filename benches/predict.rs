@@ -23,6 +23,7 @@ mod inputs;
 
 use burn::tensor::Tensor;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use recoat::calibration::Calibration;
 use recoat::config::TrainConfig;
 use recoat::data::InputArrays;
 use recoat::model::{DeviceKind, ModelInput, device};
@@ -100,6 +101,7 @@ fn predictor(config: &TrainConfig, batch_size: usize, engine: Engine) -> Predict
     Predictor {
         models: BTreeMap::from([(AgentType::Vehicle, network(config, engine))]),
         fallback: None,
+        calibration: Calibration::default(),
         skip_unpredictable: false,
         blank_rasters: false,
         device,

@@ -7,9 +7,11 @@
 //! new one whole, and the next run finishes an interrupted swap. Non-finite weights are never
 //! saved, so the last good checkpoint survives a diverging run.
 
+use crate::calibration::{CALIBRATION_FILE, CalibrationError, StoredCalibration, run_folder};
 use crate::config::{BestBy, TrainConfig};
 use crate::files::{DirSlot, publish_dir, readable_dir, recover_dir, write_atomically};
 use crate::model::ReCoAt;
+use crate::womd::AgentType;
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor};
@@ -66,6 +68,8 @@ pub enum CheckpointError {
     Locked { out: PathBuf, holder: String },
     #[error(transparent)]
     Files(#[from] std::io::Error),
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
@@ -90,7 +94,7 @@ pub fn write_config(out: &Path, config: &TrainConfig) -> Result<(), CheckpointEr
 }
 
 /// The files and directories a run leaves in its output directory.
-const RUN_ENTRIES: [&str; 9] = [
+const RUN_ENTRIES: [&str; 10] = [
     LAST,
     BEST,
     ".last.tmp",
@@ -98,6 +102,7 @@ const RUN_ENTRIES: [&str; 9] = [
     ".best.tmp",
     ".best.old",
     CONFIG_FILE,
+    crate::calibration::CALIBRATION_FILE,
     "log.jsonl",
     "steps.csv",
 ];
@@ -352,6 +357,32 @@ pub fn load_predicting_model(
         Some(averaged) => Ok(averaged),
         None => load_model(checkpoint, config, device),
     }
+}
+
+/// The temperature of the run that `checkpoint` belongs to (`calibration.json` in the folder
+/// above it), if the run has one for this checkpoint and type; a calibration fitted for another
+/// checkpoint of the run (one trained further since) is left out with a warning.
+pub fn load_temperature(
+    checkpoint: &Path,
+    agent_type: AgentType,
+) -> Result<Option<f64>, CheckpointError> {
+    let run = run_folder(checkpoint);
+    let Some(stored) = StoredCalibration::load(run)? else {
+        return Ok(None);
+    };
+    let step = load_progress(checkpoint)?.global_step;
+    if stored.global_step != step || stored.agent_type != agent_type {
+        crate::progress::status(format_args!(
+            "warning: {} was fitted for the {} checkpoint of step {}, not this {} one of step {step}: predicting without it (`recoat calibrate {}` fits it again)",
+            run.join(CALIBRATION_FILE).display(),
+            stored.agent_type.name(),
+            stored.global_step,
+            agent_type.name(),
+            run.display()
+        ));
+        return Ok(None);
+    }
+    Ok(Some(stored.temperature))
 }
 
 /// The running average of the weights saved in `checkpoint`, if it holds one.

@@ -1,6 +1,7 @@
 //! `recoat export`: a trained run's network as `predict` runs it (batch norms folded, dropout
-//! off) in an ONNX file, for ONNX Runtime, TensorRT or tract; its metadata carries the agent
-//! type, the training config, recoat's version and the feature layout.
+//! off, a calibrated run's temperature applied) in an ONNX file, for ONNX Runtime, TensorRT or
+//! tract; its metadata carries the agent type, the training config, recoat's version, the
+//! feature layout and the temperature.
 
 use std::path::{Path, PathBuf};
 
@@ -25,6 +26,7 @@ pub const AGENT_TYPE_KEY: &str = "recoat.agent_type";
 pub const CONFIG_KEY: &str = "recoat.training_config";
 pub const VERSION_KEY: &str = "recoat.version";
 pub const LAYOUT_KEY: &str = "recoat.feature_layout";
+pub const TEMPERATURE_KEY: &str = "recoat.calibration_temperature";
 
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
@@ -73,15 +75,24 @@ pub fn load_folded(
     Ok((dir, config, model.folded(), parameters))
 }
 
-/// The ONNX model of `network`, trained with `config`.
-pub fn onnx_model(network: &FoldedReCoAt, config: &TrainConfig) -> ModelProto {
-    network.to_onnx(&metadata(config, network.image_pool()))
+/// The ONNX model of `network`, trained with `config`; with a run's calibration `temperature`,
+/// its probabilities are the calibrated ones `predict` gives.
+pub fn onnx_model(
+    network: &FoldedReCoAt,
+    config: &TrainConfig,
+    temperature: Option<f64>,
+) -> ModelProto {
+    let mut metadata = metadata(config, network.image_pool());
+    metadata.extend(temperature.map(|t| (TEMPERATURE_KEY.to_string(), t.to_string())));
+    network.to_onnx(&metadata, temperature)
 }
 
-/// Writes the ONNX file of the run (or checkpoint) `run` to `out`, atomically.
+/// Writes the ONNX file of the run (or checkpoint) `run` to `out`, atomically, with the run's
+/// calibration if it has one for this checkpoint.
 pub fn export(run: &Path, out: &Path) -> Result<ExportSummary, ExportError> {
     let (checkpoint, config, network, parameters) = load_folded(run, &Device::flex())?;
-    let bytes = encode(&onnx_model(&network, &config));
+    let temperature = checkpoint::load_temperature(&checkpoint, config.data.agent_type)?;
+    let bytes = encode(&onnx_model(&network, &config, temperature));
     crate::files::write_atomically(out, &bytes).map_err(|source| ExportError::Write {
         path: out.to_owned(),
         source,

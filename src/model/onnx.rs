@@ -25,8 +25,9 @@ use crate::onnx::{Attribute, Dim, Graph, Value, ints};
 
 impl FoldedReCoAt {
     /// The network as an ONNX model with `metadata` as its metadata properties; the batch
-    /// dimension is free.
-    pub fn to_onnx(&self, metadata: &[(String, String)]) -> ModelProto {
+    /// dimension is free. A `temperature` (a run's calibration) divides the scores before the
+    /// softmax.
+    pub fn to_onnx(&self, metadata: &[(String, String)], temperature: Option<f64>) -> ModelProto {
         let mut g = Graph::default();
         let network = &self.network;
         let scale = network.distance_scale;
@@ -96,6 +97,13 @@ impl FoldedReCoAt {
         let (trajectories, logits) = decoder(&mut g, &network.decoder, &features);
         let scale = g.scalar(scale as f32);
         let trajectories = g.binary("Mul", &trajectories, &scale);
+        let logits = match temperature {
+            Some(temperature) => {
+                let temperature = g.scalar(temperature as f32);
+                g.binary("Div", &logits, &temperature)
+            }
+            None => logits,
+        };
         let probabilities = g.node("Softmax", &[&logits], vec![Attribute::Int("axis", 1)]);
         let decoder = &network.decoder;
         let (modes, points) = (decoder.num_modes, decoder.future_points);

@@ -63,7 +63,8 @@ impl OrtNetwork {
         provider: ExecutionProvider,
     ) -> Result<Self, EngineError> {
         let environment = environment()?;
-        let bytes = encode(&crate::export::onnx_model(network, config));
+        // Uncalibrated: the predictor applies a run's temperature to every engine's output.
+        let bytes = encode(&crate::export::onnx_model(network, config, None));
         let providers = match provider {
             ExecutionProvider::Cpu => vec![],
             ExecutionProvider::Cuda => vec![ep::CUDA::default().build().error_on_failure()],

@@ -14,6 +14,7 @@ use super::baseline::Baseline;
 use super::engine::{EngineError, NetworkOutput};
 use super::network::Network;
 use super::records::ScenarioOutput;
+use crate::calibration::Calibration;
 use crate::data::{Example, build_examples, input_arrays};
 use crate::raster::{Rasterizer, blank};
 use crate::womd::{AgentType, Scenario};
@@ -29,6 +30,8 @@ pub struct Predictor {
     /// Folded for inference ([`crate::model::ReCoAt::folded`]), on their engine.
     pub models: BTreeMap<AgentType, Network>,
     pub fallback: Option<Baseline>,
+    /// Temperatures applied to the models' probabilities, by agent type (not to the fallback's).
+    pub calibration: Calibration,
     /// Leave out agents that can be neither modelled nor handled by the fallback, instead of
     /// failing (validation scores only what the model can predict).
     pub skip_unpredictable: bool,
@@ -365,7 +368,10 @@ impl<'a, S: Borrow<Scenario>> Batcher<'a, S> {
         let predictions = catch_panic(|| self.predictor.run_model(model, &examples))
             .map_err(failed)?
             .map_err(|e| failed(crate::errors::chain(&e)))?;
-        for ((number, index), prediction) in batch.into_iter().zip(predictions) {
+        for ((number, index), mut prediction) in batch.into_iter().zip(predictions) {
+            self.predictor
+                .calibration
+                .apply(agent_type, &mut prediction.probabilities);
             check_finite(&prediction, agent_type.name())?;
             let pending = &mut self.pending[number - self.first];
             pending.predictions[index] = Some(prediction);
@@ -460,6 +466,7 @@ mod tests {
         Predictor {
             models: BTreeMap::from([(AgentType::Vehicle, model.folded().into())]),
             fallback: None,
+            calibration: Calibration::default(),
             skip_unpredictable: false,
             blank_rasters: false,
             device,

@@ -11,6 +11,7 @@ use super::submission::{
     SubmissionError, SubmissionMetadata, build_submission, format_parameter_count,
     write_atomically, write_submission, write_submission_tar,
 };
+use crate::calibration::Calibration;
 use crate::checkpoint::{self, CheckpointError};
 use crate::model::{DeviceError, DeviceSpec, device, software_rasteriser};
 use crate::womd::proto::MotionChallengeSubmission;
@@ -177,6 +178,7 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
         ));
     }
     let mut models = BTreeMap::new();
+    let mut calibration = Calibration::default();
     let mut sources: BTreeMap<AgentType, PathBuf> = BTreeMap::new();
     let mut parameters = 0;
     for path in &options.models {
@@ -200,10 +202,14 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
         )
         .map_err(|e| RunError::Engine(path.clone(), e))?;
         models.insert(agent_type, network);
+        if let Some(temperature) = checkpoint::load_temperature(&dir, agent_type)? {
+            calibration.insert(agent_type, temperature);
+        }
     }
     let predictor = Predictor {
         models,
         fallback: options.baseline.or(options.fallback),
+        calibration,
         skip_unpredictable: false,
         blank_rasters: options.blank_rasters,
         device,

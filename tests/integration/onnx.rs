@@ -116,7 +116,7 @@ fn the_exported_graphs_of_the_built_in_configs_compute_recoats_outputs_in_onnx_r
     let mut cases: Vec<PathBuf> = Vec::new();
     for (seed, name) in CONFIGS.iter().enumerate() {
         let (config, network) = random_network(name, seed as u64);
-        let graph = recoat::export::onnx_model(&network, &config);
+        let graph = recoat::export::onnx_model(&network, &config, None);
 
         // The inputs are those the network reads, in ModelInput's order, and the metadata
         // gives back the training config and the agent type.
@@ -135,10 +135,24 @@ fn the_exported_graphs_of_the_built_in_configs_compute_recoats_outputs_in_onnx_r
         assert_eq!(saved.unwrap().to_toml(), config.to_toml(), "{name}");
 
         let input = inputs(agent_type, network.image_pool(), 3);
-        let native = Network::from(network);
-        let output = native.run(input.clone(), &Device::flex()).unwrap();
+        let native = Network::from(network.clone());
+        let mut output = native.run(input.clone(), &Device::flex()).unwrap();
         let case = dir.path().join(name);
         write_case(&case, &graph, &input, &output);
+        cases.push(case);
+
+        // A calibrated run's graph gives predict's calibrated probabilities.
+        let temperature = 0.5 + seed as f64;
+        let calibrated = recoat::export::onnx_model(&network, &config, Some(temperature));
+        assert_eq!(
+            metadata(&calibrated, "recoat.calibration_temperature"),
+            temperature.to_string()
+        );
+        for probabilities in output.probabilities.chunks_mut(output.modes) {
+            recoat::calibration::rescale(probabilities, temperature);
+        }
+        let case = dir.path().join(format!("{name}-calibrated"));
+        write_case(&case, &calibrated, &input, &output);
         cases.push(case);
     }
 
@@ -158,6 +172,10 @@ fn the_exported_graphs_of_the_built_in_configs_compute_recoats_outputs_in_onnx_r
     eprint!("{report}");
     for name in CONFIGS {
         assert!(report.contains(&format!("{name}: ok")), "{report}");
+        assert!(
+            report.contains(&format!("{name}-calibrated: ok")),
+            "{report}"
+        );
     }
 }
 
