@@ -537,7 +537,8 @@ pub(super) fn flex_tensor(values: Vec<f32>, shape: &[usize]) -> FlexTensor {
 mod tests {
     use burn::module::{Param, RunningState};
     use burn::nn::BatchNormConfig;
-    use burn::tensor::Distribution;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     use super::*;
 
@@ -567,10 +568,18 @@ mod tests {
         for dims in [[4, 3, 5, 7], [2, 3, 16, 16], [3, 3, 1, 1]] {
             let (ours, burns) = (norm(&device), norm(&device));
             for step in 0..2 {
-                let x = Tensor::<4>::random(dims, Distribution::Normal(40.0, 3.0), &device)
-                    .require_grad();
+                // Drawn from a generator of the test's own: Burn's is shared by the tests that
+                // run beside it, whose draws would make these inputs change from run to run.
+                let mut rng = ChaCha8Rng::seed_from_u64(step);
+                let mut draw = |low: f32, high: f32| {
+                    let values: Vec<f32> = (0..dims.iter().product::<usize>())
+                        .map(|_| rng.random_range(low..high))
+                        .collect();
+                    Tensor::<4>::from_data(TensorData::new(values, dims), &device)
+                };
+                let x = draw(35.0, 45.0).require_grad();
                 // A weighted sum, so that every output value carries its own gradient.
-                let weights = Tensor::<4>::random(dims, Distribution::Normal(0.0, 1.0), &device);
+                let weights = draw(-1.5, 1.5);
                 let results = |module: &BatchNorm, output: Tensor<4>| {
                     let grads = (output.clone() * weights.clone()).sum().backward();
                     let flat = |tensor: Tensor<4>| tensor.flatten::<1>(0, 3);
@@ -638,7 +647,11 @@ mod tests {
                 running_var: RunningState::new(Tensor::from_floats([0.5, 4.0, 9.0], &device)),
                 ..norm(&device)
             };
-            let x = Tensor::<4>::random([2, 3, 9, 5], Distribution::Normal(10.0, 5.0), &device);
+            let x = Tensor::<4>::random(
+                [2, 3, 9, 5],
+                burn::tensor::Distribution::Normal(10.0, 5.0),
+                &device,
+            );
             let difference = relative_difference(batch_norm(&norm, x.clone()), norm.forward(x));
             assert!(difference < 1e-6, "{device:?}: differs by {difference}");
         }
