@@ -14,7 +14,7 @@ cd "$(dirname "$0")/.."
 bench() { cargo bench --locked -p recoat-benches --bench "$@"; }
 
 cargo bench --locked --no-run
-for name in decode raster eval animate model layers train_step predict; do
+for name in decode raster eval animate model layers train_step predict gemm; do
   echo "== bench $name"
   bench "$name" -- --test
 done
