@@ -2,7 +2,8 @@
 //! every distinct shape (m = output channels, k = input channels x kernel area, n = output
 //! positions), the forward `W[m,k] X[k,n]`, the weight gradient `dY[m,n] X^T[n,k]` and the input
 //! gradient `W^T[k,m] dY[m,n]` (row-major, transposes as strides), on one thread and on two,
-//! through the `gemm` crate as recoat's convolutions call it; criterion's throughput is FLOP/s.
+//! through the `gemm` crate as recoat's convolutions call it ([`recoat::model::multiply`]);
+//! criterion's throughput is FLOP/s.
 //! `all` runs every convolution of the network once (shapes repeated as the network repeats
 //! them).
 //!
@@ -88,17 +89,18 @@ impl Product {
         )
     }
 
+    /// Through recoat's own call of the `gemm` crate ([`recoat::model::multiply`]).
     fn with_gemm(&self, a: &[f32], b: &[f32], c: &mut [f32], threads: usize) {
-        let (rows, inner, cols) = (self.rows as isize, self.inner as isize, self.cols as isize);
-        let (a_column, a_row) = if self.a_transposed {
-            (rows, 1)
+        let (rows, inner, cols) = (self.rows, self.inner, self.cols);
+        let (a_row, a_column) = if self.a_transposed {
+            (1, rows)
         } else {
-            (1, inner)
-        };
-        let (b_column, b_row) = if self.b_transposed {
             (inner, 1)
+        };
+        let (b_row, b_column) = if self.b_transposed {
+            (1, inner)
         } else {
-            (1, cols)
+            (cols, 1)
         };
         let parallelism = match threads {
             1 => gemm::Parallelism::None,
@@ -106,25 +108,11 @@ impl Product {
         };
         // SAFETY: the strides describe `a`, `b` and `c` of the sizes `operands` gives.
         unsafe {
-            gemm::gemm(
-                self.rows,
-                self.cols,
-                self.inner,
-                c.as_mut_ptr(),
-                1,
-                cols,
-                false,
-                a.as_ptr(),
-                a_column,
-                a_row,
-                b.as_ptr(),
-                b_column,
-                b_row,
-                0.0,
-                1.0,
-                false,
-                false,
-                false,
+            recoat::model::multiply(
+                [rows, cols, inner],
+                (c.as_mut_ptr(), cols, 1),
+                (a.as_ptr(), a_row, a_column),
+                (b.as_ptr(), b_row, b_column),
                 parallelism,
             );
         }

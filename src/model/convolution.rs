@@ -189,14 +189,15 @@ fn products_parallelism(tasks: usize) -> gemm::Parallelism {
 }
 
 /// A matrix in memory: its first value, then how many values apart its rows and its columns lie.
-type Strided<P> = (P, usize, usize);
+pub type Strided<P> = (P, usize, usize);
 
-/// `destination [m, n] = lhs [m, k] @ rhs [k, n]`, overwriting it, through the `gemm` crate.
+/// `destination [m, n] = lhs [m, k] @ rhs [k, n]`, overwriting it, through the `gemm` crate
+/// (public for `cargo bench --bench gemm`, which times it at the network's shapes).
 ///
 /// # Safety
 /// Every value the shapes and strides reach lies inside its matrix's allocation, and nothing
 /// else reads or writes the destination's values meanwhile.
-unsafe fn multiply(
+pub unsafe fn multiply(
     [m, n, k]: [usize; 3],
     (destination, destination_row, destination_column): Strided<*mut f32>,
     (lhs, lhs_row, lhs_column): Strided<*const f32>,

@@ -41,7 +41,7 @@ pub use backbone::{
     BackboneWeightsError, Block, BlockConfig, BlockKind, Downsample, FeaturePooling, FoldedResNet,
     ResNet, ResNetConfig, Stage, Stem, StemConfig,
 };
-pub use convolution::conv2d;
+pub use convolution::{Strided, conv2d, multiply};
 pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderConfig};
 pub use dense::{Dense, DenseConfig};
 pub use device::{
