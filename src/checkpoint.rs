@@ -10,7 +10,7 @@
 use crate::calibration::{CALIBRATION_FILE, CalibrationError, StoredCalibration, run_folder};
 use crate::config::{BestBy, TrainConfig};
 use crate::files::{DirSlot, publish_dir, readable_dir, recover_dir, write_atomically};
-use crate::model::ReCoAt;
+use crate::model::{FoldedReCoAt, ReCoAt};
 use crate::womd::AgentType;
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
@@ -383,6 +383,30 @@ pub fn load_temperature(
         return Ok(None);
     }
     Ok(Some(stored.temperature))
+}
+
+/// A run's (or checkpoint's) network as prediction runs it ([`load_folded`]).
+pub struct Predicting {
+    /// The checkpoint directory it was read from.
+    pub checkpoint: PathBuf,
+    pub config: TrainConfig,
+    /// [`load_predicting_model`]'s weights, folded.
+    pub network: FoldedReCoAt,
+    pub parameters: usize,
+}
+
+/// The predicting network of the run or checkpoint directory `path`, folded, on `device`, with
+/// its training config.
+pub fn load_folded(path: &Path, device: &Device) -> Result<Predicting, CheckpointError> {
+    let checkpoint = resolve(path)?;
+    let config = load_config(&checkpoint)?;
+    let model = load_predicting_model(&checkpoint, &config, device)?;
+    Ok(Predicting {
+        parameters: model.num_params(),
+        network: model.folded(),
+        checkpoint,
+        config,
+    })
 }
 
 /// The running average of the weights saved in `checkpoint`, if it holds one.

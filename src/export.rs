@@ -63,18 +63,6 @@ impl std::fmt::Display for ExportSummary {
     }
 }
 
-/// A run's (or checkpoint's) predicting network, folded, with its training config.
-pub fn load_folded(
-    run: &Path,
-    device: &Device,
-) -> Result<(PathBuf, TrainConfig, FoldedReCoAt, usize), CheckpointError> {
-    let dir = checkpoint::resolve(run)?;
-    let config = checkpoint::load_config(&dir)?;
-    let model = checkpoint::load_predicting_model(&dir, &config, device)?;
-    let parameters = burn::module::Module::num_params(&model);
-    Ok((dir, config, model.folded(), parameters))
-}
-
 /// The ONNX model of `network`, trained with `config`; with a run's calibration `temperature`,
 /// its probabilities are the calibrated ones `predict` gives.
 pub fn onnx_model(
@@ -90,7 +78,12 @@ pub fn onnx_model(
 /// Writes the ONNX file of the run (or checkpoint) `run` to `out`, atomically, with the run's
 /// calibration if it has one for this checkpoint.
 pub fn export(run: &Path, out: &Path) -> Result<ExportSummary, ExportError> {
-    let (checkpoint, config, network, parameters) = load_folded(run, &Device::flex())?;
+    let checkpoint::Predicting {
+        checkpoint,
+        config,
+        network,
+        parameters,
+    } = checkpoint::load_folded(run, &Device::flex())?;
     let temperature = checkpoint::load_temperature(&checkpoint, config.data.agent_type)?;
     let bytes = encode(&onnx_model(&network, &config, temperature));
     crate::files::write_atomically(out, &bytes).map_err(|source| ExportError::Write {

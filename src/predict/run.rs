@@ -16,7 +16,6 @@ use crate::checkpoint::{self, CheckpointError};
 use crate::model::{DeviceError, DeviceSpec, device, software_rasteriser};
 use crate::womd::proto::MotionChallengeSubmission;
 use crate::womd::{AgentType, Scenario, WomdError};
-use burn::module::Module;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -182,9 +181,8 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
     let mut sources: BTreeMap<AgentType, PathBuf> = BTreeMap::new();
     let mut parameters = 0;
     for path in &options.models {
-        let dir = checkpoint::resolve(path)?;
-        let config = checkpoint::load_config(&dir)?;
-        let agent_type = config.data.agent_type;
+        let loaded = checkpoint::load_folded(path, &device)?;
+        let agent_type = loaded.config.data.agent_type;
         if let Some(previous) = sources.insert(agent_type, path.clone()) {
             return Err(RunError::DuplicateType(
                 previous,
@@ -192,17 +190,16 @@ pub(super) fn load_predictor(options: &PredictOptions) -> Result<(Predictor, usi
                 agent_type.name(),
             ));
         }
-        let model = checkpoint::load_predicting_model(&dir, &config, &device)?;
-        parameters += model.num_params();
+        parameters += loaded.parameters;
         let network = Network::new(
-            model.folded(),
-            &config,
+            loaded.network,
+            &loaded.config,
             options.engine,
             options.execution_provider,
         )
         .map_err(|e| RunError::Engine(path.clone(), e))?;
         models.insert(agent_type, network);
-        if let Some(temperature) = checkpoint::load_temperature(&dir, agent_type)? {
+        if let Some(temperature) = checkpoint::load_temperature(&loaded.checkpoint, agent_type)? {
             calibration.insert(agent_type, temperature);
         }
     }
