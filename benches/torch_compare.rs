@@ -15,7 +15,9 @@
 //! - `RECOAT_COMPARE_DEVICE`: the `--device` to run on (default `cpu`, i.e. flex; `libtorch`
 //!   needs this crate's `libtorch` feature);
 //! - `RECOAT_COMPARE_RUNS`: timed runs per figure (default 3), after
-//!   `RECOAT_COMPARE_WARMUP` untimed ones (default 1).
+//!   `RECOAT_COMPARE_WARMUP` untimed ones (default 1);
+//! - `RECOAT_COMPARE_WHAT`: comma-separated figures to take (default `forward,predict,train_step`;
+//!   one alone is what a profiler wants).
 //!
 //! Prints `params side=recoat num_params=N ...` and one `result side=recoat what=forward|predict|train_step
 //! batch=N median_ms=... min_ms=... max_ms=... runs=N threads=N` line per figure.
@@ -92,6 +94,9 @@ fn main() {
         .collect();
     let runs: usize = env_or("RECOAT_COMPARE_RUNS", 3).max(1);
     let warmup: usize = env_or("RECOAT_COMPARE_WARMUP", 1);
+    let figures = std::env::var("RECOAT_COMPARE_WHAT")
+        .unwrap_or_else(|_| "forward,predict,train_step".into());
+    let wanted = |what: &str| figures.split(',').any(|figure| figure.trim() == what);
 
     let spec: DeviceSpec = std::env::var("RECOAT_COMPARE_DEVICE")
         .unwrap_or_else(|_| "cpu".into())
@@ -121,18 +126,25 @@ fn main() {
         // reads its running statistics, as in PyTorch's eval mode under no_grad.
         let model = model_config.init(&inference);
         let (input, _) = batch(size, image_side, &inference);
-        measure("forward", size, warmup, runs, || {
-            let output = model.forward(input.clone());
-            output.probabilities.into_data();
-        });
+        if wanted("forward") {
+            measure("forward", size, warmup, runs, || {
+                let output = model.forward(input.clone());
+                output.probabilities.into_data();
+            });
+        }
         // Prediction: the network as the predictor runs it, batch norms folded into the
         // convolutions (the PyTorch side folds its own the same way).
         let model = model.folded();
-        measure("predict", size, warmup, runs, || {
-            let output = model.forward(input.clone());
-            output.probabilities.into_data();
-        });
+        if wanted("predict") {
+            measure("predict", size, warmup, runs, || {
+                let output = model.forward(input.clone());
+                output.probabilities.into_data();
+            });
+        }
         drop(model);
+        if !wanted("train_step") {
+            continue;
+        }
 
         // Training step: forward with dropout and batch statistics, loss, backward, Nadam.
         let mut model = Some(model_config.init(&training));

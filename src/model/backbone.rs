@@ -5,7 +5,9 @@
 //! weights load through a handful of key remappings, see [`ResNet::load_torchvision_weights`].
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
+use burn::backend::DispatchDevice;
 use burn::module::Param;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
@@ -17,6 +19,7 @@ use burn::store::{
 use burn::tensor::activation::relu;
 
 use super::dense::{Dense, DenseConfig};
+use super::fused::FusedResNet;
 use super::init::{self, KERAS_BATCH_NORM_MOMENTUM, KERAS_RESNET_BATCH_NORM_EPSILON};
 use super::{convolution, norm};
 use crate::raster::RASTER_SIZE;
@@ -525,19 +528,23 @@ impl ResNet {
     /// The network for inference, every batch norm folded into the convolution before it (see
     /// [`FoldedResNet`]).
     pub fn folded(&self) -> FoldedResNet {
+        let stem = fold(&self.stem.conv, &self.stem.norm);
+        let blocks: Vec<FoldedBlock> = self
+            .stages
+            .iter()
+            .flat_map(|stage| &stage.blocks)
+            .map(Block::folded)
+            .collect();
         FoldedResNet {
             input_pool: self.stem.input_pool,
-            stem: fold(&self.stem.conv, &self.stem.norm),
+            stem,
             max_pool: self.stem.max_pool.clone(),
-            blocks: self
-                .stages
-                .iter()
-                .flat_map(|stage| &stage.blocks)
-                .map(Block::folded)
-                .collect(),
+            blocks,
             projection: self.projection.clone(),
             flatten: self.flatten,
+            fused: None,
         }
+        .with_fused_engine()
     }
 
     /// Loads the convolution and batch-norm weights of a torchvision ResNet state dict (`.pth`
@@ -592,6 +599,9 @@ pub struct FoldedResNet {
     pub(super) blocks: Vec<FoldedBlock>,
     pub(super) projection: Dense,
     pub(super) flatten: bool,
+    /// The layers before `projection` as one engine over host buffers, on flex
+    /// ([`super::fused`]); `None` elsewhere, where Burn's operations run them.
+    fused: Option<Arc<FusedResNet>>,
 }
 
 /// A [`Block`] with its batch norms folded.
@@ -602,8 +612,33 @@ pub(super) struct FoldedBlock {
 }
 
 impl FoldedResNet {
+    /// This network with its layers as one engine over host copies of their weights where its
+    /// weights are on flex ([`super::fused`]).
+    fn with_fused_engine(self) -> Self {
+        let on_flex = matches!(
+            self.stem.weight.device().as_dispatch(),
+            DispatchDevice::Flex(_)
+        );
+        let blocks: Vec<_> = self
+            .blocks
+            .iter()
+            .map(|block| (block.units.clone(), block.shortcut.clone()))
+            .collect();
+        let fused = on_flex
+            .then(|| FusedResNet::new(&self.stem, self.max_pool.as_ref(), &blocks, self.flatten))
+            .flatten()
+            .map(Arc::new);
+        Self { fused, ..self }
+    }
+
     /// See [`ResNet::forward`].
     pub fn forward(&self, images: Tensor<4>) -> Tensor<2> {
+        let plain_flex = matches!(images.device().as_dispatch(), DispatchDevice::Flex(_));
+        if let Some(fused) = self.fused.as_ref().filter(|_| plain_flex) {
+            if images.dims()[0] > 0 {
+                return self.projection.forward(fused.forward(images));
+            }
+        }
         let x = stem(&self.stem, self.max_pool.as_ref(), images);
         let x = self.blocks.iter().fold(x, |x, block| {
             residual(&block.units, block.shortcut.as_ref(), x)
@@ -742,6 +777,76 @@ mod tests {
 
     fn normal<const D: usize>(dims: [usize; D], device: &Device) -> Tensor<D> {
         Tensor::random(dims, Distribution::Normal(0.0, 1.0), device)
+    }
+
+    /// On flex the folded network's engine over host buffers gives what Burn's operations give
+    /// for the same folded weights (random biases, so that the norms' shifts count): bottleneck
+    /// blocks with a max-pooled stem, basic blocks with a cheap stem, and a patch embedding
+    /// whose last map is flattened, for a batch of one and of three (tiles that span samples).
+    #[test]
+    fn the_fused_engine_computes_what_burns_operations_do() {
+        let device = Device::flex();
+        let with_bias = |conv: &Conv2d| {
+            let [d_output, ..] = conv.weight.dims();
+            Conv2d {
+                bias: Some(Param::from_tensor(normal([d_output], &device))),
+                ..conv.clone()
+            }
+        };
+        for (config, side) in [
+            (
+                ResNetConfig::new(BlockKind::Bottleneck, vec![2, 1, 1]).with_base_width(4),
+                64,
+            ),
+            (
+                ResNetConfig::new(BlockKind::Basic, vec![1, 2, 1, 1])
+                    .with_base_width(3)
+                    .with_stem(StemConfig::cheap(4)),
+                60,
+            ),
+            (
+                ResNetConfig::new(BlockKind::Basic, vec![1, 1])
+                    .with_base_width(4)
+                    .with_stem(StemConfig::patches(4, 4))
+                    .with_pooling(FeaturePooling::Flatten)
+                    .with_d_output(5),
+                60,
+            ),
+        ] {
+            let folded = config.init(&device).folded();
+            let folded = FoldedResNet {
+                stem: with_bias(&folded.stem),
+                blocks: (folded.blocks.iter())
+                    .map(|block| FoldedBlock {
+                        units: block.units.iter().map(with_bias).collect(),
+                        shortcut: block.shortcut.as_ref().map(with_bias),
+                    })
+                    .collect(),
+                ..folded
+            }
+            .with_fused_engine();
+            assert!(folded.fused.is_some(), "{config:?}: no engine");
+            let burns = FoldedResNet {
+                fused: None,
+                ..folded.clone()
+            };
+            for batch in [1, 3] {
+                let images = normal([batch, 3, side, side], &device);
+                let expected = burns.forward(images.clone());
+                // Twice: the second call runs on the first one's buffers.
+                for call in 0..2 {
+                    let actual = folded.forward(images.clone());
+                    assert_eq!(actual.dims(), expected.dims());
+                    let largest = expected.clone().abs().max().into_scalar::<f32>();
+                    let difference = (actual - expected.clone()).abs().max().into_scalar::<f32>();
+                    assert!(
+                        difference <= 1e-5 * largest.max(1.0),
+                        "{config:?}, batch {batch}, call {call}: differs by {difference} \
+                         (largest {largest})"
+                    );
+                }
+            }
+        }
     }
 
     /// The 1x1 convolution as a matrix product gives the convolution's output and gradients

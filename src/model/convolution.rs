@@ -269,18 +269,54 @@ impl ConvBackend for Flex {
     }
 }
 
-/// The geometry of unfolding a convolution's input (im2col).
-struct Unfolding {
-    batch: usize,
-    d_input: usize,
-    d_output: usize,
+/// How a batch of feature maps orders its `[height, width]` planes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum PlaneOrder {
+    /// `[batch, channels, height, width]`, Burn's layout.
+    SampleMajor,
+    /// `[channels, batch, height, width]`: a channel's planes for the whole batch side by side,
+    /// so that a 1x1 convolution of the batch is one matrix product ([`super::fused`]).
+    ChannelMajor,
+}
+
+/// The geometry of a convolution: its input `[batch, d_input, height, width]` (planes in
+/// `input_order`), its kernel `[d_output, d_input, kernel...]` and its output.
+#[derive(Clone, Debug)]
+pub(super) struct Unfolding {
+    pub(super) batch: usize,
+    pub(super) d_input: usize,
+    pub(super) d_output: usize,
     height: usize,
     width: usize,
     kernel: [usize; 2],
-    out: [usize; 2],
+    pub(super) out: [usize; 2],
     stride: [usize; 2],
     padding: [usize; 2],
+    padding_end: [usize; 2],
     dilation: [usize; 2],
+    input_order: PlaneOrder,
+}
+
+/// How a convolution's kernel slides over its input, as [`Unfolding::new`] takes it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct ConvWindow {
+    pub(super) kernel: [usize; 2],
+    pub(super) stride: [usize; 2],
+    /// Before (top, left) and after (bottom, right).
+    pub(super) padding: [[usize; 2]; 2],
+    pub(super) dilation: [usize; 2],
+}
+
+impl ConvWindow {
+    /// The geometry of `options` for a kernel of `kernel` positions.
+    fn of(kernel: [usize; 2], options: &ConvOptions<2>) -> Self {
+        Self {
+            kernel,
+            stride: options.stride,
+            padding: [options.padding_begin(), options.padding_end()],
+            dilation: options.dilation,
+        }
+    }
 }
 
 impl Unfolding {
@@ -289,17 +325,35 @@ impl Unfolding {
     fn of(x: &FlexTensor, weight: &FlexTensor, options: &ConvOptions<2>) -> Option<Self> {
         let [batch, d_input, height, width] = x.shape().dims();
         let [d_output, _, kernel_height, kernel_width] = weight.shape().dims();
-        let kernel = [kernel_height, kernel_width];
-        let (padding, padding_end) = (options.padding_begin(), options.padding_end());
+        let window = ConvWindow::of([kernel_height, kernel_width], options);
+        let f32_inputs = x.dtype() == DType::F32 && weight.dtype() == DType::F32;
+        (options.groups == 1 && f32_inputs).then_some(())?;
+        let input = [batch, d_input, height, width];
+        Self::new(input, d_output, window, PlaneOrder::SampleMajor)
+    }
+
+    /// The convolution of `input` `[batch, d_input, height, width]` (planes in `input_order`)
+    /// into `d_output` channels; `None` for an empty batch or output.
+    pub(super) fn new(
+        [batch, d_input, height, width]: [usize; 4],
+        d_output: usize,
+        window: ConvWindow,
+        input_order: PlaneOrder,
+    ) -> Option<Self> {
+        let ConvWindow {
+            kernel,
+            stride,
+            padding: [padding, padding_end],
+            dilation,
+        } = window;
         // Output side: (input + both paddings - the kernel's reach) / stride + 1.
         let out_side = |axis: usize, side: usize| {
-            let reach = options.dilation[axis] * (kernel[axis] - 1) + 1;
+            let reach = dilation[axis] * (kernel[axis] - 1) + 1;
             (side + padding[axis] + padding_end[axis])
                 .checked_sub(reach)
-                .map(|span| span / options.stride[axis] + 1)
+                .map(|span| span / stride[axis] + 1)
         };
         let out = [out_side(0, height)?, out_side(1, width)?];
-        let f32_inputs = x.dtype() == DType::F32 && weight.dtype() == DType::F32;
         let unfolding = Self {
             batch,
             d_input,
@@ -308,12 +362,33 @@ impl Unfolding {
             width,
             kernel,
             out,
-            stride: options.stride,
+            stride,
             padding,
-            dilation: options.dilation,
+            padding_end,
+            dilation,
+            input_order,
         };
-        (options.groups == 1 && f32_inputs && batch > 0 && unfolding.positions() > 0)
-            .then_some(unfolding)
+        (batch > 0 && unfolding.positions() > 0).then_some(unfolding)
+    }
+
+    /// Whether the unfolded input is the input itself: a 1x1 kernel at stride 1 without
+    /// padding over channel-major planes, whose rows are the channels and whose columns are the
+    /// batch's positions.
+    pub(super) fn is_identity(&self) -> bool {
+        self.kernel == [1, 1]
+            && self.stride == [1, 1]
+            && self.padding == [0, 0]
+            && self.padding_end == [0, 0]
+            && self.input_order == PlaneOrder::ChannelMajor
+    }
+
+    /// Where the plane of `channel` in `sample` starts in the input.
+    fn plane_start(&self, sample: usize, channel: usize) -> usize {
+        let plane = match self.input_order {
+            PlaneOrder::SampleMajor => sample * self.d_input + channel,
+            PlaneOrder::ChannelMajor => channel * self.batch + sample,
+        };
+        plane * self.height * self.width
     }
 
     /// `[batch, d_output, out_height, out_width]`: the convolution of `x` with `weight`, one
@@ -345,8 +420,9 @@ impl Unfolding {
                 let (sample, out_rows) = (task / tiles.len(), tiles[task % tiles.len()].clone());
                 let width = out_rows.len() * out_width;
                 columns.resize(rows * width, 0.0);
+                let lines = self.lines(sample, out_rows.clone());
                 for (row, values) in columns.chunks_mut(width).enumerate() {
-                    self.unfold_row(x, row, sample..sample + 1, out_rows.clone(), values);
+                    self.unfold_row(x, row, lines.clone(), values);
                 }
                 let first = sample * self.d_output * positions + out_rows.start * out_width;
                 // SAFETY: the destination is the `d_output` rows of `width` values from `first`,
@@ -460,12 +536,12 @@ impl Unfolding {
 
     /// Rows of the unfolded input: input channel, then kernel row and column (the order of the
     /// kernel's own layout).
-    fn rows(&self) -> usize {
+    pub(super) fn rows(&self) -> usize {
         self.d_input * self.kernel[0] * self.kernel[1]
     }
 
     /// Output positions per sample.
-    fn positions(&self) -> usize {
+    pub(super) fn positions(&self) -> usize {
         self.out[0] * self.out[1]
     }
 
@@ -478,48 +554,50 @@ impl Unfolding {
             .par_chunks_mut(width)
             .enumerate()
             .for_each(|(row, values)| {
-                self.unfold_row(x, row, samples.clone(), 0..self.out[0], values);
+                let lines = samples.start * self.out[0]..samples.end * self.out[0];
+                self.unfold_row(x, row, lines.clone(), values);
             });
         flex_tensor(columns, &[self.rows(), width])
     }
 
-    /// Writes `values`, row `row` of the unfolded input over `samples` and output rows
-    /// `out_rows` (sample, then output row, then output column): the input values the row's
-    /// kernel position meets there, zero over the padding.
-    fn unfold_row(
+    /// The output lines (sample, then output row: `sample * out_height + row`) of `out_rows`
+    /// in `sample`.
+    fn lines(&self, sample: usize, out_rows: std::ops::Range<usize>) -> std::ops::Range<usize> {
+        let first = sample * self.out[0];
+        first + out_rows.start..first + out_rows.end
+    }
+
+    /// Writes `values`, row `row` of the unfolded input over the output `lines` (see
+    /// [`Self::lines`]; then output column): the input values the row's kernel position meets
+    /// there, zero over the padding.
+    pub(super) fn unfold_row(
         &self,
         x: &[f32],
         row: usize,
-        samples: std::ops::Range<usize>,
-        out_rows: std::ops::Range<usize>,
+        lines: std::ops::Range<usize>,
         values: &mut [f32],
     ) {
-        let out_width = self.out[1];
+        let [out_height, out_width] = self.out;
         let (channel, kernel_y, ox_range, ix_start) = self.row_position(row);
         let plane_size = self.height * self.width;
-        let mut segments = values.chunks_mut(out_width);
-        for sample in samples {
-            let plane = &x[(sample * self.d_input + channel) * plane_size..][..plane_size];
-            for oy in out_rows.clone() {
-                let output = segments
-                    .next()
-                    .expect("a segment per sample and output row");
-                let iy = self.input_row(oy, kernel_y);
-                let Some(iy) = iy.filter(|_| !ox_range.is_empty()) else {
-                    output.fill(0.0);
-                    continue;
-                };
-                output[..ox_range.start].fill(0.0);
-                output[ox_range.end..].fill(0.0);
-                let input = &plane[iy * self.width..][..self.width];
-                let output = &mut output[ox_range.clone()];
-                if self.stride[1] == 1 {
-                    output.copy_from_slice(&input[ix_start..ix_start + output.len()]);
-                } else {
-                    let inputs = input[ix_start..].iter().step_by(self.stride[1]);
-                    for (output, &input) in output.iter_mut().zip(inputs) {
-                        *output = input;
-                    }
+        for (line, output) in lines.zip(values.chunks_mut(out_width)) {
+            let (sample, oy) = (line / out_height, line % out_height);
+            let iy = self.input_row(oy, kernel_y);
+            let Some(iy) = iy.filter(|_| !ox_range.is_empty()) else {
+                output.fill(0.0);
+                continue;
+            };
+            output[..ox_range.start].fill(0.0);
+            output[ox_range.end..].fill(0.0);
+            let plane = &x[self.plane_start(sample, channel)..][..plane_size];
+            let input = &plane[iy * self.width..][..self.width];
+            let output = &mut output[ox_range.clone()];
+            if self.stride[1] == 1 {
+                output.copy_from_slice(&input[ix_start..ix_start + output.len()]);
+            } else {
+                let inputs = input[ix_start..].iter().step_by(self.stride[1]);
+                for (output, &input) in output.iter_mut().zip(inputs) {
+                    *output = input;
                 }
             }
         }
@@ -737,12 +815,12 @@ mod tests {
         for stride in [1, 2] {
             let options = ConvOptions::new([stride, stride], [1, 1], [1, 1], 1);
             let unfolding = Unfolding::of(&x, &weight, &options).unwrap();
-            let out_rows = 0..unfolding.out[0];
+            let out_rows = 0..2 * unfolding.out[0];
             let width = 2 * unfolding.positions();
             let unfolded = |fill: f32| {
                 let mut columns = vec![fill; unfolding.rows() * width];
                 for (row, values_of_row) in columns.chunks_mut(width).enumerate() {
-                    unfolding.unfold_row(&values, row, 0..2, out_rows.clone(), values_of_row);
+                    unfolding.unfold_row(&values, row, out_rows.clone(), values_of_row);
                 }
                 columns
             };

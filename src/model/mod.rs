@@ -29,6 +29,7 @@ mod decoder;
 mod dense;
 mod device;
 mod encoder;
+mod fused;
 pub mod init;
 mod loss;
 mod lstm;
