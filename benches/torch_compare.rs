@@ -17,7 +17,9 @@
 //! - `RECOAT_COMPARE_RUNS`: timed runs per figure (default 3), after
 //!   `RECOAT_COMPARE_WARMUP` untimed ones (default 1);
 //! - `RECOAT_COMPARE_WHAT`: comma-separated figures to take (default `forward,predict,train_step`;
-//!   one alone is what a profiler wants).
+//!   one alone is what a profiler wants);
+//! - `RECOAT_COMPARE_ONNX`: a file to write the predicting network to as ONNX (the first batch
+//!   size's random weights), for `scripts/compare-torch.sh`'s ONNX Runtime column.
 //!
 //! Prints `params side=recoat num_params=N ...` and one `result side=recoat what=forward|predict|train_step
 //! batch=N median_ms=... min_ms=... max_ms=... runs=N threads=N` line per figure.
@@ -135,6 +137,10 @@ fn main() {
         // Prediction: the network as the predictor runs it, batch norms folded into the
         // convolutions (the PyTorch side folds its own the same way).
         let model = model.folded();
+        if let Some(path) = std::env::var_os("RECOAT_COMPARE_ONNX").filter(|_| size == batches[0]) {
+            let graph = recoat::export::onnx_model(&model, &config, None);
+            std::fs::write(&path, recoat::onnx::encode(&graph)).expect("the ONNX file written");
+        }
         if wanted("predict") {
             measure("predict", size, warmup, runs, || {
                 let output = model.forward(input.clone());

@@ -28,6 +28,10 @@
 #                           side then defaults to that venv's Python, the same libtorch)
 #   RECOAT_COMPARE_PASSIVE  1 (default): also time PyTorch with OMP_WAIT_POLICY=PASSIVE, a column
 #                           of its own; 0: only with libgomp's default (spinning idle threads)
+#   RECOAT_ORT_PYTHON       a Python that has onnxruntime (default: RECOAT_TORCH_PYTHON's, if it
+#                           has): the prediction network, exported by recoat to ONNX, timed
+#                           in ONNX Runtime too, a column of its own on the predict rows (the
+#                           same network, random weights; `pip install onnxruntime` in the venv)
 #   RECOAT_COMPARE_CRITERION=1  also run `cargo bench --bench model -- paper` (criterion; the
 #                           paper's network at batch 8 only, with Adam) as a cross-check
 #   CARGO_TARGET_DIR        as for cargo
@@ -55,6 +59,12 @@ if ! "$python" -c 'import torch' 2>/dev/null; then
   exit 2
 fi
 
+ort_python=${RECOAT_ORT_PYTHON:-$python}
+if ! "$ort_python" -c 'import onnxruntime' 2>/dev/null; then
+  echo "note: $ort_python cannot import onnxruntime: no ONNX Runtime column" >&2
+  ort_python=
+fi
+
 batches=${RECOAT_COMPARE_BATCHES:-8,32}
 export RECOAT_COMPARE_RUNS=${RECOAT_COMPARE_RUNS:-3}
 export RECOAT_COMPARE_WARMUP=${RECOAT_COMPARE_WARMUP:-1}
@@ -77,8 +87,15 @@ bench --no-run 2>"$log/build" || { cat "$log/build" >&2; exit 1; }
 for batch in ${batches//,/ }; do
   echo "batch $batch: recoat (load $(load))..." >&2
   echo "load side=recoat batch=$batch before=\"$(load)\"" >>"$log/results"
-  RECOAT_COMPARE_BATCHES=$batch bench 2>>"$log/build" \
-    | tee -a "$log/results" | grep '^result' >&2
+  RECOAT_COMPARE_BATCHES=$batch RECOAT_COMPARE_ONNX=${ort_python:+$log/network.onnx} \
+    bench 2>>"$log/build" | tee -a "$log/results" | grep '^result' >&2
+  if [[ -n $ort_python ]]; then
+    echo "batch $batch: ONNX Runtime (load $(load))..." >&2
+    echo "load side=onnxruntime batch=$batch before=\"$(load)\"" >>"$log/results"
+    "$ort_python" scripts/onnx-bench.py "$log/network.onnx" --batches "$batch" --result-lines \
+      --runs "$RECOAT_COMPARE_RUNS" --warmup "$RECOAT_COMPARE_WARMUP" \
+      | tee -a "$log/results" | grep '^result' >&2
+  fi
   torch_sides=(torch)
   [[ ${RECOAT_COMPARE_PASSIVE:-1} = 1 ]] && torch_sides+=(torch_passive)
   for side in "${torch_sides[@]}"; do
@@ -110,6 +127,7 @@ echo "machine: $cpu, $cores cores ($(uname -m)); config: $config"
 backend=flex
 [[ $RECOAT_COMPARE_DEVICE = libtorch ]] && backend="LibTorch $(python3 -c 'import torch; print(torch.__version__)' 2>/dev/null)"
 echo "recoat: Burn $burn_version, $backend backend; PyTorch $torch_version (CPU)"
+[[ -n $ort_python ]] && echo "ONNX Runtime $("$ort_python" -c 'import onnxruntime; print(onnxruntime.__version__)') (CPU provider, its default threads), on the graph \`recoat export\` writes"
 echo "runs: median of $RECOAT_COMPARE_RUNS after $RECOAT_COMPARE_WARMUP warm-up, per figure"
 awk '
   function field(line, key,    n, parts, i) {
@@ -150,6 +168,12 @@ awk '
       header = header " PyTorch passive ms | recoat / PyTorch passive |"
       rule = rule "---:|---:|"
     }
+    ort = 0
+    for (key in ms) { split(key, parts, SUBSEP); if (parts[1] == "onnxruntime") ort = 1 }
+    if (ort) {
+      header = header " ONNX Runtime ms | recoat / ONNX Runtime |"
+      rule = rule "---:|---:|"
+    }
     header = header " recoat agents/s | PyTorch agents/s |"
     rule = rule "---:|---:|"
     if (passive) {
@@ -171,6 +195,12 @@ awk '
         row = row sprintf(" %s | %s |", t, ratio)
         rates = rates sprintf(" %s |", per_second(k[2], t))
         lrow = lrow "; " loads[side, k[2]]
+      }
+      if (ort) {
+        o = ms["onnxruntime", order[i]]
+        ratio = (r != "" && o != "" && o > 0) ? sprintf("%.2f", r / o) : "-"
+        row = row sprintf(" %s | %s |", (o != "" ? o : "-"), ratio)
+        if (o != "") lrow = lrow "; " loads["onnxruntime", k[2]]
       }
       print row rates " " lrow " |"
     }

@@ -1,14 +1,18 @@
 #!/usr/bin/env python3
 """Times ONNX Runtime's Python package on a graph `recoat export` wrote: the network alone.
 
-Usage: onnx-bench.py MODEL.onnx [--batches 8 32] [--runs 10] [--threads N]
+Usage: onnx-bench.py MODEL.onnx [--batches 8 32] [--runs 10] [--warmup 1] [--threads N]
+                     [--result-lines]
 
 Inputs are random in the ranges of recoat's benches (benches/inputs.rs), masks all ones. Prints,
-per batch, the median, lowest and highest of --runs timed runs after one untimed run, in ms.
-scripts/compare-engines.sh runs it beside `cargo bench --bench predict`.
+per batch, the median, lowest and highest of --runs timed runs after --warmup untimed ones, in
+ms; with --result-lines as `result side=onnxruntime what=predict ...` lines, the format of
+scripts/compare-torch.sh's other sides. scripts/compare-engines.sh runs it beside
+`cargo bench --bench predict`.
 """
 
 import argparse
+import os
 import statistics
 import time
 
@@ -40,7 +44,9 @@ def main():
     parser.add_argument("model")
     parser.add_argument("--batches", type=int, nargs="+", default=[8, 32])
     parser.add_argument("--runs", type=int, default=10)
+    parser.add_argument("--warmup", type=int, default=1)
     parser.add_argument("--threads", type=int, default=0, help="0: ONNX Runtime's default")
+    parser.add_argument("--result-lines", action="store_true")
     args = parser.parse_args()
     options = onnxruntime.SessionOptions()
     options.intra_op_num_threads = args.threads
@@ -50,12 +56,21 @@ def main():
     rng = np.random.default_rng(0)
     for batch in args.batches:
         inputs = feeds(session, batch, rng)
-        session.run(None, inputs)
+        for _ in range(args.warmup):
+            session.run(None, inputs)
         times = []
         for _ in range(args.runs):
             start = time.perf_counter()
             session.run(None, inputs)
             times.append((time.perf_counter() - start) * 1e3)
+        if args.result_lines:
+            threads = args.threads or os.cpu_count()
+            print(
+                f"result side=onnxruntime what=predict batch={batch} "
+                f"median_ms={statistics.median(times):.1f} min_ms={min(times):.1f} "
+                f"max_ms={max(times):.1f} runs={args.runs} threads={threads}"
+            )
+            continue
         print(
             f"onnxruntime {onnxruntime.__version__} (Python) batch {batch}: "
             f"median {statistics.median(times):.0f} ms "

@@ -380,10 +380,12 @@ impl ConvUnit for Conv2d {
     }
 }
 
-/// `conv` applied to `x`; a 1x1 convolution (unpadded, as [`conv`] makes them) as the matrix
+/// `conv` applied to `x`: on flex through [`convolution::conv2d`], whose products span the batch
+/// (a 1x1 kernel's gradient as one product over every sample, not a product per sample summed
+/// afterwards); elsewhere a 1x1 convolution (unpadded, as [`conv`] makes them) as the matrix
 /// product it is, over the input sampled at the stride. Burn's generic convolution backward
 /// computes a 1x1 kernel's gradient as a convolution of the input with the output's gradient
-/// as the kernel, which both CPU backends run far slower than the two matrix products the
+/// as the kernel, which the other CPU backends run far slower than the two matrix products the
 /// product's backward is.
 ///
 /// # Shapes
@@ -395,7 +397,8 @@ fn convolve(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
         conv.padding,
         PaddingConfig2d::Valid | PaddingConfig2d::Explicit(0, 0, 0, 0)
     );
-    if (kernel_height, kernel_width) != (1, 1) || conv.groups != 1 || !unpadded {
+    let pointwise = (kernel_height, kernel_width) == (1, 1) && conv.groups == 1 && unpadded;
+    if !pointwise || convolution::on_flex(&x.device()) {
         return convolution::conv2d(conv, x);
     }
     let x = match conv.stride {
@@ -849,8 +852,8 @@ mod tests {
         }
     }
 
-    /// The 1x1 convolution as a matrix product gives the convolution's output and gradients
-    /// (input, kernel and bias), at stride 1 and 2, on even and odd sides.
+    /// The 1x1 convolution (on flex through [`convolution::conv2d`]) gives Burn's convolution's
+    /// output and gradients (input, kernel and bias), at stride 1 and 2, on even and odd sides.
     #[test]
     fn pointwise_convolution_equals_burns_convolution() {
         let device = Device::flex().autodiff();

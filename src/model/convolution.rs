@@ -25,7 +25,9 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::ops::{ConvOptions, FloatTensorOps, ModuleOps};
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Autodiff, Backend, Dispatch, Flex, TensorMetadata, backend_extension};
+use burn::backend::{
+    Autodiff, Backend, Dispatch, DispatchDevice, Flex, TensorMetadata, backend_extension,
+};
 use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
 use burn::prelude::*;
@@ -99,6 +101,16 @@ pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     match &conv.bias {
         Some(bias) => output + bias.val().reshape([1, -1, 1, 1]),
         None => output,
+    }
+}
+
+/// Whether `device` is flex's, with autodiff or without: where [`ConvBackend`] runs its own
+/// kernels.
+pub fn on_flex(device: &Device) -> bool {
+    match device.as_dispatch() {
+        DispatchDevice::Flex(_) => true,
+        DispatchDevice::Autodiff(inner) => matches!(**inner, DispatchDevice::Flex(_)),
+        _ => false,
     }
 }
 
@@ -371,15 +383,22 @@ impl Unfolding {
         (batch > 0 && unfolding.positions() > 0).then_some(unfolding)
     }
 
-    /// Whether the unfolded input is the input itself: a 1x1 kernel at stride 1 without
-    /// padding over channel-major planes, whose rows are the channels and whose columns are the
-    /// batch's positions.
-    pub(super) fn is_identity(&self) -> bool {
-        self.kernel == [1, 1]
+    /// Where the unfolded input over the output `lines` already lies in the input itself: the
+    /// index of its first value and how many values apart its rows are. `Some` for a 1x1 kernel
+    /// at stride 1 without padding, whose rows are the input's channels, for lines of one
+    /// sample (any lines of channel-major planes, whose positions run on across samples).
+    pub(super) fn in_place(&self, lines: &std::ops::Range<usize>) -> Option<(usize, usize)> {
+        let pointwise = self.kernel == [1, 1]
             && self.stride == [1, 1]
             && self.padding == [0, 0]
-            && self.padding_end == [0, 0]
-            && self.input_order == PlaneOrder::ChannelMajor
+            && self.padding_end == [0, 0];
+        let plane = self.height * self.width;
+        let row_distance = match self.input_order {
+            PlaneOrder::SampleMajor => plane,
+            PlaneOrder::ChannelMajor => self.batch * plane,
+        };
+        let (sample, oy) = (lines.start / self.out[0], lines.start % self.out[0]);
+        pointwise.then(|| (self.plane_start(sample, 0) + oy * self.width, row_distance))
     }
 
     /// Where the plane of `channel` in `sample` starts in the input.
@@ -419,22 +438,29 @@ impl Unfolding {
             .for_each_init(Vec::new, |columns: &mut Vec<f32>, task| {
                 let (sample, out_rows) = (task / tiles.len(), tiles[task % tiles.len()].clone());
                 let width = out_rows.len() * out_width;
-                columns.resize(rows * width, 0.0);
                 let lines = self.lines(sample, out_rows.clone());
-                for (row, values) in columns.chunks_mut(width).enumerate() {
-                    self.unfold_row(x, row, lines.clone(), values);
-                }
+                let (unfolded, row_distance) = match self.in_place(&lines) {
+                    Some((start, row_distance)) => (&x[start..], row_distance),
+                    None => {
+                        columns.resize(rows * width, 0.0);
+                        for (row, values) in columns.chunks_mut(width).enumerate() {
+                            self.unfold_row(x, row, lines.clone(), values);
+                        }
+                        (&columns[..], width)
+                    }
+                };
                 let first = sample * self.d_output * positions + out_rows.start * out_width;
                 // SAFETY: the destination is the `d_output` rows of `width` values from `first`,
                 // `positions` apart: inside `output`, which outlives the loop, and written by this
                 // task alone (no other task has this sample and these output rows). The operands
-                // are `weight` ([d_output, rows], row-major) and `columns` ([rows, width]).
+                // are `weight` ([d_output, rows], row-major) and the unfolded tile ([rows,
+                // width], rows `row_distance` apart, in `columns` or in `x`).
                 unsafe {
                     multiply(
                         [self.d_output, width, rows],
                         ((output_address as *mut f32).add(first), positions, 1),
                         (weight.as_ptr(), rows, 1),
-                        (columns.as_ptr(), width, 1),
+                        (unfolded.as_ptr(), row_distance, 1),
                         parallelism,
                     );
                 }
@@ -706,8 +732,8 @@ mod tests {
 
     /// On flex's autodiff device the convolution gives Burn's output and input and kernel
     /// gradients: the backbone's 3x3 at stride 1 and 2 (even and odd sides), the stem's 7x7 at
-    /// stride 2, a patch embedding, a dilated kernel whose padding exceeds its reach and a 3x3
-    /// with a bias (as the folded network's are).
+    /// stride 2, a patch embedding, a dilated kernel whose padding exceeds its reach, a 3x3
+    /// with a bias (as the folded network's are) and 1x1 kernels at stride 1 and 2.
     #[test]
     fn convolution_equals_burns_in_output_and_gradients() {
         let device = Device::flex().autodiff();
@@ -719,6 +745,9 @@ mod tests {
             (2, 3, 2, 2, 0, 1, 8, false),
             (3, 2, 3, 1, 3, 2, 5, false),
             (4, 5, 3, 1, 1, 1, 6, true),
+            // 1x1 kernels: read in place at stride 1, unfolded at stride 2.
+            (4, 5, 1, 1, 0, 1, 6, false),
+            (4, 5, 1, 2, 0, 1, 7, true),
         ] {
             let conv = Conv2dConfig::new([d_input, d_output], [kernel, kernel])
                 .with_stride([stride, stride])

@@ -179,14 +179,15 @@ impl FusedConv {
         lines.into_par_iter().for_each(|lines| {
             let (first, tile_width) = (lines.start * out_width, lines.len() * out_width);
             COLUMNS.with_borrow_mut(|unfolded| {
-                let (rhs, rhs_row) = if unfolding.is_identity() {
-                    (input.values[first..].as_ptr(), columns)
-                } else {
-                    unfolded.resize(rows * tile_width, 0.0);
-                    for (row, values) in unfolded.chunks_mut(tile_width).enumerate() {
-                        unfolding.unfold_row(&input.values, row, lines.clone(), values);
+                let (rhs, rhs_row) = match unfolding.in_place(&lines) {
+                    Some((start, row_distance)) => (input.values[start..].as_ptr(), row_distance),
+                    None => {
+                        unfolded.resize(rows * tile_width, 0.0);
+                        for (row, values) in unfolded.chunks_mut(tile_width).enumerate() {
+                            unfolding.unfold_row(&input.values, row, lines.clone(), values);
+                        }
+                        (unfolded.as_ptr(), tile_width)
                     }
-                    (unfolded.as_ptr(), tile_width)
                 };
                 let destination = (output_address as *mut f32).wrapping_add(first);
                 // SAFETY: the destination is the `d_output` rows of `tile_width` values from
