@@ -240,18 +240,23 @@ fn tiles(lines: usize, line_width: usize) -> Vec<std::ops::Range<usize>> {
         .collect()
 }
 
-/// `values + bias (+ residual)`, through a ReLU if `relu`, in place.
+/// `values + bias (+ residual)`, through a ReLU if `relu`, in place, in one pass.
 fn finish_row(values: &mut [f32], bias: f32, residual: Option<&[f32]>, relu: bool) {
-    match residual {
-        Some(residual) => {
+    match (residual, relu) {
+        (Some(residual), true) => {
+            for (value, &shortcut) in values.iter_mut().zip(residual) {
+                *value = (*value + bias + shortcut).max(0.0);
+            }
+        }
+        (Some(residual), false) => {
             for (value, &shortcut) in values.iter_mut().zip(residual) {
                 *value = *value + bias + shortcut;
             }
         }
-        None => values.iter_mut().for_each(|value| *value += bias),
-    }
-    if relu {
-        values.iter_mut().for_each(|value| *value = value.max(0.0));
+        (None, true) => values
+            .iter_mut()
+            .for_each(|value| *value = (*value + bias).max(0.0)),
+        (None, false) => values.iter_mut().for_each(|value| *value += bias),
     }
 }
 
