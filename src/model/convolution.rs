@@ -1,6 +1,8 @@
-//! The backbone's spatial convolutions (3x3 and the stem's) through a Burn backend extension
-//! ([`ConvBackend`]) whose forward and gradients run on flex as well-shaped matrix products over
-//! the unfolded input; every other backend keeps Burn's own operations.
+//! The backbone's convolutions (the stem's, 3x3 and, on flex, 1x1) through a Burn backend
+//! extension ([`ConvBackend`]) whose forward and gradients run on flex as well-shaped matrix
+//! products over the unfolded input (a 1x1 kernel's at stride 1 read in place); every other
+//! backend keeps Burn's own operations. The unfolding's geometry ([`Unfolding`]) also serves the
+//! prediction engine over channel-major maps ([`super::fused`]).
 //!
 //! Burn 0.22 computes a convolution's kernel gradient as another convolution, of the input with
 //! the batch as its channels and the output's gradient as its kernel. On flex that copies both
