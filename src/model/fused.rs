@@ -26,7 +26,8 @@ use burn::prelude::*;
 use burn::tensor::TensorData;
 use rayon::prelude::*;
 
-use super::convolution::{ConvWindow, PlaneOrder, Unfolding, multiply};
+use super::convolution::multiply;
+use super::unfolding::{ConvWindow, PlaneOrder, Unfolding};
 
 /// Output positions per tile at least (whole output lines): wide enough that packing the
 /// kernel for each tile's product is small beside the product.

@@ -36,11 +36,13 @@ mod lstm;
 mod norm;
 mod onnx;
 mod path;
+mod torchvision;
+mod unfolding;
 
 pub use attention::{DistanceAttention, DistanceAttentionConfig};
 pub use backbone::{
-    BackboneWeightsError, Block, BlockConfig, BlockKind, Downsample, FeaturePooling, FoldedResNet,
-    ResNet, ResNetConfig, Stage, Stem, StemConfig,
+    Block, BlockConfig, BlockKind, Downsample, FeaturePooling, FoldedResNet, ResNet, ResNetConfig,
+    Stage, Stem, StemConfig,
 };
 pub use convolution::{Strided, conv2d, multiply};
 pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderConfig};
@@ -55,6 +57,7 @@ pub use lstm::{Lstm, LstmConfig};
 pub use norm::batch_norm;
 pub use onnx::INPUT_NAMES;
 pub use path::{PathEncoder, PathEncoderConfig};
+pub use torchvision::BackboneWeightsError;
 
 use std::fmt::Write;
 use std::path::Path;
