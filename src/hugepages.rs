@@ -80,7 +80,7 @@ struct Block {
 }
 
 /// Freed large blocks, oldest first, and their bytes in all.
-pub struct BlockCache {
+struct BlockCache {
     blocks: [Option<Block>; CACHED_BLOCKS],
     len: usize,
     bytes: usize,

@@ -580,13 +580,9 @@ impl FoldedResNet {
             self.stem.weight.device().as_dispatch(),
             DispatchDevice::Flex(_)
         );
-        let blocks: Vec<_> = self
-            .blocks
-            .iter()
-            .map(|block| (block.units.clone(), block.shortcut.clone()))
-            .collect();
+        let blocks = (self.blocks.iter()).map(|block| (&block.units[..], block.shortcut.as_ref()));
         let fused = on_flex
-            .then(|| FusedResNet::new(&self.stem, self.max_pool.as_ref(), &blocks, self.flatten))
+            .then(|| FusedResNet::new(&self.stem, self.max_pool.as_ref(), blocks, self.flatten))
             .flatten()
             .map(Arc::new);
         Self { fused, ..self }

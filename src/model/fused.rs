@@ -5,7 +5,7 @@
 //! Burn's operations run a folded block as ten passes over memory (three convolutions, three
 //! bias adds, the residual add, three ReLUs), each output a fresh zeroed allocation, and the
 //! 1x1 convolutions as a batched matrix product per sample; the last stages' products are then
-//! only 64 positions wide, so packing the kernel for each of them costs as much as the product
+//! only 64 positions wide, so the kernel is packed anew for every 64 positions
 //! (docs/benchmarks.md, "The native engine"). Here the feature maps are kept channel-major
 //! (`[channels, batch, height, width]`, [`PlaneOrder::ChannelMajor`]): a 1x1 convolution of the
 //! whole batch is then one product, `weight [d_output, d_input] @ maps [d_input, batch *
@@ -341,28 +341,22 @@ impl Buffers {
 impl FusedResNet {
     /// The engine of a folded ResNet's layers; `None` if one of them is of a kind it leaves to
     /// Burn.
-    pub(super) fn new(
+    pub(super) fn new<'a>(
         stem: &Conv2d,
         max_pool: Option<&MaxPool2d>,
-        blocks: &[(Vec<Conv2d>, Option<Conv2d>)],
+        blocks: impl IntoIterator<Item = (&'a [Conv2d], Option<&'a Conv2d>)>,
         flatten: bool,
     ) -> Option<Self> {
         let blocks = blocks
-            .iter()
+            .into_iter()
             .map(|(units, shortcut)| {
                 Some(FusedBlock {
                     units: units.iter().map(FusedConv::new).collect::<Option<_>>()?,
-                    shortcut: match shortcut {
-                        Some(conv) => Some(FusedConv::new(conv)?),
-                        None => None,
-                    },
+                    shortcut: shortcut.map_or(Some(None), |conv| FusedConv::new(conv).map(Some))?,
                 })
             })
             .collect::<Option<_>>()?;
-        let max_pool = match max_pool {
-            Some(pool) => Some(Pool::new(pool)?),
-            None => None,
-        };
+        let max_pool = max_pool.map_or(Some(None), |pool| Pool::new(pool).map(Some))?;
         Some(Self {
             stem: FusedConv::new(stem)?,
             max_pool,
