@@ -113,6 +113,7 @@ impl Product {
                 (c.as_mut_ptr(), cols, 1),
                 (a.as_ptr(), a_row, a_column),
                 (b.as_ptr(), b_row, b_column),
+                recoat::model::Destination::Overwrite,
                 parallelism,
             );
         }

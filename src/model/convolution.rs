@@ -10,7 +10,9 @@
 //! kernel's 3x3 positions wide, the thin shape its GEMM handles worst (its `hx2x1` remainder
 //! kernel was a large share of the paper's training step: docs/benchmarks.md, "The layers"). Here the input is unfolded once (im2col, rows
 //! = input channel and kernel position, columns = sample and output position) and the gradient is
-//! `grad [out, samples * positions] @ columns^T`: wide on both sides. flex's forward copies the
+//! `grad [out, samples * positions] @ columns^T`: wide on both sides (over large maps, whose
+//! per-sample products are wide enough, it is summed sample by sample instead, each thread over
+//! its own samples, with no copy of the gradient and, for a pointwise kernel, none of the input). flex's forward copies the
 //! whole input into a channels-last layout on one thread, then, per tile of output positions,
 //! allocates the unfolded tile and the product's result and scatters the result across the
 //! output one value at a time; here each tile of output rows is unfolded into a buffer the task
@@ -186,6 +188,15 @@ impl<B: ConvBackend, C: CheckpointStrategy> ConvBackend for Autodiff<B, C> {
 /// fit, so that the unfolded input of a large batch is never whole in memory.
 const COLUMNS_PER_PRODUCT: usize = 16 << 20;
 
+/// Output positions per sample from which the kernel's gradient is summed sample by sample, the
+/// samples shared out between the threads ([`Unfolding::kernel_gradient_by_sample`]). Below it
+/// (the network's 15x15 and 8x8 maps) a product per sample would be too thin, and one product
+/// over the whole batch's unfolded input is faster; from it (the 60x60 maps and the stem's
+/// 120x120) the `gemm` crate does not share that one product out well, its kernel gradient
+/// being small (64-256 output channels): measured in docs/benchmarks.md ("The native
+/// engine").
+const SAMPLEWISE_KERNEL_GRADIENT_FROM: usize = 2048;
+
 /// Output positions per tile of the forward and the input's gradient, at least (whole output
 /// rows, or the whole output): as many as flex's own tiles hold, wide enough that packing the
 /// kernel for each product is small beside the product, few enough that a tile's unfolded input
@@ -206,8 +217,17 @@ fn products_parallelism(tasks: usize) -> gemm::Parallelism {
 /// A matrix in memory: its first value, then how many values apart its rows and its columns lie.
 pub type Strided<P> = (P, usize, usize);
 
-/// `destination [m, n] = lhs [m, k] @ rhs [k, n]`, overwriting it, through the `gemm` crate
-/// (public for `cargo bench --bench gemm`, which times it at the network's shapes).
+/// What a product does with the values already in its destination.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Destination {
+    /// Writes over them without reading them (they may be anything).
+    Overwrite,
+    /// Adds the product to them.
+    Accumulate,
+}
+
+/// `destination [m, n] = lhs [m, k] @ rhs [k, n]` (or `+=`, as `mode` says), through the `gemm`
+/// crate (public for `cargo bench --bench gemm`, which times it at the network's shapes).
 ///
 /// # Safety
 /// Every value the shapes and strides reach lies inside its matrix's allocation, and nothing
@@ -217,10 +237,11 @@ pub unsafe fn multiply(
     (destination, destination_row, destination_column): Strided<*mut f32>,
     (lhs, lhs_row, lhs_column): Strided<*const f32>,
     (rhs, rhs_row, rhs_column): Strided<*const f32>,
+    mode: Destination,
     parallelism: gemm::Parallelism,
 ) {
-    // SAFETY: as the caller guarantees. `gemm` computes `alpha * dst + beta * lhs @ rhs`; with
-    // `read_dst` false the destination is only written.
+    // SAFETY: as the caller guarantees. `gemm` computes `alpha * dst + beta * lhs @ rhs`,
+    // reading the destination only where `read_dst` is true.
     unsafe {
         gemm::gemm(
             m,
@@ -229,14 +250,14 @@ pub unsafe fn multiply(
             destination,
             destination_column as isize,
             destination_row as isize,
-            false,
+            mode == Destination::Accumulate,
             lhs,
             lhs_column as isize,
             lhs_row as isize,
             rhs,
             rhs_column as isize,
             rhs_row as isize,
-            0.0,
+            1.0,
             1.0,
             false,
             false,
@@ -276,7 +297,11 @@ impl ConvBackend for Flex {
     ) -> FlexTensor {
         match Unfolding::of(&x, &weight, &options) {
             Some(unfolding) if output_grad.dtype() == DType::F32 => {
-                let gradient = unfolding.kernel_gradient(&x, &output_grad, COLUMNS_PER_PRODUCT);
+                let gradient = if unfolding.positions() >= SAMPLEWISE_KERNEL_GRADIENT_FROM {
+                    unfolding.kernel_gradient_by_sample(&x, &output_grad)
+                } else {
+                    unfolding.kernel_gradient(&x, &output_grad, COLUMNS_PER_PRODUCT)
+                };
                 Self::float_reshape(gradient, weight.shape())
             }
             _ => Self::conv2d_weight_backward(x, weight, output_grad, options),
@@ -348,6 +373,7 @@ impl Unfolding {
                         ((output_address as *mut f32).add(first), positions, 1),
                         (weight.as_ptr(), rows, 1),
                         (unfolded.as_ptr(), row_distance, 1),
+                        Destination::Overwrite,
                         parallelism,
                     );
                 }
@@ -382,23 +408,34 @@ impl Unfolding {
             .for_each_init(Vec::new, |columns: &mut Vec<f32>, (sample, planes)| {
                 for out_rows in &tiles {
                     let width = out_rows.len() * out_width;
-                    columns.resize(rows * width, 0.0);
                     let first = sample * self.d_output * positions + out_rows.start * out_width;
-                    // SAFETY: the destination is `columns` ([rows, width], row-major); the
-                    // operands are `weight` read as its transpose ([rows, d_output]: element (r, c)
-                    // at c * rows + r) and the sample's gradient from `first`, `d_output` rows of
-                    // `width` values `positions` apart, all inside `output_grad`.
+                    // A pointwise kernel's unfolded gradient is the input's gradient itself
+                    // (rows = channels, columns = positions): written straight into the planes.
+                    let (destination, row_distance) = if self.pointwise() {
+                        (&mut planes[out_rows.start * out_width..], positions)
+                    } else {
+                        columns.resize(rows * width, 0.0);
+                        (&mut columns[..], width)
+                    };
+                    // SAFETY: the destination is `rows` rows of `width` values `row_distance`
+                    // apart, in `columns` or in the sample's planes (`rows` = its channels);
+                    // the operands are `weight` read as its transpose ([rows, d_output]: element
+                    // (r, c) at c * rows + r) and the sample's gradient from `first`, `d_output`
+                    // rows of `width` values `positions` apart, all inside `output_grad`.
                     unsafe {
                         multiply(
                             [rows, width, self.d_output],
-                            (columns.as_mut_ptr(), width, 1),
+                            (destination.as_mut_ptr(), row_distance, 1),
                             (weight.as_ptr(), 1, rows),
                             (output_grad[first..].as_ptr(), positions, 1),
+                            Destination::Overwrite,
                             parallelism,
                         );
                     }
-                    for (row, values) in columns.chunks(width).enumerate() {
-                        self.fold_row(values, row, out_rows.clone(), planes);
+                    if !self.pointwise() {
+                        for (row, values) in columns.chunks(width).enumerate() {
+                            self.fold_row(values, row, out_rows.clone(), planes);
+                        }
                     }
                 }
             });
@@ -434,6 +471,67 @@ impl Unfolding {
             })
             .reduce(Flex::float_add)
             .expect("a batch of at least one sample")
+    }
+
+    /// `[d_output, rows]`: the kernel's gradient as the sum over samples of `grad [d_output,
+    /// positions] @ unfolded^T [positions, rows]`, the gradient read where it lies and the
+    /// unfolded input too where it is the input itself (a pointwise kernel), else unfolded one
+    /// sample at a time. The samples are shared out in runs, one per thread, each summed into a
+    /// gradient of its own, which are added up at the end.
+    fn kernel_gradient_by_sample(&self, x: &FlexTensor, output_grad: &FlexTensor) -> FlexTensor {
+        let (x, output_grad) = (x.to_contiguous(), output_grad.to_contiguous());
+        let (x, output_grad) = (
+            x.as_slice::<f32>().expect("contiguous f32"),
+            output_grad.as_slice::<f32>().expect("contiguous f32"),
+        );
+        let (rows, positions) = (self.rows(), self.positions());
+        let runs = rayon::current_num_threads().clamp(1, self.batch);
+        let run_length = self.batch.div_ceil(runs);
+        let parallelism = products_parallelism(runs);
+        let firsts: Vec<usize> = (0..self.batch).step_by(run_length).collect();
+        let sums = firsts.into_par_iter().map(|first| {
+            let mut sum = vec![0.0f32; self.d_output * rows];
+            let mut columns = Vec::new();
+            for sample in first..(first + run_length).min(self.batch) {
+                let lines = self.lines(sample, 0..self.out[0]);
+                let (unfolded, row_distance) = match self.in_place(&lines) {
+                    Some((start, row_distance)) => (&x[start..], row_distance),
+                    None => {
+                        columns.resize(rows * positions, 0.0);
+                        for (row, values) in columns.chunks_mut(positions).enumerate() {
+                            self.unfold_row(x, row, lines.clone(), values);
+                        }
+                        (&columns[..], positions)
+                    }
+                };
+                let gradient = &output_grad[sample * self.d_output * positions..];
+                // SAFETY: the destination is `sum` ([d_output, rows], row-major), this run's
+                // alone; the operands are the sample's gradient (`d_output` rows of `positions`
+                // values, inside `output_grad`) and its unfolded input read as its transpose
+                // ([positions, rows]: element (p, r) at r * row_distance + p, inside `x` or
+                // `columns`).
+                unsafe {
+                    multiply(
+                        [self.d_output, rows, positions],
+                        (sum.as_mut_ptr(), rows, 1),
+                        (gradient.as_ptr(), positions, 1),
+                        (unfolded.as_ptr(), 1, row_distance),
+                        Destination::Accumulate,
+                        parallelism,
+                    );
+                }
+            }
+            sum
+        });
+        let sum = sums
+            .reduce_with(|mut sum, other| {
+                sum.iter_mut()
+                    .zip(&other)
+                    .for_each(|(sum, other)| *sum += other);
+                sum
+            })
+            .expect("a batch of at least one sample");
+        flex_tensor(sum, &[self.d_output, rows])
     }
 
     /// `[rows, samples * positions]`: each row the input values its kernel position meets at
@@ -644,6 +742,40 @@ mod tests {
                 difference < 1e-5,
                 "groups of {columns_per_product} values: differs by {difference}"
             );
+        }
+    }
+
+    #[test]
+    fn kernel_gradient_by_sample_equals_the_batch_product() {
+        let device = Device::flex();
+        let flex = |tensor: Tensor<4>| FlexTensor::from_data(tensor.into_data());
+        let tensor = |gradient: FlexTensor| {
+            Tensor::<2>::from_data(TensorData::from(gradient.into_data()), &device)
+        };
+        // A strided 3x3 kernel (unfolded per sample) and a pointwise one (read in place), over
+        // five samples: runs of 5, 3 + 2 and 2 + 2 + 1 samples.
+        for (kernel, stride, padding, out) in [(3, 2, 1, 3), (1, 1, 0, 6)] {
+            let (x, weight, output_grad) = (
+                flex(normal([5, 3, 6, 6], &device)),
+                flex(normal([4, 3, kernel, kernel], &device)),
+                flex(normal([5, 4, out, out], &device)),
+            );
+            let options = ConvOptions::new([stride, stride], [padding, padding], [1, 1], 1);
+            let unfolding = Unfolding::of(&x, &weight, &options).unwrap();
+            let expected = tensor(unfolding.kernel_gradient(&x, &output_grad, usize::MAX));
+            for threads in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let actual =
+                    pool.install(|| tensor(unfolding.kernel_gradient_by_sample(&x, &output_grad)));
+                let difference = max_difference(actual, expected.clone());
+                assert!(
+                    difference < 1e-5,
+                    "kernel {kernel}, {threads} threads: differs by {difference}"
+                );
+            }
         }
     }
 }

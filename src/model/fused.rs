@@ -26,7 +26,7 @@ use burn::prelude::*;
 use burn::tensor::TensorData;
 use rayon::prelude::*;
 
-use super::convolution::multiply;
+use super::convolution::{Destination, multiply};
 use super::unfolding::{ConvWindow, PlaneOrder, Unfolding};
 
 /// Output positions per tile at least (whole output lines): wide enough that packing the
@@ -202,6 +202,7 @@ impl FusedConv {
                         (destination, columns, 1),
                         (self.weight.as_ptr(), rows, 1),
                         (rhs, rhs_row, 1),
+                        Destination::Overwrite,
                         gemm::Parallelism::None,
                     );
                 }

@@ -44,7 +44,7 @@ pub use backbone::{
     Block, BlockConfig, BlockKind, Downsample, FeaturePooling, FoldedResNet, ResNet, ResNetConfig,
     Stage, Stem, StemConfig,
 };
-pub use convolution::{Strided, conv2d, multiply};
+pub use convolution::{Destination, Strided, conv2d, multiply};
 pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderConfig};
 pub use dense::{Dense, DenseConfig};
 pub use device::{

@@ -100,17 +100,23 @@ impl Unfolding {
     /// at stride 1 without padding, whose rows are the input's channels, for lines of one
     /// sample (any lines of channel-major planes, whose positions run on across samples).
     pub(super) fn in_place(&self, lines: &std::ops::Range<usize>) -> Option<(usize, usize)> {
-        let pointwise = self.kernel == [1, 1]
-            && self.stride == [1, 1]
-            && self.padding == [0, 0]
-            && self.padding_end == [0, 0];
         let plane = self.height * self.width;
         let row_distance = match self.input_order {
             PlaneOrder::SampleMajor => plane,
             PlaneOrder::ChannelMajor => self.batch * plane,
         };
         let (sample, oy) = (lines.start / self.out[0], lines.start % self.out[0]);
-        pointwise.then(|| (self.plane_start(sample, 0) + oy * self.width, row_distance))
+        self.pointwise()
+            .then(|| (self.plane_start(sample, 0) + oy * self.width, row_distance))
+    }
+
+    /// Whether the kernel is 1x1 at stride 1 without padding: each output position reads the
+    /// input position it lies at, so the unfolded input is the input itself.
+    pub(super) fn pointwise(&self) -> bool {
+        self.kernel == [1, 1]
+            && self.stride == [1, 1]
+            && self.padding == [0, 0]
+            && self.padding_end == [0, 0]
     }
 
     /// Where the plane of `channel` in `sample` starts in the input.
