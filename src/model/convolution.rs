@@ -351,16 +351,7 @@ impl Unfolding {
                 let (sample, out_rows) = (task / tiles.len(), tiles[task % tiles.len()].clone());
                 let width = out_rows.len() * out_width;
                 let lines = self.lines(sample, out_rows.clone());
-                let (unfolded, row_distance) = match self.in_place(&lines) {
-                    Some((start, row_distance)) => (&x[start..], row_distance),
-                    None => {
-                        columns.resize(rows * width, 0.0);
-                        for (row, values) in columns.chunks_mut(width).enumerate() {
-                            self.unfold_row(x, row, lines.clone(), values);
-                        }
-                        (&columns[..], width)
-                    }
-                };
+                let (unfolded, row_distance) = self.unfolded(x, lines, columns);
                 let first = sample * self.d_output * positions + out_rows.start * out_width;
                 // SAFETY: the destination is the `d_output` rows of `width` values from `first`,
                 // `positions` apart: inside `output`, which outlives the loop, and written by this
@@ -494,16 +485,7 @@ impl Unfolding {
             let mut columns = Vec::new();
             for sample in first..(first + run_length).min(self.batch) {
                 let lines = self.lines(sample, 0..self.out[0]);
-                let (unfolded, row_distance) = match self.in_place(&lines) {
-                    Some((start, row_distance)) => (&x[start..], row_distance),
-                    None => {
-                        columns.resize(rows * positions, 0.0);
-                        for (row, values) in columns.chunks_mut(positions).enumerate() {
-                            self.unfold_row(x, row, lines.clone(), values);
-                        }
-                        (&columns[..], positions)
-                    }
-                };
+                let (unfolded, row_distance) = self.unfolded(x, lines, &mut columns);
                 let gradient = &output_grad[sample * self.d_output * positions..];
                 // SAFETY: the destination is `sum` ([d_output, rows], row-major), this run's
                 // alone; the operands are the sample's gradient (`d_output` rows of `positions`

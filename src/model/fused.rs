@@ -180,16 +180,7 @@ impl FusedConv {
         lines.into_par_iter().for_each(|lines| {
             let (first, tile_width) = (lines.start * out_width, lines.len() * out_width);
             COLUMNS.with_borrow_mut(|unfolded| {
-                let (rhs, rhs_row) = match unfolding.in_place(&lines) {
-                    Some((start, row_distance)) => (input.values[start..].as_ptr(), row_distance),
-                    None => {
-                        unfolded.resize(rows * tile_width, 0.0);
-                        for (row, values) in unfolded.chunks_mut(tile_width).enumerate() {
-                            unfolding.unfold_row(&input.values, row, lines.clone(), values);
-                        }
-                        (unfolded.as_ptr(), tile_width)
-                    }
-                };
+                let (rhs, rhs_row) = unfolding.unfolded(&input.values, lines.clone(), unfolded);
                 let destination = (output_address as *mut f32).wrapping_add(first);
                 // SAFETY: the destination is the `d_output` rows of `tile_width` values from
                 // `first`, `columns` apart: inside `output`, which outlives the loop, and
@@ -201,7 +192,7 @@ impl FusedConv {
                         [self.d_output, tile_width, rows],
                         (destination, columns, 1),
                         (self.weight.as_ptr(), rows, 1),
-                        (rhs, rhs_row, 1),
+                        (rhs.as_ptr(), rhs_row, 1),
                         Destination::Overwrite,
                         gemm::Parallelism::None,
                     );

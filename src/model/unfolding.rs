@@ -110,6 +110,26 @@ impl Unfolding {
             .then(|| (self.plane_start(sample, 0) + oy * self.width, row_distance))
     }
 
+    /// The unfolded input over the output `lines` (`[rows, lines * out_width]`): where it lies
+    /// in `x` itself ([`Self::in_place`]), else unfolded into `buffer`; with how many values
+    /// apart its rows are.
+    pub(super) fn unfolded<'a>(
+        &self,
+        x: &'a [f32],
+        lines: std::ops::Range<usize>,
+        buffer: &'a mut Vec<f32>,
+    ) -> (&'a [f32], usize) {
+        if let Some((start, row_distance)) = self.in_place(&lines) {
+            return (&x[start..], row_distance);
+        }
+        let width = lines.len() * self.out[1];
+        buffer.resize(self.rows() * width, 0.0);
+        for (row, values) in buffer.chunks_mut(width).enumerate() {
+            self.unfold_row(x, row, lines.clone(), values);
+        }
+        (&buffer[..], width)
+    }
+
     /// Whether the kernel is 1x1 at stride 1 without padding: each output position reads the
     /// input position it lies at, so the unfolded input is the input itself.
     pub(super) fn pointwise(&self) -> bool {
