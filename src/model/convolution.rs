@@ -4,22 +4,24 @@
 //! backend keeps Burn's own operations. The unfolding's geometry ([`Unfolding`]) also serves the
 //! prediction engine over channel-major maps ([`super::fused`]).
 //!
-//! Burn 0.22 computes a convolution's kernel gradient as another convolution, of the input with
-//! the batch as its channels and the output's gradient as its kernel. On flex that copies both
-//! into swapped layouts and runs one matrix product per input channel whose output is only the
-//! kernel's 3x3 positions wide, the thin shape its GEMM handles worst (its `hx2x1` remainder
-//! kernel was a large share of the paper's training step: docs/benchmarks.md, "The layers"). Here the input is unfolded once (im2col, rows
-//! = input channel and kernel position, columns = sample and output position) and the gradient is
-//! `grad [out, samples * positions] @ columns^T`: wide on both sides (over large maps, whose
-//! per-sample products are wide enough, it is summed sample by sample instead, each thread over
-//! its own samples, with no copy of the gradient and, for a pointwise kernel, none of the input). flex's forward copies the
-//! whole input into a channels-last layout on one thread, then, per tile of output positions,
-//! allocates the unfolded tile and the product's result and scatters the result across the
-//! output one value at a time; here each tile of output rows is unfolded into a buffer the task
-//! keeps and multiplied straight into its place in the output; the input's gradient, a
-//! transposed convolution in Burn, is the same tiles the other way: `weight^T @ grad` into the
-//! buffer, added back onto the input (col2im). Written by hand because no crate runs kernels on
-//! Burn's tensors; checked against Burn's outputs and gradients in the tests.
+//! Burn 0.22 computes a convolution's kernel gradient as another convolution, of the input with the
+//! batch as its channels and the output's gradient as its kernel. On flex that copies both into
+//! swapped layouts and runs one matrix product per input channel whose output is only the kernel's
+//! 3x3 positions wide, the thin shape its GEMM handles worst (its `hx2x1` remainder kernel was a
+//! large share of the paper's training step: docs/benchmarks.md, "The layers"). Here the input is
+//! unfolded once (im2col, rows = input channel and kernel position, columns = sample and output
+//! position) and the gradient is `grad [out, samples * positions] @ columns^T`: wide on both sides
+//! (over large maps, whose per-sample products are wide enough, it is summed sample by sample
+//! instead, each thread over its own samples, with no copy of the gradient and, for a pointwise
+//! kernel, none of the input). flex's forward copies the whole input into a channels-last layout on
+//! one thread, then, per tile of output positions, allocates the unfolded tile and the product's
+//! result and scatters the result across the output one value at a time; here each tile of output
+//! rows is unfolded into a buffer the task keeps and multiplied straight into its place in the
+//! output; the input's gradient, a transposed convolution in Burn, is the same tiles the other way:
+//! `weight^T @ grad` into the buffer, added back onto the input (col2im; a pointwise kernel's
+//! written straight into the input's gradient). Written by hand because
+//! no crate runs kernels on Burn's tensors; checked against Burn's outputs and gradients in the
+//! tests.
 
 use burn::backend::autodiff::NodeId;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -190,11 +192,11 @@ const COLUMNS_PER_PRODUCT: usize = 16 << 20;
 
 /// Output positions per sample from which the kernel's gradient is summed sample by sample, the
 /// samples shared out between the threads ([`Unfolding::kernel_gradient_by_sample`]). Below it
-/// (the network's 15x15 and 8x8 maps) a product per sample would be too thin, and one product
-/// over the whole batch's unfolded input is faster; from it (the 60x60 maps and the stem's
-/// 120x120) the `gemm` crate does not share that one product out well, its kernel gradient
-/// being small (64-256 output channels): measured in docs/benchmarks.md ("The native
-/// engine").
+/// (the network's 30x30, 15x15 and 8x8 maps) a product per sample is too thin, and one product
+/// over the whole batch's unfolded input is as fast or faster; from it (the 60x60 maps and the
+/// stem's 120x120) the `gemm` crate runs that one product on one thread, its kernel gradient
+/// being small (64-256 output channels by 64-576 rows): measured in docs/benchmarks.md ("The
+/// native engine").
 const SAMPLEWISE_KERNEL_GRADIENT_FROM: usize = 2048;
 
 /// Output positions per tile of the forward and the input's gradient, at least (whole output
