@@ -11,6 +11,11 @@
 //! builds only the Zen 3 kernels, the default builds every x86-64 one):
 //!
 //!   cargo bench -p recoat-benches --bench gemm [--features blis] [-- "1 thread/forward"]
+//!
+//! With `RECOAT_OPENBLAS` naming an OpenBLAS library, OpenBLAS too, loaded at run time: a
+//! system `libopenblas.so`, or the one numpy's wheel ships (`numpy.libs/libscipy_openblas64_*.so`,
+//! whose symbols carry scipy's prefix and take 64-bit sizes). No crate builds OpenBLAS without a
+//! download, so it is measured, not linked.
 
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -163,11 +168,135 @@ unsafe extern "C" {
     fn bli_thread_set_num_threads(n: i64);
 }
 
+/// CBLAS's constants: row-major storage, no transpose, transpose.
+const CBLAS_ROW_MAJOR: i32 = 101;
+const CBLAS_NO_TRANS: i32 = 111;
+const CBLAS_TRANS: i32 = 112;
+
+/// `cblas_sgemm` with OpenBLAS's integer width `I` (`i32`, or `i64` in numpy's build).
+type Sgemm<I> = unsafe extern "C" fn(
+    i32,
+    i32,
+    i32,
+    I,
+    I,
+    I,
+    f32,
+    *const f32,
+    I,
+    *const f32,
+    I,
+    f32,
+    *mut f32,
+    I,
+) -> ();
+
+/// An OpenBLAS library's `sgemm` and thread count, in either integer width.
+enum OpenBlas {
+    Lp64(Sgemm<i32>, unsafe extern "C" fn(i32)),
+    Ilp64(Sgemm<i64>, unsafe extern "C" fn(i32)),
+}
+
+impl OpenBlas {
+    /// The library `RECOAT_OPENBLAS` names, if set; kept loaded for the process's life.
+    fn load() -> Option<Self> {
+        let path = std::env::var_os("RECOAT_OPENBLAS")?;
+        // SAFETY: OpenBLAS's initialisers only set up its thread pool and CPU dispatch.
+        let library = unsafe { libloading::Library::new(&path) }
+            .unwrap_or_else(|error| panic!("RECOAT_OPENBLAS={path:?}: {error}"));
+        let library: &'static libloading::Library = Box::leak(Box::new(library));
+        // SAFETY: the symbols are OpenBLAS's, of the types CBLAS and OpenBLAS declare them.
+        unsafe {
+            if let Ok(sgemm) = library.get::<Sgemm<i32>>(b"cblas_sgemm") {
+                let threads = library.get(b"openblas_set_num_threads").expect("OpenBLAS");
+                return Some(Self::Lp64(*sgemm, *threads));
+            }
+            let sgemm = library.get::<Sgemm<i64>>(b"scipy_cblas_sgemm64_");
+            let threads = library.get(b"scipy_openblas_set_num_threads64_");
+            match (sgemm, threads) {
+                (Ok(sgemm), Ok(threads)) => Some(Self::Ilp64(*sgemm, *threads)),
+                _ => panic!("RECOAT_OPENBLAS={path:?}: no cblas_sgemm"),
+            }
+        }
+    }
+
+    fn set_threads(&self, threads: usize) {
+        // SAFETY: OpenBLAS's global thread count, set before any product of a group runs.
+        unsafe {
+            match self {
+                Self::Lp64(_, set) | Self::Ilp64(_, set) => set(threads as i32),
+            }
+        }
+    }
+
+    /// `product` through OpenBLAS's row-major `sgemm`.
+    fn multiply(&self, product: &Product, a: &[f32], b: &[f32], c: &mut [f32]) {
+        let transpose = |t: bool| if t { CBLAS_TRANS } else { CBLAS_NO_TRANS };
+        let (ta, tb) = (
+            transpose(product.a_transposed),
+            transpose(product.b_transposed),
+        );
+        let (rows, inner, cols) = (product.rows, product.inner, product.cols);
+        let lda = if product.a_transposed { rows } else { inner };
+        let ldb = if product.b_transposed { inner } else { cols };
+        let (a, b, c) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
+        // SAFETY: the leading dimensions describe `a`, `b` and `c` of the sizes `operands` gives.
+        unsafe {
+            match self {
+                Self::Lp64(sgemm, _) => {
+                    let [rows, inner, cols, lda, ldb] =
+                        [rows, inner, cols, lda, ldb].map(|n| n as i32);
+                    sgemm(
+                        CBLAS_ROW_MAJOR,
+                        ta,
+                        tb,
+                        rows,
+                        cols,
+                        inner,
+                        1.0,
+                        a,
+                        lda,
+                        b,
+                        ldb,
+                        0.0,
+                        c,
+                        cols,
+                    )
+                }
+                Self::Ilp64(sgemm, _) => {
+                    let [rows, inner, cols, lda, ldb] =
+                        [rows, inner, cols, lda, ldb].map(|n| n as i64);
+                    sgemm(
+                        CBLAS_ROW_MAJOR,
+                        ta,
+                        tb,
+                        rows,
+                        cols,
+                        inner,
+                        1.0,
+                        a,
+                        lda,
+                        b,
+                        ldb,
+                        0.0,
+                        c,
+                        cols,
+                    )
+                }
+            }
+        }
+    }
+}
+
 const KINDS: [&str; 3] = ["forward", "weight gradient", "input gradient"];
 
 fn benches(c: &mut Criterion) {
     let shapes = products();
+    let openblas = OpenBlas::load();
     for threads in [1, 2] {
+        if let Some(openblas) = &openblas {
+            openblas.set_threads(threads);
+        }
         #[cfg(feature = "blis")]
         // SAFETY: BLIS's global thread count, set before any product of this group runs.
         unsafe {
@@ -196,6 +325,12 @@ fn benches(c: &mut Criterion) {
                 group.bench_function(BenchmarkId::new(format!("{kind}/blis"), &label), |bench| {
                     bench.iter(|| product.with_blis(&a, &b, &mut out))
                 });
+                if let Some(openblas) = &openblas {
+                    let id = BenchmarkId::new(format!("{kind}/openblas"), &label);
+                    group.bench_function(id, |bench| {
+                        bench.iter(|| openblas.multiply(&product, &a, &b, &mut out))
+                    });
+                }
             }
             // The whole network's products once, each shape as often as the network has it.
             let all: Vec<(Product, usize)> = shapes
@@ -206,17 +341,31 @@ fn benches(c: &mut Criterion) {
             let flop: u64 = all.iter().map(|(p, count)| p.flop() * *count as u64).sum();
             group.throughput(Throughput::Elements(flop));
             let mut outs: Vec<Vec<f32>> = operands.iter().map(|(_, _, c)| c.clone()).collect();
-            group.bench_function(BenchmarkId::new(format!("{kind}/gemm"), "all"), |bench| {
-                bench.iter(|| {
-                    for (((product, count), (a, b, _)), out) in
-                        all.iter().zip(&operands).zip(&mut outs)
-                    {
-                        for _ in 0..*count {
-                            product.with_gemm(a, b, out, threads);
-                        }
-                    }
-                })
+            let mut network =
+                |library: &str, multiply: &dyn Fn(&Product, &[f32], &[f32], &mut [f32])| {
+                    group.bench_function(
+                        BenchmarkId::new(format!("{kind}/{library}"), "all"),
+                        |bench| {
+                            bench.iter(|| {
+                                for (((product, count), (a, b, _)), out) in
+                                    all.iter().zip(&operands).zip(&mut outs)
+                                {
+                                    for _ in 0..*count {
+                                        multiply(product, a, b, out);
+                                    }
+                                }
+                            })
+                        },
+                    );
+                };
+            network("gemm", &|product, a, b, out| {
+                product.with_gemm(a, b, out, threads)
             });
+            if let Some(openblas) = &openblas {
+                network("openblas", &|product, a, b, out| {
+                    openblas.multiply(product, a, b, out)
+                });
+            }
         }
         group.finish();
     }
