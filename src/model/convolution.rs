@@ -23,6 +23,8 @@
 //! no crate runs kernels on Burn's tensors; checked against Burn's outputs and gradients in the
 //! tests.
 
+use std::mem::MaybeUninit;
+
 use burn::backend::autodiff::NodeId;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -40,7 +42,7 @@ use burn::prelude::*;
 use burn::tensor::DType;
 use rayon::prelude::*;
 
-use super::norm::flex_tensor;
+use super::norm::{flex_tensor, written};
 use super::unfolding::{ConvWindow, PlaneOrder, Unfolding};
 
 /// A bias-free 2-D convolution whose backward is its own step. Shapes: `x` `[batch, d_input,
@@ -342,35 +344,41 @@ impl Unfolding {
         let [out_height, out_width] = self.out;
         let (rows, positions) = (self.rows(), self.positions());
         let tiles = self.tiles(positions_per_tile);
-        let mut output = vec![0.0f32; self.batch * self.d_output * positions];
-        // The tasks write disjoint columns of the same rows, which no safe split expresses.
-        let output_address = output.as_mut_ptr() as usize;
-        let tasks = self.batch * tiles.len();
-        let parallelism = products_parallelism(tasks);
-        (0..tasks)
-            .into_par_iter()
-            .for_each_init(Vec::new, |columns: &mut Vec<f32>, task| {
-                let (sample, out_rows) = (task / tiles.len(), tiles[task % tiles.len()].clone());
-                let width = out_rows.len() * out_width;
-                let lines = self.lines(sample, out_rows.clone());
-                let (unfolded, row_distance) = self.unfolded(x, lines, columns);
-                let first = sample * self.d_output * positions + out_rows.start * out_width;
-                // SAFETY: the destination is the `d_output` rows of `width` values from `first`,
-                // `positions` apart: inside `output`, which outlives the loop, and written by this
-                // task alone (no other task has this sample and these output rows). The operands
-                // are `weight` ([d_output, rows], row-major) and the unfolded tile ([rows,
-                // width], rows `row_distance` apart, in `columns` or in `x`).
-                unsafe {
-                    multiply(
-                        [self.d_output, width, rows],
-                        ((output_address as *mut f32).add(first), positions, 1),
-                        (weight.as_ptr(), rows, 1),
-                        (unfolded.as_ptr(), row_distance, 1),
-                        Destination::Overwrite,
-                        parallelism,
-                    );
-                }
-            });
+        let fill = |output: &mut [MaybeUninit<f32>]| {
+            // The tasks write disjoint columns of the same rows, which no safe split expresses.
+            let output_address = output.as_mut_ptr() as usize;
+            let tasks = self.batch * tiles.len();
+            let parallelism = products_parallelism(tasks);
+            (0..tasks)
+                .into_par_iter()
+                .for_each_init(Vec::new, |columns: &mut Vec<f32>, task| {
+                    let (sample, out_rows) =
+                        (task / tiles.len(), tiles[task % tiles.len()].clone());
+                    let width = out_rows.len() * out_width;
+                    let lines = self.lines(sample, out_rows.clone());
+                    let (unfolded, row_distance) = self.unfolded(x, lines, columns);
+                    let first = sample * self.d_output * positions + out_rows.start * out_width;
+                    // SAFETY: the destination is the `d_output` rows of `width` values from
+                    // `first`, `positions` apart: inside `output`, which outlives the loop, and
+                    // written by this task alone (no other task has this sample and these
+                    // output rows). The operands are `weight` ([d_output, rows], row-major) and
+                    // the unfolded tile ([rows, width], rows `row_distance` apart, in `columns`
+                    // or in `x`).
+                    unsafe {
+                        multiply(
+                            [self.d_output, width, rows],
+                            ((output_address as *mut f32).add(first), positions, 1),
+                            (weight.as_ptr(), rows, 1),
+                            (unfolded.as_ptr(), row_distance, 1),
+                            Destination::Overwrite,
+                            parallelism,
+                        );
+                    }
+                });
+        };
+        // SAFETY: the tasks' products overwrite every output row of every sample's tiles, and
+        // the tiles cover the output's rows.
+        let output = unsafe { written(self.batch * self.d_output * positions, fill) };
         flex_tensor(output, &[self.batch, self.d_output, out_height, out_width])
     }
 
@@ -394,44 +402,64 @@ impl Unfolding {
         let (rows, positions) = (self.rows(), self.positions());
         let tiles = self.tiles(positions_per_tile);
         let parallelism = products_parallelism(self.batch);
-        let mut gradient = vec![0.0f32; self.batch * self.d_input * self.height * self.width];
-        gradient
-            .par_chunks_mut(self.d_input * self.height * self.width)
-            .enumerate()
-            .for_each_init(Vec::new, |columns: &mut Vec<f32>, (sample, planes)| {
-                for out_rows in &tiles {
-                    let width = out_rows.len() * out_width;
-                    let first = sample * self.d_output * positions + out_rows.start * out_width;
-                    // A pointwise kernel's unfolded gradient is the input's gradient itself
-                    // (rows = channels, columns = positions): written straight into the planes.
-                    let (destination, row_distance) = if self.pointwise() {
-                        (&mut planes[out_rows.start * out_width..], positions)
-                    } else {
-                        columns.resize(rows * width, 0.0);
-                        (&mut columns[..], width)
-                    };
-                    // SAFETY: the destination is `rows` rows of `width` values `row_distance`
-                    // apart, in `columns` or in the sample's planes (`rows` = its channels);
-                    // the operands are `weight` read as its transpose ([rows, d_output]: element
-                    // (r, c) at c * rows + r) and the sample's gradient from `first`, `d_output`
-                    // rows of `width` values `positions` apart, all inside `output_grad`.
-                    unsafe {
-                        multiply(
-                            [rows, width, self.d_output],
-                            (destination.as_mut_ptr(), row_distance, 1),
-                            (weight.as_ptr(), 1, rows),
-                            (output_grad[first..].as_ptr(), positions, 1),
-                            Destination::Overwrite,
-                            parallelism,
-                        );
-                    }
+        let per_sample = self.d_input * self.height * self.width;
+        let fill = |gradient: &mut [MaybeUninit<f32>]| {
+            gradient
+                .par_chunks_mut(per_sample)
+                .enumerate()
+                .for_each_init(Vec::new, |columns: &mut Vec<f32>, (sample, planes)| {
+                    // A pointwise kernel's tiles overwrite the planes; the others' add onto them.
                     if !self.pointwise() {
-                        for (row, values) in columns.chunks(width).enumerate() {
-                            self.fold_row(values, row, out_rows.clone(), planes);
+                        planes.fill(MaybeUninit::new(0.0));
+                    }
+                    let planes_address = planes.as_mut_ptr() as *mut f32;
+                    for out_rows in &tiles {
+                        let width = out_rows.len() * out_width;
+                        let first = sample * self.d_output * positions + out_rows.start * out_width;
+                        // A pointwise kernel's unfolded gradient is the input's gradient itself
+                        // (rows = channels, columns = positions): written straight into the
+                        // planes.
+                        let (destination, row_distance) = if self.pointwise() {
+                            (
+                                planes_address.wrapping_add(out_rows.start * out_width),
+                                positions,
+                            )
+                        } else {
+                            columns.resize(rows * width, 0.0);
+                            (columns.as_mut_ptr(), width)
+                        };
+                        // SAFETY: the destination is `rows` rows of `width` values
+                        // `row_distance` apart, in `columns` or in the sample's planes (`rows` =
+                        // its channels); the operands are `weight` read as its transpose ([rows,
+                        // d_output]: element (r, c) at c * rows + r) and the sample's gradient
+                        // from `first`, `d_output` rows of `width` values `positions` apart, all
+                        // inside `output_grad`.
+                        unsafe {
+                            multiply(
+                                [rows, width, self.d_output],
+                                (destination, row_distance, 1),
+                                (weight.as_ptr(), 1, rows),
+                                (output_grad[first..].as_ptr(), positions, 1),
+                                Destination::Overwrite,
+                                parallelism,
+                            );
+                        }
+                        if !self.pointwise() {
+                            // SAFETY: the planes were zeroed above.
+                            let planes = unsafe {
+                                std::slice::from_raw_parts_mut(planes_address, per_sample)
+                            };
+                            for (row, values) in columns.chunks(width).enumerate() {
+                                self.fold_row(values, row, out_rows.clone(), planes);
+                            }
                         }
                     }
-                }
-            });
+                });
+        };
+        // SAFETY: a pointwise kernel's tiles write every channel's every position of each
+        // sample's planes (its products' rows are the channels, the tiles cover the rows); the
+        // others' planes are zeroed first.
+        let gradient = unsafe { written(self.batch * per_sample, fill) };
         flex_tensor(
             gradient,
             &[self.batch, self.d_input, self.height, self.width],
@@ -522,14 +550,15 @@ impl Unfolding {
     /// every output position of `samples`, zero over the padding.
     fn columns(&self, x: &[f32], samples: std::ops::Range<usize>) -> FlexTensor {
         let width = samples.len() * self.positions();
-        let mut columns = vec![0.0f32; self.rows() * width];
-        columns
-            .par_chunks_mut(width)
-            .enumerate()
-            .for_each(|(row, values)| {
-                let lines = samples.start * self.out[0]..samples.end * self.out[0];
-                self.unfold_row(x, row, lines.clone(), values);
-            });
+        let lines = samples.start * self.out[0]..samples.end * self.out[0];
+        let fill = |columns: &mut [MaybeUninit<f32>]| {
+            columns
+                .par_chunks_mut(width)
+                .enumerate()
+                .for_each(|(row, values)| self.unfold_row(x, row, lines.clone(), values));
+        };
+        // SAFETY: `unfold_row` writes each row's every value.
+        let columns = unsafe { written(self.rows() * width, fill) };
         flex_tensor(columns, &[self.rows(), width])
     }
 
@@ -537,17 +566,22 @@ impl Unfolding {
     fn grads_by_output(&self, output_grad: &[f32], samples: std::ops::Range<usize>) -> FlexTensor {
         let positions = self.positions();
         let width = samples.len() * positions;
-        let mut grads = vec![0.0f32; self.d_output * width];
-        grads
-            .par_chunks_mut(width)
-            .enumerate()
-            .for_each(|(channel, values)| {
-                for (index, sample) in samples.clone().enumerate() {
-                    values[index * positions..][..positions].copy_from_slice(
-                        &output_grad[(sample * self.d_output + channel) * positions..][..positions],
-                    );
-                }
-            });
+        let fill = |grads: &mut [MaybeUninit<f32>]| {
+            grads
+                .par_chunks_mut(width)
+                .enumerate()
+                .for_each(|(channel, values)| {
+                    for (index, sample) in samples.clone().enumerate() {
+                        let source = (sample * self.d_output + channel) * positions;
+                        let copied = values[index * positions..][..positions].iter_mut();
+                        for (value, &grad) in copied.zip(&output_grad[source..][..positions]) {
+                            value.write(grad);
+                        }
+                    }
+                });
+        };
+        // SAFETY: each channel's row holds the samples' planes side by side, `positions` each.
+        let grads = unsafe { written(self.d_output * width, fill) };
         flex_tensor(grads, &[self.d_output, width])
     }
 }
@@ -685,11 +719,15 @@ mod tests {
             let out_rows = 0..2 * unfolding.out[0];
             let width = 2 * unfolding.positions();
             let unfolded = |fill: f32| {
-                let mut columns = vec![fill; unfolding.rows() * width];
+                let mut columns = vec![MaybeUninit::new(fill); unfolding.rows() * width];
                 for (row, values_of_row) in columns.chunks_mut(width).enumerate() {
                     unfolding.unfold_row(&values, row, out_rows.clone(), values_of_row);
                 }
+                // SAFETY: initialised with `fill`, then written with input values and zeros.
                 columns
+                    .into_iter()
+                    .map(|value| unsafe { value.assume_init() })
+                    .collect::<Vec<f32>>()
             };
             let (fresh, reused) = (unfolded(0.0), unfolded(f32::NAN));
             assert!(

@@ -24,6 +24,8 @@ use burn::backend::{
 use burn::nn::BatchNorm;
 use burn::prelude::*;
 use burn::tensor::{DType, TensorData};
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
 
 /// A training batch norm's output and the batch statistics it used.
@@ -449,39 +451,47 @@ impl Planes {
     /// A new tensor of this shape holding `scale * x + shift` with each channel's
     /// `(scale, shift)`.
     fn map(&self, affine: &[(f32, f32)]) -> FlexTensor {
-        let mut output = vec![0.0f32; self.values().len()];
         let min_len = VALUES_PER_TASK.div_ceil(self.plane);
-        output
-            .par_chunks_mut(self.plane)
-            .zip(self.values().par_chunks(self.plane))
-            .enumerate()
-            .with_min_len(min_len)
-            .for_each(|(index, (output, x))| {
-                let (scale, shift) = affine[index % self.channels];
-                for (output, &x) in output.iter_mut().zip(x) {
-                    *output = scale * x + shift;
-                }
-            });
+        let fill = |output: &mut [MaybeUninit<f32>]| {
+            output
+                .par_chunks_mut(self.plane)
+                .zip(self.values().par_chunks(self.plane))
+                .enumerate()
+                .with_min_len(min_len)
+                .for_each(|(index, (output, x))| {
+                    let (scale, shift) = affine[index % self.channels];
+                    for (output, &x) in output.iter_mut().zip(x) {
+                        output.write(scale * x + shift);
+                    }
+                });
+        };
+        // SAFETY: the planes of the output and of `x` pair up one to one, value for value.
+        let output = unsafe { written(self.values().len(), fill) };
         flex_tensor(output, &self.shape)
     }
 
     /// A new tensor of this shape holding `p * self + q * other + r` with each channel's
     /// `(p, q, r)`.
     fn combine(&self, other: &Planes, coefficients: &[(f32, f32, f32)]) -> FlexTensor {
-        let mut output = vec![0.0f32; self.values().len()];
         let min_len = VALUES_PER_TASK.div_ceil(self.plane);
-        output
-            .par_chunks_mut(self.plane)
-            .zip(self.values().par_chunks(self.plane))
-            .zip(other.values().par_chunks(self.plane))
-            .enumerate()
-            .with_min_len(min_len)
-            .for_each(|(index, ((output, own), other))| {
-                let (p, q, r) = coefficients[index % self.channels];
-                for ((output, &own), &other) in output.iter_mut().zip(own).zip(other) {
-                    *output = p * own + q * other + r;
-                }
-            });
+        let fill = |output: &mut [MaybeUninit<f32>]| {
+            output
+                .par_chunks_mut(self.plane)
+                .zip(self.values().par_chunks(self.plane))
+                .zip(other.values().par_chunks(self.plane))
+                .enumerate()
+                .with_min_len(min_len)
+                .for_each(|(index, ((output, own), other))| {
+                    let (p, q, r) = coefficients[index % self.channels];
+                    for ((output, &own), &other) in output.iter_mut().zip(own).zip(other) {
+                        output.write(p * own + q * other + r);
+                    }
+                });
+        };
+        assert_eq!(self.shape, other.shape, "combined planes have one shape");
+        // SAFETY: the planes of the output, of `self` and of `other` (of the same shape) pair
+        // up one to one, value for value.
+        let output = unsafe { written(self.values().len(), fill) };
         flex_tensor(output, &self.shape)
     }
 }
@@ -526,6 +536,20 @@ fn values(tensor: &FlexTensor) -> Vec<f32> {
         .convert::<f32>()
         .try_into_vec::<f32>()
         .expect("converted to f32")
+}
+
+/// `len` values that `fill` writes into the uninitialised buffer it is given: an output that is
+/// written whole is not zeroed first (activations are megabytes, and zeroing one is a pass over
+/// memory of its own).
+///
+/// # Safety
+/// `fill` must write every one of the `len` values.
+pub(super) unsafe fn written(len: usize, fill: impl FnOnce(&mut [MaybeUninit<f32>])) -> Vec<f32> {
+    let mut values = Vec::with_capacity(len);
+    fill(&mut values.spare_capacity_mut()[..len]);
+    // SAFETY: `fill` initialised the first `len` values, as the caller guarantees.
+    unsafe { values.set_len(len) };
+    values
 }
 
 /// A contiguous f32 flex tensor of `values`.

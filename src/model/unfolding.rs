@@ -3,6 +3,8 @@
 //! training kernels ([`super::convolution`]) and the prediction engine ([`super::fused`]) build
 //! their matrix products on it.
 
+use std::mem::MaybeUninit;
+
 use burn::backend::ops::ConvOptions;
 
 /// How a batch of feature maps orders its `[height, width]` planes.
@@ -124,7 +126,10 @@ impl Unfolding {
         }
         let width = lines.len() * self.out[1];
         buffer.resize(self.rows() * width, 0.0);
-        for (row, values) in buffer.chunks_mut(width).enumerate() {
+        // SAFETY: the same layout; `unfold_row` writes only initialised values, so the buffer
+        // stays initialised.
+        let slots = unsafe { &mut *(&mut buffer[..] as *mut [f32] as *mut [MaybeUninit<f32>]) };
+        for (row, values) in slots.chunks_mut(width).enumerate() {
             self.unfold_row(x, row, lines.clone(), values);
         }
         (&buffer[..], width)
@@ -189,29 +194,30 @@ impl Unfolding {
         x: &[f32],
         row: usize,
         lines: std::ops::Range<usize>,
-        values: &mut [f32],
+        values: &mut [MaybeUninit<f32>],
     ) {
         let [out_height, out_width] = self.out;
+        let zero = MaybeUninit::new(0.0);
         let (channel, kernel_y, ox_range, ix_start) = self.row_position(row);
         let plane_size = self.height * self.width;
         for (line, output) in lines.zip(values.chunks_mut(out_width)) {
             let (sample, oy) = (line / out_height, line % out_height);
             let iy = self.input_row(oy, kernel_y);
             let Some(iy) = iy.filter(|_| !ox_range.is_empty()) else {
-                output.fill(0.0);
+                output.fill(zero);
                 continue;
             };
-            output[..ox_range.start].fill(0.0);
-            output[ox_range.end..].fill(0.0);
+            output[..ox_range.start].fill(zero);
+            output[ox_range.end..].fill(zero);
             let plane = &x[self.plane_start(sample, channel)..][..plane_size];
             let input = &plane[iy * self.width..][..self.width];
             let output = &mut output[ox_range.clone()];
             if self.stride[1] == 1 {
-                output.copy_from_slice(&input[ix_start..ix_start + output.len()]);
+                output.write_copy_of_slice(&input[ix_start..ix_start + output.len()]);
             } else {
                 let inputs = input[ix_start..].iter().step_by(self.stride[1]);
                 for (output, &input) in output.iter_mut().zip(inputs) {
-                    *output = input;
+                    output.write(input);
                 }
             }
         }
