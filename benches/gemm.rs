@@ -240,51 +240,48 @@ impl OpenBlas {
         let lda = if product.a_transposed { rows } else { inner };
         let ldb = if product.b_transposed { inner } else { cols };
         let (a, b, c) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
+        let sizes = [rows, cols, inner, lda, ldb];
         // SAFETY: the leading dimensions describe `a`, `b` and `c` of the sizes `operands` gives.
         unsafe {
             match self {
-                Self::Lp64(sgemm, _) => {
-                    let [rows, inner, cols, lda, ldb] =
-                        [rows, inner, cols, lda, ldb].map(|n| n as i32);
-                    sgemm(
-                        CBLAS_ROW_MAJOR,
-                        ta,
-                        tb,
-                        rows,
-                        cols,
-                        inner,
-                        1.0,
-                        a,
-                        lda,
-                        b,
-                        ldb,
-                        0.0,
-                        c,
-                        cols,
-                    )
-                }
-                Self::Ilp64(sgemm, _) => {
-                    let [rows, inner, cols, lda, ldb] =
-                        [rows, inner, cols, lda, ldb].map(|n| n as i64);
-                    sgemm(
-                        CBLAS_ROW_MAJOR,
-                        ta,
-                        tb,
-                        rows,
-                        cols,
-                        inner,
-                        1.0,
-                        a,
-                        lda,
-                        b,
-                        ldb,
-                        0.0,
-                        c,
-                        cols,
-                    )
-                }
+                Self::Lp64(sgemm, _) => call(*sgemm, (ta, tb), sizes, (a, b, c)),
+                Self::Ilp64(sgemm, _) => call(*sgemm, (ta, tb), sizes, (a, b, c)),
             }
         }
+    }
+}
+
+/// `C = A B` through `sgemm` (row-major, transposes `ta` and `tb`), its sizes `[rows, cols,
+/// inner, lda, ldb]` in OpenBLAS's integer width `I`.
+///
+/// # Safety
+/// The sizes must describe `a`, `b` and `c` (`ldc` = `cols`).
+unsafe fn call<I: Copy + TryFrom<usize>>(
+    sgemm: Sgemm<I>,
+    (ta, tb): (i32, i32),
+    sizes: [usize; 5],
+    (a, b, c): (*const f32, *const f32, *mut f32),
+) {
+    let [rows, cols, inner, lda, ldb] =
+        sizes.map(|n| I::try_from(n).unwrap_or_else(|_| panic!("{n}: too large for OpenBLAS")));
+    // SAFETY: as the caller guarantees.
+    unsafe {
+        sgemm(
+            CBLAS_ROW_MAJOR,
+            ta,
+            tb,
+            rows,
+            cols,
+            inner,
+            1.0,
+            a,
+            lda,
+            b,
+            ldb,
+            0.0,
+            c,
+            cols,
+        )
     }
 }
 
