@@ -9,6 +9,8 @@
 //! and writes it once in inference. Written by hand because no crate runs kernels on Burn's tensors; the formulas are
 //! Burn's (biased batch variance, its running-statistics update), checked against it in the tests.
 
+use std::mem::MaybeUninit;
+
 use burn::backend::autodiff::NodeId;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -24,8 +26,6 @@ use burn::backend::{
 use burn::nn::BatchNorm;
 use burn::prelude::*;
 use burn::tensor::{DType, TensorData};
-use std::mem::MaybeUninit;
-
 use rayon::prelude::*;
 
 /// A training batch norm's output and the batch statistics it used.
