@@ -10,7 +10,8 @@
 //! (`[channels, batch, height, width]`, [`PlaneOrder::ChannelMajor`]): a 1x1 convolution of the
 //! whole batch is then one product, `weight [d_output, d_input] @ maps [d_input, batch *
 //! positions]`, split into tiles of output columns across the threads, and a k x k one the same
-//! product over its unfolded input, unfolded tile by tile. The stem reads Burn's sample-major
+//! product over its unfolded input, unfolded tile by tile (a 3x3 one of stride 1 and padding 1
+//! goes through Winograd's transform instead, [`super::winograd`]). The stem reads Burn's sample-major
 //! images and writes channel-major maps; the head's pooling reads them back per sample. Buffers
 //! are reused across layers and calls ([`Buffers`]), so no page is faulted in or zeroed twice.
 //! Written by hand because no crate runs a network on Burn's weights this way; checked against
@@ -28,6 +29,7 @@ use rayon::prelude::*;
 
 use super::convolution::{Destination, multiply};
 use super::unfolding::{ConvWindow, PlaneOrder, Unfolding};
+use super::winograd::Winograd;
 
 /// Output positions per tile at least (whole output lines): wide enough that packing the
 /// kernel for each tile's product is small beside the product.
@@ -58,13 +60,24 @@ struct FusedBlock {
     shortcut: Option<FusedConv>,
 }
 
-/// A convolution with a bias: `weight` `[d_output, d_input * kernel positions]`.
+/// A convolution with a bias.
 #[derive(Debug)]
 struct FusedConv {
-    weight: Vec<f32>,
+    kernel: Kernel,
+    /// The order of its input's planes.
+    reads: PlaneOrder,
     bias: Vec<f32>,
     d_output: usize,
     window: ConvWindow,
+}
+
+/// How a convolution's products are taken.
+#[derive(Debug)]
+enum Kernel {
+    /// Over the unfolded input: the weight `[d_output, d_input * kernel positions]`.
+    Unfolded(Vec<f32>),
+    /// Winograd's F(2x2, 3x3), for 3x3 kernels of stride 1 and padding 1.
+    Winograd(Winograd),
 }
 
 /// A max-pool's window.
@@ -121,9 +134,13 @@ fn host_values<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
 }
 
 impl FusedConv {
-    /// `None` for what this engine leaves to Burn: grouped convolutions, "same" padding.
-    fn new(conv: &Conv2d) -> Option<Self> {
-        let [d_output, _, kernel_height, kernel_width] = conv.weight.dims();
+    /// The convolution `conv` of input planes in order `reads`; `None` for what this engine
+    /// leaves to Burn: grouped convolutions, "same" padding.
+    fn new(conv: &Conv2d, reads: PlaneOrder) -> Option<Self> {
+        if conv.groups != 1 {
+            return None;
+        }
+        let [d_output, d_input, kernel_height, kernel_width] = conv.weight.dims();
         let window = window(
             [kernel_height, kernel_width],
             conv.stride,
@@ -134,25 +151,31 @@ impl FusedConv {
             Some(bias) => host_values(bias.val()),
             None => vec![0.0; d_output],
         };
-        (conv.groups == 1).then(|| Self {
-            weight: host_values(conv.weight.val()),
+        let weight = host_values(conv.weight.val());
+        let same_size_3x3 = ConvWindow {
+            kernel: [3, 3],
+            stride: [1, 1],
+            padding: [[1, 1], [1, 1]],
+            dilation: [1, 1],
+        };
+        // The stem reads sample-major images, which the Winograd kernel does not.
+        let kernel = match window == same_size_3x3 && reads == PlaneOrder::ChannelMajor {
+            true => Kernel::Winograd(Winograd::new(&weight, d_output, d_input)),
+            false => Kernel::Unfolded(weight),
+        };
+        Some(Self {
+            kernel,
+            reads,
             bias,
             d_output,
             window,
         })
     }
 
-    /// `[d_output, batch, out_height, out_width]`: the convolution of `input` (planes in
-    /// `order`) plus its bias, plus `residual` (of the output's shape) if any, through a ReLU
-    /// if `relu`.
-    fn apply(
-        &self,
-        input: &Maps,
-        order: PlaneOrder,
-        residual: Option<&Maps>,
-        relu: bool,
-        buffers: &Buffers,
-    ) -> Maps {
+    /// `[d_output, batch, out_height, out_width]`: the convolution of `input` plus its bias,
+    /// plus `residual` (of the output's shape) if any, through a ReLU if `relu`.
+    fn apply(&self, input: &Maps, residual: Option<&Maps>, relu: bool, buffers: &Buffers) -> Maps {
+        let order = self.reads;
         let [batch, d_input, height, width] = match order {
             PlaneOrder::SampleMajor => input.dims,
             PlaneOrder::ChannelMajor => {
@@ -174,6 +197,18 @@ impl FusedConv {
             assert_eq!(residual.dims, dims, "the residual has the output's shape");
         }
         let mut output = buffers.take(self.d_output * columns);
+        let weight = match &self.kernel {
+            Kernel::Winograd(winograd) => {
+                let residual = residual.map(|maps| &maps.values[..]);
+                let finish = (&self.bias[..], residual, relu);
+                winograd.apply(&input.values, [batch, height, width], &mut output, finish);
+                return Maps {
+                    values: output,
+                    dims,
+                };
+            }
+            Kernel::Unfolded(weight) => weight,
+        };
         // The tiles write disjoint columns of the same rows, which no safe split expresses.
         let output_address = output.as_mut_ptr() as usize;
         let lines = tiles(batch * out_height, out_width);
@@ -191,7 +226,7 @@ impl FusedConv {
                     multiply(
                         [self.d_output, tile_width, rows],
                         (destination, columns, 1),
-                        (self.weight.as_ptr(), rows, 1),
+                        (weight.as_ptr(), rows, 1),
                         (rhs.as_ptr(), rhs_row, 1),
                         Destination::Overwrite,
                         gemm::Parallelism::None,
@@ -234,7 +269,7 @@ fn tiles(lines: usize, line_width: usize) -> Vec<std::ops::Range<usize>> {
 }
 
 /// `values + bias (+ residual)`, through a ReLU if `relu`, in place, in one pass.
-fn finish_row(values: &mut [f32], bias: f32, residual: Option<&[f32]>, relu: bool) {
+pub(super) fn finish_row(values: &mut [f32], bias: f32, residual: Option<&[f32]>, relu: bool) {
     match (residual, relu) {
         (Some(residual), true) => {
             for (value, &shortcut) in values.iter_mut().zip(residual) {
@@ -342,15 +377,16 @@ impl FusedResNet {
         let blocks = blocks
             .into_iter()
             .map(|(units, shortcut)| {
+                let conv = |conv| FusedConv::new(conv, PlaneOrder::ChannelMajor);
                 Some(FusedBlock {
-                    units: units.iter().map(FusedConv::new).collect::<Option<_>>()?,
-                    shortcut: shortcut.map_or(Some(None), |conv| FusedConv::new(conv).map(Some))?,
+                    units: units.iter().map(conv).collect::<Option<_>>()?,
+                    shortcut: shortcut.map_or(Some(None), |shortcut| conv(shortcut).map(Some))?,
                 })
             })
             .collect::<Option<_>>()?;
         let max_pool = max_pool.map_or(Some(None), |pool| Pool::new(pool).map(Some))?;
         Some(Self {
-            stem: FusedConv::new(stem)?,
+            stem: FusedConv::new(stem, PlaneOrder::SampleMajor)?,
             max_pool,
             blocks,
             flatten,
@@ -370,35 +406,26 @@ impl FusedResNet {
             values: host_values(images),
         };
         let buffers = &self.buffers;
-        let mut x = self
-            .stem
-            .apply(&images, PlaneOrder::SampleMajor, None, true, buffers);
+        let mut x = self.stem.apply(&images, None, true, buffers);
         if let Some(pool) = &self.max_pool {
             let pooled = pool.apply(&x, buffers);
             buffers.give(std::mem::replace(&mut x, pooled));
         }
         for block in &self.blocks {
-            let order = PlaneOrder::ChannelMajor;
             let shortcut = block
                 .shortcut
                 .as_ref()
-                .map(|conv| conv.apply(&x, order, None, false, buffers));
+                .map(|conv| conv.apply(&x, None, false, buffers));
             let (last, inner) = block.units.split_last().expect("a block has convolutions");
             let mut y: Option<Maps> = None;
             for conv in inner {
-                let next = conv.apply(y.as_ref().unwrap_or(&x), order, None, true, buffers);
+                let next = conv.apply(y.as_ref().unwrap_or(&x), None, true, buffers);
                 if let Some(used) = y.replace(next) {
                     buffers.give(used);
                 }
             }
             let residual = shortcut.as_ref().unwrap_or(&x);
-            let output = last.apply(
-                y.as_ref().unwrap_or(&x),
-                order,
-                Some(residual),
-                true,
-                buffers,
-            );
+            let output = last.apply(y.as_ref().unwrap_or(&x), Some(residual), true, buffers);
             for used in [y, shortcut, Some(std::mem::replace(&mut x, output))] {
                 used.into_iter().for_each(|maps| buffers.give(maps));
             }

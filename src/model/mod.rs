@@ -38,6 +38,7 @@ mod onnx;
 mod path;
 mod torchvision;
 mod unfolding;
+mod winograd;
 
 pub use attention::{DistanceAttention, DistanceAttentionConfig};
 pub use backbone::{

@@ -1,0 +1,417 @@
+//! Winograd's minimal filtering F(2x2, 3x3) (Lavin and Gray, "Fast Algorithms for Convolutional
+//! Neural Networks", CVPR 2016) for the prediction engine's 3x3 convolutions of stride 1 and
+//! padding 1: each 2x2 block of output positions from its 4x4 input patch with 16 products per
+//! channel pair instead of 36, so these convolutions, over a third of the ResNet50's work, take
+//! 2.25 times fewer multiplications, and their input is transformed (4 values per input value)
+//! instead of unfolded (9 per value).
+//!
+//! In matrix form, for one channel pair, kernel `g` (3x3) and input patch `d` (4x4):
+//! `Y = Aᵀ [(G g Gᵀ) ⊙ (Bᵀ d B)] A`. The kernel's transform `U = G g Gᵀ` is taken once, when the
+//! engine is built; the 16 values of the patches' transforms `V = Bᵀ d B` are 16 matrices
+//! `[d_input, tiles]`, and their sum over input channels is 16 matrix products
+//! `M_i [d_output, tiles] = U_i [d_output, d_input] @ V_i [d_input, tiles]`, run through `gemm`
+//! like the engine's other products. Written by hand because no crate offers Winograd's
+//! transforms over host buffers; checked against Burn's convolution in the engine's tests.
+
+use std::cell::RefCell;
+
+use multiversion::multiversion;
+use rayon::prelude::*;
+
+use super::convolution::{Destination, multiply};
+use super::fused::finish_row;
+
+/// Values per transformed tile: the 4x4 patch.
+const TILE_VALUES: usize = 16;
+
+/// Each thread's chunk of transformed patches or products holds at most this many values
+/// (`16 * channels * tiles`, 1 MiB), so that each of its 16 products reads and writes a sixteenth
+/// of that, which the core's L2 cache holds.
+const CHUNK_VALUES: usize = 1 << 18;
+
+/// Chunks per thread a convolution aims for, so that the threads finish together.
+const CHUNKS_PER_THREAD: usize = 4;
+
+thread_local! {
+    /// Each thread's transformed patches `[16, d_input, tiles]` and products
+    /// `[16, d_output, tiles]`, kept across chunks, layers and calls.
+    static CHUNK: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+/// A 3x3 kernel (stride 1, padding 1) in Winograd's domain.
+#[derive(Debug)]
+pub(super) struct Winograd {
+    /// `U`: `[16, d_output, d_input]`, the transform of each channel pair's kernel.
+    transformed: Vec<f32>,
+    d_output: usize,
+    d_input: usize,
+}
+
+/// `G g Gᵀ` of a 3x3 kernel, row-major: `G = [[1, 0, 0], [½, ½, ½], [½, -½, ½], [0, 0, 1]]`.
+fn kernel_transform(g: &[f32]) -> [f32; TILE_VALUES] {
+    let column = |a: f32, b: f32, c: f32| [a, 0.5 * (a + b + c), 0.5 * (a - b + c), c];
+    // G g: each of g's three columns through G.
+    let rows: [[f32; 4]; 3] = std::array::from_fn(|x| column(g[x], g[3 + x], g[6 + x]));
+    // (G g) Gᵀ: each row of G g through G.
+    let mut transformed = [0.0; TILE_VALUES];
+    for y in 0..4 {
+        let row = column(rows[0][y], rows[1][y], rows[2][y]);
+        transformed[y * 4..][..4].copy_from_slice(&row);
+    }
+    transformed
+}
+
+impl Winograd {
+    /// The transform of `weight` `[d_output, d_input, 3, 3]`.
+    pub(super) fn new(weight: &[f32], d_output: usize, d_input: usize) -> Self {
+        assert_eq!(weight.len(), d_output * d_input * 9, "a 3x3 kernel");
+        let mut transformed = vec![0.0; TILE_VALUES * d_output * d_input];
+        for (pair, kernel) in weight.chunks_exact(9).enumerate() {
+            for (index, value) in kernel_transform(kernel).into_iter().enumerate() {
+                transformed[index * d_output * d_input + pair] = value;
+            }
+        }
+        Self {
+            transformed,
+            d_output,
+            d_input,
+        }
+    }
+
+    /// Writes `output` `[d_output, batch, height, width]`: the convolution of `input`
+    /// `[d_input, batch, height, width]` (both channel-major) plus `bias`, plus `residual` (of the
+    /// output's shape) if any, through a ReLU if `relu`.
+    pub(super) fn apply(
+        &self,
+        input: &[f32],
+        [batch, height, width]: [usize; 3],
+        output: &mut [f32],
+        (bias, residual, relu): (&[f32], Option<&[f32]>, bool),
+    ) {
+        let positions = batch * height * width;
+        assert_eq!(input.len(), self.d_input * positions, "the input's shape");
+        assert_eq!(
+            output.len(),
+            self.d_output * positions,
+            "the output's shape"
+        );
+        assert_eq!(bias.len(), self.d_output, "a bias per output channel");
+        if let Some(residual) = residual {
+            assert_eq!(
+                residual.len(),
+                output.len(),
+                "the residual has the output's shape"
+            );
+        }
+        let grid = TileGrid {
+            batch,
+            height,
+            width,
+            tile_rows: height.div_ceil(2),
+            tile_columns: width.div_ceil(2),
+        };
+        let lines = batch * grid.tile_rows;
+        let by_cache = CHUNK_VALUES / (TILE_VALUES * self.d_input.max(self.d_output));
+        let by_threads = lines.div_ceil(CHUNKS_PER_THREAD * rayon::current_num_threads());
+        let lines_per_chunk = (by_cache / grid.tile_columns).clamp(1, by_threads.max(1));
+        // The chunks write disjoint output lines, which no safe split of `output` expresses.
+        let output_address = output.as_mut_ptr() as usize;
+        (0..lines)
+            .step_by(lines_per_chunk)
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .for_each(|first| {
+                let chunk = first..(first + lines_per_chunk).min(lines);
+                CHUNK.with_borrow_mut(|(patches, products)| {
+                    let tiles = chunk.len() * grid.tile_columns;
+                    patches.resize(TILE_VALUES * self.d_input * tiles, 0.0);
+                    products.resize(TILE_VALUES * self.d_output * tiles, 0.0);
+                    transform_input(&grid, input, self.d_input, chunk.clone(), patches);
+                    self.multiply_tiles(patches, products, tiles);
+                    let output = output_address as *mut f32;
+                    // SAFETY: this chunk writes only its own tile lines' output rows, inside
+                    // `output`, which outlives the loop.
+                    unsafe {
+                        transform_output(&grid, products, chunk, output, (bias, residual, relu))
+                    };
+                });
+            });
+    }
+
+    /// `M_i = U_i @ V_i` for the 16 values of a chunk of `tiles` tiles.
+    fn multiply_tiles(&self, patches: &[f32], products: &mut [f32], tiles: usize) {
+        let (d_output, d_input) = (self.d_output, self.d_input);
+        for index in 0..TILE_VALUES {
+            let kernel = &self.transformed[index * d_output * d_input..][..d_output * d_input];
+            let patches = &patches[index * d_input * tiles..][..d_input * tiles];
+            let products = &mut products[index * d_output * tiles..][..d_output * tiles];
+            // SAFETY: `[d_output, tiles]`, `[d_output, d_input]` and `[d_input, tiles]`,
+            // row-major, are the three slices' lengths; the destination is this thread's own.
+            unsafe {
+                multiply(
+                    [d_output, tiles, d_input],
+                    (products.as_mut_ptr(), tiles, 1),
+                    (kernel.as_ptr(), d_input, 1),
+                    (patches.as_ptr(), tiles, 1),
+                    Destination::Overwrite,
+                    gemm::Parallelism::None,
+                );
+            }
+        }
+    }
+}
+
+/// The 2x2 output tiles over a batch of `height x width` maps; a tile line is one sample's row of
+/// tiles, `tile_columns` tiles wide.
+struct TileGrid {
+    batch: usize,
+    height: usize,
+    width: usize,
+    tile_rows: usize,
+    tile_columns: usize,
+}
+
+/// Writes `patches` `[16, channels, tiles]`: `Bᵀ d B` of each tile's 4x4 input patch `d`
+/// (zero outside the map), for the tile lines `lines`, their tiles in order.
+/// `Bᵀ = [[1, 0, -1, 0], [0, 1, 1, 0], [0, -1, 1, 0], [0, 1, 0, -1]]`.
+///
+/// Tile `t`'s patch spans input columns `2t - 1` to `2t + 2`, so each input row is split into
+/// its odd columns `2j - 1` (the patches' first and third) and its even ones `2j` (their
+/// second and fourth): then every loop below reads and writes consecutive values.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn transform_input(
+    grid: &TileGrid,
+    input: &[f32],
+    channels: usize,
+    lines: std::ops::Range<usize>,
+    patches: &mut [f32],
+) {
+    let (height, width, columns) = (grid.height, grid.width, grid.tile_columns);
+    let tiles = lines.len() * columns;
+    // A patch row: its odd columns, then its even ones, `columns + 1` each.
+    let half = columns + 1;
+    let mut rows = vec![0.0f32; 4 * 2 * half];
+    let mut combined = vec![0.0f32; 4 * 2 * half];
+    for channel in 0..channels {
+        for (line_index, line) in lines.clone().enumerate() {
+            let (sample, tile_row) = (line / grid.tile_rows, line % grid.tile_rows);
+            let plane =
+                &input[(channel * grid.batch + sample) * height * width..][..height * width];
+            for (r, row) in rows.chunks_exact_mut(2 * half).enumerate() {
+                row.fill(0.0);
+                let Some(y) = (2 * tile_row + r).checked_sub(1).filter(|&y| y < height) else {
+                    continue;
+                };
+                let (odd, even) = row.split_at_mut(half);
+                let pairs = plane[y * width..][..width].chunks_exact(2);
+                if let [last] = pairs.remainder() {
+                    even[width / 2] = *last;
+                }
+                for (j, pair) in pairs.enumerate() {
+                    even[j] = pair[0];
+                    odd[j + 1] = pair[1];
+                }
+            }
+            // Bᵀ d: the four rows combined, column by column.
+            let [d0, d1, d2, d3] = four_rows(&rows);
+            let [t0, t1, t2, t3] = four_rows_mut(&mut combined);
+            for x in 0..2 * half {
+                t0[x] = d0[x] - d2[x];
+                t1[x] = d1[x] + d2[x];
+                t2[x] = d2[x] - d1[x];
+                t3[x] = d1[x] - d3[x];
+            }
+            // (Bᵀ d) B: each combined row's columns 2t - 1 to 2t + 2 combined, tile by tile.
+            let first = line_index * columns;
+            for (r, row) in combined.chunks_exact(2 * half).enumerate() {
+                let (odd, even) = row.split_at(half);
+                let run = |column: usize| {
+                    let start = ((r * 4 + column) * channels + channel) * tiles + first;
+                    start..start + columns
+                };
+                let [v0, v1, v2, v3] = patches
+                    .get_disjoint_mut([run(0), run(1), run(2), run(3)])
+                    .expect("four rows of the transform");
+                // The patches' columns 2t - 1, 2t, 2t + 1 and 2t + 2, as slices of one length.
+                let [p0, p1] = [&odd[..columns], &even[..columns]];
+                let [p2, p3] = [&odd[1..=columns], &even[1..=columns]];
+                let [v0, v1, v2, v3] = [v0, v1, v2, v3].map(|values| &mut values[..columns]);
+                for t in 0..columns {
+                    v0[t] = p0[t] - p2[t];
+                    v1[t] = p1[t] + p2[t];
+                    v2[t] = p2[t] - p1[t];
+                    v3[t] = p1[t] - p3[t];
+                }
+            }
+        }
+    }
+}
+
+/// Writes the output rows of the tile lines `lines`: `Aᵀ M A` of each tile's 16 products `M`
+/// (`products` `[16, channels, tiles]`) plus its channel's bias (and the residual), through
+/// the ReLU if `relu`. `Aᵀ = [[1, 1, 1, 0], [0, 1, -1, -1]]`.
+///
+/// # Safety
+/// `output` is `[channels, batch, height, width]`, channel-major, and nothing else reads or
+/// writes these lines' rows meanwhile.
+#[multiversion(targets("x86_64+avx2+fma"))]
+unsafe fn transform_output(
+    grid: &TileGrid,
+    products: &[f32],
+    lines: std::ops::Range<usize>,
+    output: *mut f32,
+    (bias, residual, relu): (&[f32], Option<&[f32]>, bool),
+) {
+    let (height, width, columns) = (grid.height, grid.width, grid.tile_columns);
+    let tiles = lines.len() * columns;
+    // The chunk's two output rows per tile line, each as its tiles' left and right values.
+    let mut halves = vec![0.0f32; 4 * tiles];
+    let mut row = vec![0.0f32; 2 * columns];
+    for (channel, &channel_bias) in bias.iter().enumerate() {
+        let m: [&[f32]; TILE_VALUES] = std::array::from_fn(|index| {
+            &products[(index * bias.len() + channel) * tiles..][..tiles]
+        });
+        let [left_0, right_0, left_1, right_1] = four_rows_mut(&mut halves);
+        for t in 0..tiles {
+            // Aᵀ M: rows 0 + 1 + 2 and 1 - 2 - 3, column by column; then A.
+            let top: [f32; 4] = std::array::from_fn(|c| m[c][t] + m[4 + c][t] + m[8 + c][t]);
+            let bottom: [f32; 4] =
+                std::array::from_fn(|c| m[4 + c][t] - m[8 + c][t] - m[12 + c][t]);
+            left_0[t] = top[0] + top[1] + top[2];
+            right_0[t] = top[1] - top[2] - top[3];
+            left_1[t] = bottom[0] + bottom[1] + bottom[2];
+            right_1[t] = bottom[1] - bottom[2] - bottom[3];
+        }
+        for (line_index, line) in lines.clone().enumerate() {
+            let (sample, tile_row) = (line / grid.tile_rows, line % grid.tile_rows);
+            for (r, sides) in halves.chunks_exact(2 * tiles).enumerate() {
+                let y = 2 * tile_row + r;
+                if y >= height {
+                    break;
+                }
+                let (left, right) = sides.split_at(tiles);
+                let (left, right) = (
+                    &left[line_index * columns..][..columns],
+                    &right[line_index * columns..][..columns],
+                );
+                for ((pair, &left), &right) in row.chunks_exact_mut(2).zip(left).zip(right) {
+                    pair.copy_from_slice(&[left, right]);
+                }
+                let start = ((channel * grid.batch + sample) * height + y) * width;
+                let residual = residual.map(|values| &values[start..start + width]);
+                finish_row(&mut row[..width], channel_bias, residual, relu);
+                // SAFETY: row `y` of this channel's plane of `sample`, one of this chunk's
+                // lines, inside `output` as the caller guarantees.
+                unsafe { std::ptr::copy_nonoverlapping(row.as_ptr(), output.add(start), width) };
+            }
+        }
+    }
+}
+
+/// The four rows of a `[4, n]` buffer.
+fn four_rows(values: &[f32]) -> [&[f32]; 4] {
+    let width = values.len() / 4;
+    std::array::from_fn(|r| &values[r * width..][..width])
+}
+
+/// The four rows of a `[4, n]` buffer, to write.
+fn four_rows_mut(values: &mut [f32]) -> [&mut [f32]; 4] {
+    let width = values.len() / 4;
+    let rows = std::array::from_fn(|r| r * width..(r + 1) * width);
+    values.get_disjoint_mut(rows).expect("disjoint rows")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The direct 3x3 convolution (padding 1) of channel-major maps, in f64.
+    fn direct(
+        input: &[f32],
+        weight: &[f32],
+        [d_output, d_input, batch, height, width]: [usize; 5],
+    ) -> Vec<f64> {
+        let mut output = vec![0.0; d_output * batch * height * width];
+        for o in 0..d_output {
+            for n in 0..batch {
+                for y in 0..height {
+                    for x in 0..width {
+                        let mut sum = 0.0f64;
+                        for i in 0..d_input {
+                            for ky in 0..3 {
+                                for kx in 0..3 {
+                                    let (iy, ix) =
+                                        ((y + ky).wrapping_sub(1), (x + kx).wrapping_sub(1));
+                                    if iy < height && ix < width {
+                                        let value =
+                                            input[((i * batch + n) * height + iy) * width + ix];
+                                        let kernel = weight[((o * d_input + i) * 3 + ky) * 3 + kx];
+                                        sum += value as f64 * kernel as f64;
+                                    }
+                                }
+                            }
+                        }
+                        output[((o * batch + n) * height + y) * width + x] = sum;
+                    }
+                }
+            }
+        }
+        output
+    }
+
+    /// Deterministic values in [-1, 1).
+    fn values(len: usize, seed: u64) -> Vec<f32> {
+        let mut state = seed;
+        (0..len)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    /// F(2x2, 3x3) gives the direct convolution, plus bias, residual and ReLU, on even and odd
+    /// sides (tiles that overhang the map), for one and for several samples.
+    #[test]
+    fn winograd_convolution_equals_the_direct_one() {
+        for [d_output, d_input, batch, height, width] in [
+            [3, 2, 1, 4, 4],
+            [5, 7, 2, 5, 7],
+            [4, 3, 3, 1, 1],
+            [8, 16, 2, 9, 6],
+        ] {
+            let dims = [d_output, d_input, batch, height, width];
+            let input = values(d_input * batch * height * width, 1);
+            let weight = values(d_output * d_input * 9, 2);
+            let bias = values(d_output, 3);
+            let residual = values(d_output * batch * height * width, 4);
+            let direct = direct(&input, &weight, dims);
+            let winograd = Winograd::new(&weight, d_output, d_input);
+            for (with_residual, relu) in [(false, false), (true, true), (false, true)] {
+                let mut output = vec![f32::NAN; direct.len()];
+                let residual = with_residual.then_some(&residual[..]);
+                winograd.apply(
+                    &input,
+                    [batch, height, width],
+                    &mut output,
+                    (&bias, residual, relu),
+                );
+                for (index, (&actual, &sum)) in output.iter().zip(&direct).enumerate() {
+                    let channel = index / (batch * height * width);
+                    let mut expected = sum + bias[channel] as f64;
+                    expected += residual.map_or(0.0, |values| values[index] as f64);
+                    if relu {
+                        expected = expected.max(0.0);
+                    }
+                    assert!(
+                        (actual as f64 - expected).abs() <= 1e-5 * (1.0 + expected.abs()),
+                        "{dims:?} residual {with_residual} relu {relu}, value {index}: \
+                         {actual} against {expected}"
+                    );
+                }
+            }
+        }
+    }
+}
