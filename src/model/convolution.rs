@@ -44,6 +44,7 @@ use rayon::prelude::*;
 
 use super::norm::{flex_tensor, written};
 use super::unfolding::{ConvWindow, PlaneOrder, Unfolding};
+use super::winograd::Winograd;
 
 /// A bias-free 2-D convolution whose backward is its own step. Shapes: `x` `[batch, d_input,
 /// height, width]`, `weight` `[d_output, d_input / groups, kernel_height, kernel_width]`,
@@ -274,6 +275,7 @@ pub unsafe fn multiply(
 impl ConvBackend for Flex {
     fn unbiased_conv2d(x: FlexTensor, weight: FlexTensor, options: ConvOptions<2>) -> FlexTensor {
         match Unfolding::of(&x, &weight, &options) {
+            Some(unfolding) if unfolding.same_size_3x3() => unfolding.winograd(&x, &weight),
             Some(unfolding) => unfolding.convolution(&x, &weight, POSITIONS_PER_TILE),
             None => Self::conv2d(x, weight, None, options),
         }
@@ -286,6 +288,9 @@ impl ConvBackend for Flex {
         options: ConvOptions<2>,
     ) -> FlexTensor {
         match Unfolding::of(&x, &weight, &options) {
+            Some(unfolding) if output_grad.dtype() == DType::F32 && unfolding.same_size_3x3() => {
+                unfolding.winograd_input_gradient(&weight, &output_grad)
+            }
             Some(unfolding) if output_grad.dtype() == DType::F32 => {
                 unfolding.input_gradient(&weight, &output_grad, POSITIONS_PER_TILE)
             }
@@ -324,6 +329,54 @@ impl Unfolding {
         (options.groups == 1 && f32_inputs).then_some(())?;
         let input = [batch, d_input, height, width];
         Self::new(input, d_output, window, PlaneOrder::SampleMajor)
+    }
+
+    /// Whether the kernel is 3x3 of stride 1 and padding 1, which Winograd's F(2x2, 3x3) takes
+    /// with 2.25 times fewer products ([`super::winograd`]).
+    fn same_size_3x3(&self) -> bool {
+        self.kernel == [3, 3]
+            && self.stride == [1, 1]
+            && self.padding == [1, 1]
+            && self.padding_end == [1, 1]
+            && self.dilation == [1, 1]
+    }
+
+    /// `[batch, d_output, height, width]`: the convolution of `x` with a 3x3 `weight` of stride
+    /// 1 and padding 1 ([`Self::same_size_3x3`]) through Winograd's F(2x2, 3x3).
+    fn winograd(&self, x: &FlexTensor, weight: &FlexTensor) -> FlexTensor {
+        let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
+        let (x, weight) = (
+            x.as_slice::<f32>().expect("contiguous f32"),
+            weight.as_slice::<f32>().expect("contiguous f32"),
+        );
+        let kernel = Winograd::new(weight, self.d_output, self.d_input);
+        self.same_size_winograd(&kernel, x, self.d_output)
+    }
+
+    /// `[batch, d_input, height, width]`: the input's gradient of [`Self::winograd`]'s
+    /// convolution, itself a 3x3 convolution of stride 1 and padding 1 of the output's gradient.
+    fn winograd_input_gradient(&self, weight: &FlexTensor, output_grad: &FlexTensor) -> FlexTensor {
+        let (weight, output_grad) = (weight.to_contiguous(), output_grad.to_contiguous());
+        let (weight, output_grad) = (
+            weight.as_slice::<f32>().expect("contiguous f32"),
+            output_grad.as_slice::<f32>().expect("contiguous f32"),
+        );
+        let kernel = Winograd::of_input_gradient(weight, self.d_output, self.d_input);
+        self.same_size_winograd(&kernel, output_grad, self.d_input)
+    }
+
+    /// `[batch, channels, height, width]`: `kernel`'s convolution of the sample-major maps
+    /// `input`, into maps of the input's size.
+    fn same_size_winograd(&self, kernel: &Winograd, input: &[f32], channels: usize) -> FlexTensor {
+        let shape = [self.batch, self.height, self.width];
+        let zero_bias = vec![0.0; channels];
+        let finish = (&zero_bias[..], None, false);
+        let fill = |output: &mut [MaybeUninit<f32>]| {
+            kernel.apply(input, shape, PlaneOrder::SampleMajor, output, finish);
+        };
+        // SAFETY: the kernel writes every value of its output.
+        let output = unsafe { written(self.batch * channels * self.height * self.width, fill) };
+        flex_tensor(output, &[self.batch, channels, self.height, self.width])
     }
 
     /// `[batch, d_output, out_height, out_width]`: the convolution of `x` with `weight`, one

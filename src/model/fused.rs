@@ -18,6 +18,7 @@
 //! the Burn path of [`super::FoldedResNet`] in the tests.
 
 use std::cell::RefCell;
+use std::mem::MaybeUninit;
 use std::sync::Mutex;
 
 use burn::nn::PaddingConfig2d;
@@ -201,7 +202,19 @@ impl FusedConv {
             Kernel::Winograd(winograd) => {
                 let residual = residual.map(|maps| &maps.values[..]);
                 let finish = (&self.bias[..], residual, relu);
-                winograd.apply(&input.values, [batch, height, width], &mut output, finish);
+                // SAFETY: `f32` and `MaybeUninit<f32>` share their layout, and the kernel writes
+                // only `f32`s.
+                let slots = unsafe {
+                    &mut *(output.as_mut_slice() as *mut [f32] as *mut [MaybeUninit<f32>])
+                };
+                let shape = [batch, height, width];
+                winograd.apply(
+                    &input.values,
+                    shape,
+                    PlaneOrder::ChannelMajor,
+                    slots,
+                    finish,
+                );
                 return Maps {
                     values: output,
                     dims,

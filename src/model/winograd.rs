@@ -18,8 +18,11 @@ use std::cell::RefCell;
 use multiversion::multiversion;
 use rayon::prelude::*;
 
+use std::mem::MaybeUninit;
+
 use super::convolution::{Destination, multiply};
 use super::fused::finish_row;
+use super::unfolding::PlaneOrder;
 
 /// Values per transformed tile: the 4x4 patch.
 const TILE_VALUES: usize = 16;
@@ -78,14 +81,33 @@ impl Winograd {
         }
     }
 
-    /// Writes `output` `[d_output, batch, height, width]`: the convolution of `input`
-    /// `[d_input, batch, height, width]` (both channel-major) plus `bias`, plus `residual` (of the
-    /// output's shape) if any, through a ReLU if `relu`.
+    /// The transform of the kernel that takes the output's gradient of `weight`'s convolution
+    /// (`weight` `[d_output, d_input, 3, 3]`) to its input's gradient: the kernel turned by half a
+    /// turn, its channels swapped, `[d_input, d_output, 3, 3]`.
+    pub(super) fn of_input_gradient(weight: &[f32], d_output: usize, d_input: usize) -> Self {
+        assert_eq!(weight.len(), d_output * d_input * 9, "a 3x3 kernel");
+        let mut turned = vec![0.0; weight.len()];
+        for (pair, kernel) in weight.chunks_exact(9).enumerate() {
+            let (output_channel, input_channel) = (pair / d_input, pair % d_input);
+            let turned_kernel = &mut turned[(input_channel * d_output + output_channel) * 9..];
+            for (value, &original) in turned_kernel[..9].iter_mut().zip(kernel.iter().rev()) {
+                *value = original;
+            }
+        }
+        Self::new(&turned, d_input, d_output)
+    }
+
+    /// Writes every value of `output` `[d_output, batch, height, width]` (planes in `order`, as
+    /// the input's): the convolution of `input` `[d_input, batch, height, width]` plus `bias`,
+    /// plus `residual` (of the output's shape) if any, through a ReLU if `relu`. (Dimensions
+    /// named as for [`PlaneOrder::ChannelMajor`]; sample-major planes are `[batch, channels,
+    /// height, width]`.)
     pub(super) fn apply(
         &self,
         input: &[f32],
         [batch, height, width]: [usize; 3],
-        output: &mut [f32],
+        order: PlaneOrder,
+        output: &mut [MaybeUninit<f32>],
         (bias, residual, relu): (&[f32], Option<&[f32]>, bool),
     ) {
         let positions = batch * height * width;
@@ -104,6 +126,7 @@ impl Winograd {
             );
         }
         let grid = TileGrid {
+            order,
             batch,
             height,
             width,
@@ -164,11 +187,23 @@ impl Winograd {
 /// The 2x2 output tiles over a batch of `height x width` maps; a tile line is one sample's row of
 /// tiles, `tile_columns` tiles wide.
 struct TileGrid {
+    order: PlaneOrder,
     batch: usize,
     height: usize,
     width: usize,
     tile_rows: usize,
     tile_columns: usize,
+}
+
+impl TileGrid {
+    /// Where the plane of `channel` (of `channels`) and `sample` starts.
+    fn plane(&self, channel: usize, channels: usize, sample: usize) -> usize {
+        let plane = match self.order {
+            PlaneOrder::ChannelMajor => channel * self.batch + sample,
+            PlaneOrder::SampleMajor => sample * channels + channel,
+        };
+        plane * self.height * self.width
+    }
 }
 
 /// Writes `patches` `[16, channels, tiles]`: `Bᵀ d B` of each tile's 4x4 input patch `d`
@@ -195,8 +230,7 @@ fn transform_input(
     for channel in 0..channels {
         for (line_index, line) in lines.clone().enumerate() {
             let (sample, tile_row) = (line / grid.tile_rows, line % grid.tile_rows);
-            let plane =
-                &input[(channel * grid.batch + sample) * height * width..][..height * width];
+            let plane = &input[grid.plane(channel, channels, sample)..][..height * width];
             for (r, row) in rows.chunks_exact_mut(2 * half).enumerate() {
                 row.fill(0.0);
                 let Some(y) = (2 * tile_row + r).checked_sub(1).filter(|&y| y < height) else {
@@ -297,7 +331,7 @@ unsafe fn transform_output(
                 for ((pair, &left), &right) in row.chunks_exact_mut(2).zip(left).zip(right) {
                     pair.copy_from_slice(&[left, right]);
                 }
-                let start = ((channel * grid.batch + sample) * height + y) * width;
+                let start = grid.plane(channel, bias.len(), sample) + y * width;
                 let residual = residual.map(|values| &values[start..start + width]);
                 finish_row(&mut row[..width], channel_bias, residual, relu);
                 // SAFETY: row `y` of this channel's plane of `sample`, one of this chunk's
@@ -325,11 +359,16 @@ fn four_rows_mut(values: &mut [f32]) -> [&mut [f32]; 4] {
 mod tests {
     use super::*;
 
-    /// The direct 3x3 convolution (padding 1) of channel-major maps, in f64.
+    /// Where value `(channel, sample, y, x)` of maps with `channels` channels lies.
+    type Layout = dyn Fn(usize, usize, usize, usize, usize) -> usize;
+
+    /// The direct 3x3 convolution (padding 1), in f64, of `input` with `weight`
+    /// `[d_output, d_input, 3, 3]`, both maps laid out as `at` says.
     fn direct(
         input: &[f32],
         weight: &[f32],
         [d_output, d_input, batch, height, width]: [usize; 5],
+        at: &Layout,
     ) -> Vec<f64> {
         let mut output = vec![0.0; d_output * batch * height * width];
         for o in 0..d_output {
@@ -338,20 +377,17 @@ mod tests {
                     for x in 0..width {
                         let mut sum = 0.0f64;
                         for i in 0..d_input {
-                            for ky in 0..3 {
-                                for kx in 0..3 {
-                                    let (iy, ix) =
-                                        ((y + ky).wrapping_sub(1), (x + kx).wrapping_sub(1));
-                                    if iy < height && ix < width {
-                                        let value =
-                                            input[((i * batch + n) * height + iy) * width + ix];
-                                        let kernel = weight[((o * d_input + i) * 3 + ky) * 3 + kx];
-                                        sum += value as f64 * kernel as f64;
-                                    }
+                            for (k, &kernel) in
+                                weight[(o * d_input + i) * 9..][..9].iter().enumerate()
+                            {
+                                let (iy, ix) =
+                                    ((y + k / 3).wrapping_sub(1), (x + k % 3).wrapping_sub(1));
+                                if iy < height && ix < width {
+                                    sum += input[at(i, d_input, n, iy, ix)] as f64 * kernel as f64;
                                 }
                             }
                         }
-                        output[((o * batch + n) * height + y) * width + x] = sum;
+                        output[at(o, d_output, n, y, x)] = sum;
                     }
                 }
             }
@@ -372,8 +408,10 @@ mod tests {
             .collect()
     }
 
-    /// F(2x2, 3x3) gives the direct convolution, plus bias, residual and ReLU, on even and odd
-    /// sides (tiles that overhang the map), for one and for several samples.
+    /// F(2x2, 3x3) gives the direct convolution, plus bias, residual and ReLU, in both plane
+    /// orders, on even and odd sides (tiles that overhang the map), for one sample and several,
+    /// writing every output value; and the input gradient's kernel is the direct convolution's
+    /// transpose: `<conv(x), y> = <x, conv_transposed(y)>`.
     #[test]
     fn winograd_convolution_equals_the_direct_one() {
         for [d_output, d_input, batch, height, width] in [
@@ -383,34 +421,75 @@ mod tests {
             [8, 16, 2, 9, 6],
         ] {
             let dims = [d_output, d_input, batch, height, width];
+            let channel_major =
+                move |c, _: usize, n, y, x| ((c * batch + n) * height + y) * width + x;
+            let sample_major =
+                move |c, channels, n, y, x| ((n * channels + c) * height + y) * width + x;
+            let orders: [(PlaneOrder, &Layout); 2] = [
+                (PlaneOrder::ChannelMajor, &channel_major),
+                (PlaneOrder::SampleMajor, &sample_major),
+            ];
             let input = values(d_input * batch * height * width, 1);
             let weight = values(d_output * d_input * 9, 2);
             let bias = values(d_output, 3);
             let residual = values(d_output * batch * height * width, 4);
-            let direct = direct(&input, &weight, dims);
             let winograd = Winograd::new(&weight, d_output, d_input);
-            for (with_residual, relu) in [(false, false), (true, true), (false, true)] {
-                let mut output = vec![f32::NAN; direct.len()];
-                let residual = with_residual.then_some(&residual[..]);
-                winograd.apply(
-                    &input,
-                    [batch, height, width],
-                    &mut output,
-                    (&bias, residual, relu),
-                );
-                for (index, (&actual, &sum)) in output.iter().zip(&direct).enumerate() {
-                    let channel = index / (batch * height * width);
-                    let mut expected = sum + bias[channel] as f64;
-                    expected += residual.map_or(0.0, |values| values[index] as f64);
-                    if relu {
-                        expected = expected.max(0.0);
+            let zero_bias = vec![0.0; d_input];
+            let transposed = Winograd::of_input_gradient(&weight, d_output, d_input);
+            for (order, at) in orders {
+                let direct = direct(&input, &weight, dims, at);
+                let run = |kernel: &Winograd, input: &[f32], len, finish| {
+                    let mut output = vec![MaybeUninit::new(f32::NAN); len];
+                    kernel.apply(input, [batch, height, width], order, &mut output, finish);
+                    // SAFETY: initialised above.
+                    output
+                        .into_iter()
+                        .map(|value| unsafe { value.assume_init() })
+                        .collect::<Vec<_>>()
+                };
+                for (with_residual, relu) in [(false, false), (true, true), (false, true)] {
+                    let residual = with_residual.then_some(&residual[..]);
+                    let output = run(&winograd, &input, direct.len(), (&bias, residual, relu));
+                    let positions = height * width;
+                    for (index, (&actual, &sum)) in output.iter().zip(&direct).enumerate() {
+                        let channel = match order {
+                            PlaneOrder::ChannelMajor => index / (batch * positions),
+                            PlaneOrder::SampleMajor => index / positions % d_output,
+                        };
+                        let mut expected = sum + bias[channel] as f64;
+                        expected += residual.map_or(0.0, |values| values[index] as f64);
+                        if relu {
+                            expected = expected.max(0.0);
+                        }
+                        assert!(
+                            (actual as f64 - expected).abs() <= 1e-5 * (1.0 + expected.abs()),
+                            "{dims:?} {order:?} residual {with_residual} relu {relu}, value \
+                             {index}: {actual} against {expected}"
+                        );
                     }
-                    assert!(
-                        (actual as f64 - expected).abs() <= 1e-5 * (1.0 + expected.abs()),
-                        "{dims:?} residual {with_residual} relu {relu}, value {index}: \
-                         {actual} against {expected}"
-                    );
                 }
+                // The adjoint: <conv(x), y> = <x, conv_transposed(y)>.
+                let gradient = values(direct.len(), 5);
+                let back = run(
+                    &transposed,
+                    &gradient,
+                    input.len(),
+                    (&zero_bias, None, false),
+                );
+                let forward: f64 = direct
+                    .iter()
+                    .zip(&gradient)
+                    .map(|(&a, &b)| a * b as f64)
+                    .sum();
+                let backward: f64 = input
+                    .iter()
+                    .zip(&back)
+                    .map(|(&a, &b)| a as f64 * b as f64)
+                    .sum();
+                assert!(
+                    (forward - backward).abs() <= 1e-4 * (1.0 + forward.abs()),
+                    "{dims:?} {order:?}: <conv x, y> = {forward}, <x, conv_transposed y> = {backward}"
+                );
             }
         }
     }
