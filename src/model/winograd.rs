@@ -1,17 +1,19 @@
 //! Winograd's minimal filtering F(2x2, 3x3) (Lavin and Gray, "Fast Algorithms for Convolutional
-//! Neural Networks", CVPR 2016) for the prediction engine's 3x3 convolutions of stride 1 and
-//! padding 1: each 2x2 block of output positions from its 4x4 input patch with 16 products per
+//! Neural Networks", CVPR 2016) for the 3x3 convolutions of stride 1 and padding 1, in the
+//! prediction engine and in training's forward and input gradient (the latter is itself such a
+//! convolution, of the output's gradient with the kernel turned by half a turn): each 2x2 block of output positions from its 4x4 input patch with 16 products per
 //! channel pair instead of 36, so these convolutions, over a third of the ResNet50's work, take
 //! 2.25 times fewer multiplications, and their input is transformed (4 values per input value)
 //! instead of unfolded (9 per value).
 //!
 //! In matrix form, for one channel pair, kernel `g` (3x3) and input patch `d` (4x4):
 //! `Y = Aᵀ [(G g Gᵀ) ⊙ (Bᵀ d B)] A`. The kernel's transform `U = G g Gᵀ` is taken once, when the
-//! engine is built; the 16 values of the patches' transforms `V = Bᵀ d B` are 16 matrices
+//! engine is built (in training, once per call); the 16 values of the patches' transforms `V = Bᵀ d B` are 16 matrices
 //! `[d_input, tiles]`, and their sum over input channels is 16 matrix products
 //! `M_i [d_output, tiles] = U_i [d_output, d_input] @ V_i [d_input, tiles]`, run through `gemm`
-//! like the engine's other products. Written by hand because no crate offers Winograd's
-//! transforms over host buffers; checked against Burn's convolution in the engine's tests.
+//! like the other products. Written by hand because no crate offers Winograd's transforms over
+//! host buffers; checked against a direct convolution here, and against Burn's outputs and
+//! gradients in the engine's and the convolution's tests.
 
 use std::cell::RefCell;
 
