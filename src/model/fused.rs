@@ -28,7 +28,7 @@ use burn::prelude::*;
 use burn::tensor::TensorData;
 use rayon::prelude::*;
 
-use super::convolution::{Destination, multiply};
+use super::product::{Destination, finish_row, multiply};
 use super::unfolding::{ConvWindow, PlaneOrder, Unfolding};
 use super::winograd::Winograd;
 
@@ -279,26 +279,6 @@ fn tiles(lines: usize, line_width: usize) -> Vec<std::ops::Range<usize>> {
         .step_by(lines_per_tile)
         .map(|first| first..(first + lines_per_tile).min(lines))
         .collect()
-}
-
-/// `values + bias (+ residual)`, through a ReLU if `relu`, in place, in one pass.
-pub(super) fn finish_row(values: &mut [f32], bias: f32, residual: Option<&[f32]>, relu: bool) {
-    match (residual, relu) {
-        (Some(residual), true) => {
-            for (value, &shortcut) in values.iter_mut().zip(residual) {
-                *value = (*value + bias + shortcut).max(0.0);
-            }
-        }
-        (Some(residual), false) => {
-            for (value, &shortcut) in values.iter_mut().zip(residual) {
-                *value = *value + bias + shortcut;
-            }
-        }
-        (None, true) => values
-            .iter_mut()
-            .for_each(|value| *value = (*value + bias).max(0.0)),
-        (None, false) => values.iter_mut().for_each(|value| *value += bias),
-    }
 }
 
 impl Pool {

@@ -36,6 +36,7 @@ mod lstm;
 mod norm;
 mod onnx;
 mod path;
+mod product;
 mod torchvision;
 mod unfolding;
 mod winograd;
@@ -45,7 +46,7 @@ pub use backbone::{
     Block, BlockConfig, BlockKind, Downsample, FeaturePooling, FoldedResNet, ResNet, ResNetConfig,
     Stage, Stem, StemConfig,
 };
-pub use convolution::{Destination, Strided, conv2d, multiply};
+pub use convolution::conv2d;
 pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderConfig};
 pub use dense::{Dense, DenseConfig};
 pub use device::{
@@ -58,6 +59,7 @@ pub use lstm::{Lstm, LstmConfig};
 pub use norm::batch_norm;
 pub use onnx::INPUT_NAMES;
 pub use path::{PathEncoder, PathEncoderConfig};
+pub use product::{Destination, Strided, multiply};
 pub use torchvision::BackboneWeightsError;
 
 use std::fmt::Write;

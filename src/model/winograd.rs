@@ -22,8 +22,7 @@ use rayon::prelude::*;
 
 use std::mem::MaybeUninit;
 
-use super::convolution::{Destination, multiply};
-use super::fused::finish_row;
+use super::product::{Destination, finish_row, multiply};
 use super::unfolding::PlaneOrder;
 
 /// Values per transformed tile: the 4x4 patch.
