@@ -222,10 +222,21 @@ fn products_parallelism(tasks: usize) -> gemm::Parallelism {
     }
 }
 
+/// Which of a convolution's passes a kernel runs.
+#[derive(Clone, Copy, Debug)]
+enum Pass {
+    /// The output from the input.
+    Forward,
+    /// The input's gradient from the output's.
+    InputGradient,
+}
+
 impl ConvBackend for Flex {
     fn unbiased_conv2d(x: FlexTensor, weight: FlexTensor, options: ConvOptions<2>) -> FlexTensor {
         match Unfolding::of(&x, &weight, &options) {
-            Some(unfolding) if unfolding.same_size_3x3() => unfolding.winograd(&x, &weight),
+            Some(unfolding) if unfolding.same_size_3x3() => {
+                unfolding.winograd(Pass::Forward, &weight, &x)
+            }
             Some(unfolding) => unfolding.convolution(&x, &weight, POSITIONS_PER_TILE),
             None => Self::conv2d(x, weight, None, options),
         }
@@ -239,7 +250,7 @@ impl ConvBackend for Flex {
     ) -> FlexTensor {
         match Unfolding::of(&x, &weight, &options) {
             Some(unfolding) if output_grad.dtype() == DType::F32 && unfolding.same_size_3x3() => {
-                unfolding.winograd_input_gradient(&weight, &output_grad)
+                unfolding.winograd(Pass::InputGradient, &weight, &output_grad)
             }
             Some(unfolding) if output_grad.dtype() == DType::F32 => {
                 unfolding.input_gradient(&weight, &output_grad, POSITIONS_PER_TILE)
@@ -291,38 +302,32 @@ impl Unfolding {
             && self.dilation == [1, 1]
     }
 
-    /// `[batch, d_output, height, width]`: the convolution of `x` with a 3x3 `weight` of stride
-    /// 1 and padding 1 ([`Self::same_size_3x3`]) through Winograd's F(2x2, 3x3).
-    fn winograd(&self, x: &FlexTensor, weight: &FlexTensor) -> FlexTensor {
-        let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
-        let (x, weight) = (
-            x.as_slice::<f32>().expect("contiguous f32"),
+    /// What a 3x3 kernel of stride 1 and padding 1 ([`Self::same_size_3x3`]) gives through
+    /// Winograd's F(2x2, 3x3), a 3x3 convolution of the same kind either way: the convolution
+    /// `[batch, d_output, height, width]` of the input (`pass` [`Pass::Forward`], `maps` = `x`) or
+    /// the input's gradient `[batch, d_input, height, width]` from the output's (`pass`
+    /// [`Pass::InputGradient`], `maps` = `output_grad`).
+    fn winograd(&self, pass: Pass, weight: &FlexTensor, maps: &FlexTensor) -> FlexTensor {
+        let (weight, maps) = (weight.to_contiguous(), maps.to_contiguous());
+        let (weight, maps) = (
             weight.as_slice::<f32>().expect("contiguous f32"),
+            maps.as_slice::<f32>().expect("contiguous f32"),
         );
-        let kernel = Winograd::new(weight, self.d_output, self.d_input);
-        self.same_size_winograd(&kernel, x, self.d_output)
-    }
-
-    /// `[batch, d_input, height, width]`: the input's gradient of [`Self::winograd`]'s
-    /// convolution, itself a 3x3 convolution of stride 1 and padding 1 of the output's gradient.
-    fn winograd_input_gradient(&self, weight: &FlexTensor, output_grad: &FlexTensor) -> FlexTensor {
-        let (weight, output_grad) = (weight.to_contiguous(), output_grad.to_contiguous());
-        let (weight, output_grad) = (
-            weight.as_slice::<f32>().expect("contiguous f32"),
-            output_grad.as_slice::<f32>().expect("contiguous f32"),
-        );
-        let kernel = Winograd::of_input_gradient(weight, self.d_output, self.d_input);
-        self.same_size_winograd(&kernel, output_grad, self.d_input)
-    }
-
-    /// `[batch, channels, height, width]`: `kernel`'s convolution of the sample-major maps
-    /// `input`, into maps of the input's size.
-    fn same_size_winograd(&self, kernel: &Winograd, input: &[f32], channels: usize) -> FlexTensor {
+        let (kernel, channels) = match pass {
+            Pass::Forward => (
+                Winograd::new(weight, self.d_output, self.d_input),
+                self.d_output,
+            ),
+            Pass::InputGradient => (
+                Winograd::of_input_gradient(weight, self.d_output, self.d_input),
+                self.d_input,
+            ),
+        };
         let shape = [self.batch, self.height, self.width];
         let zero_bias = vec![0.0; channels];
         let finish = (&zero_bias[..], None, false);
         let fill = |output: &mut [MaybeUninit<f32>]| {
-            kernel.apply(input, shape, PlaneOrder::SampleMajor, output, finish);
+            kernel.apply(maps, shape, PlaneOrder::SampleMajor, output, finish);
         };
         // SAFETY: the kernel writes every value of its output.
         let output = unsafe { written(self.batch * channels * self.height * self.width, fill) };
