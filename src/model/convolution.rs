@@ -47,7 +47,7 @@ use rayon::prelude::*;
 use super::norm::{flex_tensor, written};
 use super::product::{Destination, multiply};
 use super::unfolding::{ConvWindow, PlaneOrder, Unfolding};
-use super::winograd::Winograd;
+use super::winograd::{self, Winograd};
 
 /// A bias-free 2-D convolution whose backward is its own step. Shapes: `x` `[batch, d_input,
 /// height, width]`, `weight` `[d_output, d_input / groups, kernel_height, kernel_width]`,
@@ -266,6 +266,10 @@ impl ConvBackend for Flex {
         options: ConvOptions<2>,
     ) -> FlexTensor {
         match Unfolding::of(&x, &weight, &options) {
+            Some(unfolding) if output_grad.dtype() == DType::F32 && unfolding.same_size_3x3() => {
+                let gradient = unfolding.winograd_kernel_gradient(&x, &output_grad);
+                Self::float_reshape(gradient, weight.shape())
+            }
             Some(unfolding) if output_grad.dtype() == DType::F32 => {
                 let gradient = if unfolding.positions() >= SAMPLEWISE_KERNEL_GRADIENT_FROM {
                     unfolding.kernel_gradient_by_sample(&x, &output_grad)
@@ -332,6 +336,19 @@ impl Unfolding {
         // SAFETY: the kernel writes every value of its output.
         let output = unsafe { written(self.batch * channels * self.height * self.width, fill) };
         flex_tensor(output, &[self.batch, channels, self.height, self.width])
+    }
+
+    /// `[d_output, d_input, 3, 3]`: the kernel's gradient of [`Self::winograd`]'s convolution.
+    fn winograd_kernel_gradient(&self, x: &FlexTensor, output_grad: &FlexTensor) -> FlexTensor {
+        let (x, output_grad) = (x.to_contiguous(), output_grad.to_contiguous());
+        let gradient = winograd::kernel_gradient(
+            x.as_slice::<f32>().expect("contiguous f32"),
+            output_grad.as_slice::<f32>().expect("contiguous f32"),
+            [self.d_output, self.d_input],
+            [self.batch, self.height, self.width],
+            PlaneOrder::SampleMajor,
+        );
+        flex_tensor(gradient, &[self.d_output, self.d_input, 3, 3])
     }
 
     /// `[batch, d_output, out_height, out_width]`: the convolution of `x` with `weight`, one

@@ -126,18 +126,9 @@ impl Winograd {
                 "the residual has the output's shape"
             );
         }
-        let grid = TileGrid {
-            order,
-            batch,
-            height,
-            width,
-            tile_rows: height.div_ceil(2),
-            tile_columns: width.div_ceil(2),
-        };
+        let grid = TileGrid::new(order, [batch, height, width]);
         let lines = batch * grid.tile_rows;
-        let by_cache = CHUNK_VALUES / (TILE_VALUES * self.d_input.max(self.d_output));
-        let by_threads = lines.div_ceil(CHUNKS_PER_THREAD * rayon::current_num_threads());
-        let lines_per_chunk = (by_cache / grid.tile_columns).clamp(1, by_threads.max(1));
+        let lines_per_chunk = grid.lines_per_chunk(self.d_input.max(self.d_output));
         // The chunks write disjoint output lines, which no safe split of `output` expresses.
         let output_address = output.as_mut_ptr() as usize;
         (0..lines)
@@ -185,6 +176,161 @@ impl Winograd {
     }
 }
 
+/// `[d_output, d_input, 3, 3]`: the kernel's gradient of a 3x3 convolution of stride 1 and padding
+/// 1 of `input` `[d_input, batch, height, width]`, from its output's gradient `output_grad`
+/// `[d_output, batch, height, width]` (planes in `order`, dimensions named as for
+/// [`PlaneOrder::ChannelMajor`]), through F(2x2, 3x3): with `M = U ⊙ V` and `Y = Aᵀ M A`, the
+/// gradient of `U` is the sum over tiles of `(A dY Aᵀ) ⊙ V`, 16 products `[d_output, tiles] @
+/// [tiles, d_input]`, and the kernel's is `Gᵀ dU G`. Each thread sums its share of the tile lines
+/// into a `dU` of its own.
+pub(super) fn kernel_gradient(
+    input: &[f32],
+    output_grad: &[f32],
+    [d_output, d_input]: [usize; 2],
+    [batch, height, width]: [usize; 3],
+    order: PlaneOrder,
+) -> Vec<f32> {
+    let positions = batch * height * width;
+    assert_eq!(input.len(), d_input * positions, "the input's shape");
+    assert_eq!(
+        output_grad.len(),
+        d_output * positions,
+        "the gradient's shape"
+    );
+    let grid = TileGrid::new(order, [batch, height, width]);
+    let lines = batch * grid.tile_rows;
+    let lines_per_chunk = grid.lines_per_chunk(d_input.max(d_output));
+    let threads = rayon::current_num_threads().min(lines).max(1);
+    let pairs = d_output * d_input;
+    let transformed = (0..threads)
+        .into_par_iter()
+        .map(|thread| {
+            let mut sum = vec![0.0f32; TILE_VALUES * pairs];
+            let share = lines * thread / threads..lines * (thread + 1) / threads;
+            CHUNK.with_borrow_mut(|(patches, gradients)| {
+                for first in share.clone().step_by(lines_per_chunk) {
+                    let chunk = first..(first + lines_per_chunk).min(share.end);
+                    let tiles = chunk.len() * grid.tile_columns;
+                    patches.resize(TILE_VALUES * d_input * tiles, 0.0);
+                    gradients.resize(TILE_VALUES * d_output * tiles, 0.0);
+                    transform_input(&grid, input, d_input, chunk.clone(), patches);
+                    transform_gradient(&grid, output_grad, d_output, chunk, gradients);
+                    for index in 0..TILE_VALUES {
+                        let gradient = &gradients[index * d_output * tiles..][..d_output * tiles];
+                        let patches = &patches[index * d_input * tiles..][..d_input * tiles];
+                        let sum = &mut sum[index * pairs..][..pairs];
+                        // SAFETY: `[d_output, d_input]`, `[d_output, tiles]` and the transpose
+                        // of `[d_input, tiles]`, row-major, are the three slices' lengths; the
+                        // destination is this thread's own.
+                        unsafe {
+                            multiply(
+                                [d_output, d_input, tiles],
+                                (sum.as_mut_ptr(), d_input, 1),
+                                (gradient.as_ptr(), tiles, 1),
+                                (patches.as_ptr(), 1, tiles),
+                                Destination::Accumulate,
+                                gemm::Parallelism::None,
+                            );
+                        }
+                    }
+                }
+            });
+            sum
+        })
+        .reduce_with(|mut total, part| {
+            total
+                .iter_mut()
+                .zip(part)
+                .for_each(|(value, add)| *value += add);
+            total
+        })
+        .expect("at least one thread");
+    let mut gradient = vec![0.0f32; pairs * 9];
+    for (pair, kernel) in gradient.chunks_exact_mut(9).enumerate() {
+        let values: [f32; TILE_VALUES] =
+            std::array::from_fn(|index| transformed[index * pairs + pair]);
+        kernel.copy_from_slice(&kernel_gradient_transform(&values));
+    }
+    gradient
+}
+
+/// `Gᵀ dU G` of a 4x4 gradient, row-major: the transpose of [`kernel_transform`].
+fn kernel_gradient_transform(u: &[f32; TILE_VALUES]) -> [f32; 9] {
+    let combine =
+        |a: f32, b: f32, c: f32, d: f32| [a + 0.5 * (b + c), 0.5 * (b - c), 0.5 * (b + c) + d];
+    // dU G: each of dU's four rows through G's columns.
+    let rows: [[f32; 3]; 4] =
+        std::array::from_fn(|y| combine(u[y * 4], u[y * 4 + 1], u[y * 4 + 2], u[y * 4 + 3]));
+    // Gᵀ (dU G): each column of dU G through G's columns.
+    let mut gradient = [0.0; 9];
+    for x in 0..3 {
+        let column = combine(rows[0][x], rows[1][x], rows[2][x], rows[3][x]);
+        for (y, value) in column.into_iter().enumerate() {
+            gradient[y * 3 + x] = value;
+        }
+    }
+    gradient
+}
+
+/// Writes `gradients` `[16, channels, tiles]`: `A dY Aᵀ` of each tile's 2x2 output gradient `dY`
+/// (zero where the tile overhangs the map), for the tile lines `lines`, their tiles in order.
+/// `A = [[1, 0], [1, 1], [1, -1], [0, -1]]`.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn transform_gradient(
+    grid: &TileGrid,
+    output_grad: &[f32],
+    channels: usize,
+    lines: std::ops::Range<usize>,
+    gradients: &mut [f32],
+) {
+    let (height, width, columns) = (grid.height, grid.width, grid.tile_columns);
+    let tiles = lines.len() * columns;
+    // A tile line's two gradient rows, each as its tiles' left and right values.
+    let mut halves = vec![0.0f32; 4 * columns];
+    for channel in 0..channels {
+        for (line_index, line) in lines.clone().enumerate() {
+            let (sample, tile_row) = (line / grid.tile_rows, line % grid.tile_rows);
+            let plane = &output_grad[grid.plane(channel, channels, sample)..][..height * width];
+            for (r, sides) in halves.chunks_exact_mut(2 * columns).enumerate() {
+                sides.fill(0.0);
+                let y = 2 * tile_row + r;
+                if y >= height {
+                    continue;
+                }
+                let (left, right) = sides.split_at_mut(columns);
+                let pairs = plane[y * width..][..width].chunks_exact(2);
+                if let [last] = pairs.remainder() {
+                    left[width / 2] = *last;
+                }
+                for (t, pair) in pairs.enumerate() {
+                    left[t] = pair[0];
+                    right[t] = pair[1];
+                }
+            }
+            let [l0, r0, l1, r1] = four_rows(&halves);
+            let first = line_index * columns;
+            let run = |index: usize| {
+                let start = (index * channels + channel) * tiles + first;
+                start..start + columns
+            };
+            let rows: [&mut [f32]; TILE_VALUES] = gradients
+                .get_disjoint_mut(std::array::from_fn(run))
+                .expect("the transform's sixteen rows");
+            for t in 0..columns {
+                // dY Aᵀ: each row's two values to four; then A: the rows likewise.
+                let top = [l0[t], l0[t] + r0[t], l0[t] - r0[t], -r0[t]];
+                let bottom = [l1[t], l1[t] + r1[t], l1[t] - r1[t], -r1[t]];
+                for c in 0..4 {
+                    rows[c][t] = top[c];
+                    rows[4 + c][t] = top[c] + bottom[c];
+                    rows[8 + c][t] = top[c] - bottom[c];
+                    rows[12 + c][t] = -bottom[c];
+                }
+            }
+        }
+    }
+}
+
 /// The 2x2 output tiles over a batch of `height x width` maps; a tile line is one sample's row of
 /// tiles, `tile_columns` tiles wide.
 struct TileGrid {
@@ -197,6 +343,28 @@ struct TileGrid {
 }
 
 impl TileGrid {
+    /// The tiles over `batch` maps of `height x width` whose planes lie in `order`.
+    fn new(order: PlaneOrder, [batch, height, width]: [usize; 3]) -> Self {
+        Self {
+            order,
+            batch,
+            height,
+            width,
+            tile_rows: height.div_ceil(2),
+            tile_columns: width.div_ceil(2),
+        }
+    }
+
+    /// Tile lines per chunk for maps of at most `channels` channels: as many as
+    /// [`CHUNK_VALUES`] allows, but [`CHUNKS_PER_THREAD`] chunks per thread where there are lines
+    /// enough.
+    fn lines_per_chunk(&self, channels: usize) -> usize {
+        let lines = self.batch * self.tile_rows;
+        let by_cache = CHUNK_VALUES / (TILE_VALUES * channels);
+        let by_threads = lines.div_ceil(CHUNKS_PER_THREAD * rayon::current_num_threads());
+        (by_cache / self.tile_columns).clamp(1, by_threads.max(1))
+    }
+
     /// Where the plane of `channel` (of `channels`) and `sample` starts.
     fn plane(&self, channel: usize, channels: usize, sample: usize) -> usize {
         let plane = match self.order {
@@ -411,8 +579,9 @@ mod tests {
 
     /// F(2x2, 3x3) gives the direct convolution, plus bias, residual and ReLU, in both plane
     /// orders, on even and odd sides (tiles that overhang the map), for one sample and several,
-    /// writing every output value; and the input gradient's kernel is the direct convolution's
-    /// transpose: `<conv(x), y> = <x, conv_transposed(y)>`.
+    /// writing every output value; the input gradient's kernel is the direct convolution's
+    /// transpose, `<conv(x), y> = <x, conv_transposed(y)>`; the kernel's gradient is the direct
+    /// one's.
     #[test]
     fn winograd_convolution_equals_the_direct_one() {
         for [d_output, d_input, batch, height, width] in [
@@ -491,6 +660,35 @@ mod tests {
                     (forward - backward).abs() <= 1e-4 * (1.0 + forward.abs()),
                     "{dims:?} {order:?}: <conv x, y> = {forward}, <x, conv_transposed y> = {backward}"
                 );
+                // The kernel's gradient: dW[o][i][k] = sum over samples and positions of
+                // dY[o](y, x) * X[i](y + ky - 1, x + kx - 1).
+                let kernel_gradient = kernel_gradient(
+                    &input,
+                    &gradient,
+                    [d_output, d_input],
+                    [batch, height, width],
+                    order,
+                );
+                for (index, &actual) in kernel_gradient.iter().enumerate() {
+                    let (o, i, k) = (index / (9 * d_input), index / 9 % d_input, index % 9);
+                    let mut expected = 0.0f64;
+                    for n in 0..batch {
+                        for y in 0..height {
+                            for x in 0..width {
+                                let (iy, ix) =
+                                    ((y + k / 3).wrapping_sub(1), (x + k % 3).wrapping_sub(1));
+                                if iy < height && ix < width {
+                                    expected += gradient[at(o, d_output, n, y, x)] as f64
+                                        * input[at(i, d_input, n, iy, ix)] as f64;
+                                }
+                            }
+                        }
+                    }
+                    assert!(
+                        (actual as f64 - expected).abs() <= 1e-4 * (1.0 + expected.abs()),
+                        "{dims:?} {order:?}: kernel gradient {index}: {actual} against {expected}"
+                    );
+                }
             }
         }
     }
