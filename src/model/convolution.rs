@@ -20,7 +20,7 @@
 //! output; the input's gradient, a transposed convolution in Burn, is the same tiles the other way:
 //! `weight^T @ grad` into the buffer, added back onto the input (col2im; a pointwise kernel's
 //! written straight into the input's gradient). A 3x3 kernel of stride 1 and padding 1 takes its
-//! forward and input gradient through Winograd's F(2x2, 3x3) instead ([`super::winograd`]).
+//! forward and both gradients through Winograd's F(2x2, 3x3) instead ([`super::winograd`]).
 //! Written by hand because
 //! no crate runs kernels on Burn's tensors; checked against Burn's outputs and gradients in the
 //! tests.

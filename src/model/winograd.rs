@@ -1,7 +1,8 @@
 //! Winograd's minimal filtering F(2x2, 3x3) (Lavin and Gray, "Fast Algorithms for Convolutional
 //! Neural Networks", CVPR 2016) for the 3x3 convolutions of stride 1 and padding 1, in the
-//! prediction engine and in training's forward and input gradient (the latter is itself such a
-//! convolution, of the output's gradient with the kernel turned by half a turn): each 2x2 block of output positions from its 4x4 input patch with 16 products per
+//! prediction engine and in training's three passes (the input gradient is itself such a
+//! convolution, of the output's gradient with the kernel turned by half a turn; the kernel's
+//! gradient is [`kernel_gradient`]): each 2x2 block of output positions from its 4x4 input patch with 16 products per
 //! channel pair instead of 36, so these convolutions, over a third of the ResNet50's work, take
 //! 2.25 times fewer multiplications, and their input is transformed (4 values per input value)
 //! instead of unfolded (9 per value).
