@@ -299,14 +299,7 @@ fn transform_gradient(
                     continue;
                 }
                 let (left, right) = sides.split_at_mut(columns);
-                let pairs = plane[y * width..][..width].chunks_exact(2);
-                if let [last] = pairs.remainder() {
-                    left[width / 2] = *last;
-                }
-                for (t, pair) in pairs.enumerate() {
-                    left[t] = pair[0];
-                    right[t] = pair[1];
-                }
+                deinterleave(&plane[y * width..][..width], left, right);
             }
             let [l0, r0, l1, r1] = four_rows(&halves);
             let first = line_index * columns;
@@ -407,14 +400,8 @@ fn transform_input(
                     continue;
                 };
                 let (odd, even) = row.split_at_mut(half);
-                let pairs = plane[y * width..][..width].chunks_exact(2);
-                if let [last] = pairs.remainder() {
-                    even[width / 2] = *last;
-                }
-                for (j, pair) in pairs.enumerate() {
-                    even[j] = pair[0];
-                    odd[j + 1] = pair[1];
-                }
+                // Column 2j lands at even[j], column 2j + 1 (= 2(j + 1) - 1) at odd[j + 1].
+                deinterleave(&plane[y * width..][..width], even, &mut odd[1..]);
             }
             // Bᵀ d: the four rows combined, column by column.
             let [d0, d1, d2, d3] = four_rows(&rows);
@@ -509,6 +496,20 @@ unsafe fn transform_output(
                 unsafe { std::ptr::copy_nonoverlapping(row.as_ptr(), output.add(start), width) };
             }
         }
+    }
+}
+
+/// Writes `values`' even-numbered values to `even` and its odd-numbered ones to `odd`, in
+/// order (inlined, so that the transforms' AVX2 versions vectorise it).
+#[inline(always)]
+fn deinterleave(values: &[f32], even: &mut [f32], odd: &mut [f32]) {
+    let pairs = values.chunks_exact(2);
+    if let [last] = pairs.remainder() {
+        even[values.len() / 2] = *last;
+    }
+    for (j, pair) in pairs.enumerate() {
+        even[j] = pair[0];
+        odd[j] = pair[1];
     }
 }
 
