@@ -11,11 +11,11 @@
 //! whole batch is then one product, `weight [d_output, d_input] @ maps [d_input, batch *
 //! positions]`, split into tiles of output columns across the threads, and a k x k one the same
 //! product over its unfolded input, unfolded tile by tile (a 3x3 one of stride 1 and padding 1
-//! goes through Winograd's transform instead, [`super::winograd`]). The stem reads Burn's sample-major
-//! images and writes channel-major maps; the head's pooling reads them back per sample. Buffers
-//! are reused across layers and calls ([`Buffers`]), so no page is faulted in or zeroed twice.
-//! Written by hand because no crate runs a network on Burn's weights this way; checked against
-//! the Burn path of [`super::FoldedResNet`] in the tests.
+//! goes through Winograd's transform instead, [`super::winograd`]). The stem reads Burn's
+//! sample-major images and writes channel-major maps; the head's pooling reads them back per
+//! sample. Buffers are reused across layers and calls ([`Buffers`]), so no page is faulted in or
+//! zeroed twice. Written by hand because no crate runs a network on Burn's weights this way;
+//! checked against the Burn path of [`super::FoldedResNet`] in the tests.
 
 use std::cell::RefCell;
 use std::mem::MaybeUninit;
@@ -159,7 +159,8 @@ impl FusedConv {
             padding: [[1, 1], [1, 1]],
             dilation: [1, 1],
         };
-        // The stem reads sample-major images, which the Winograd kernel does not.
+        // The Winograd kernel reads and writes planes in one order; the stem reads sample-major
+        // images and writes channel-major maps.
         let kernel = match window == same_size_3x3 && reads == PlaneOrder::ChannelMajor {
             true => Kernel::Winograd(Winograd::new(&weight, d_output, d_input)),
             false => Kernel::Unfolded(weight),

@@ -2,19 +2,19 @@
 //! Neural Networks", CVPR 2016) for the 3x3 convolutions of stride 1 and padding 1, in the
 //! prediction engine and in training's three passes (the input gradient is itself such a
 //! convolution, of the output's gradient with the kernel turned by half a turn; the kernel's
-//! gradient is [`kernel_gradient`]): each 2x2 block of output positions from its 4x4 input patch with 16 products per
-//! channel pair instead of 36, so these convolutions, over a third of the ResNet50's work, take
-//! 2.25 times fewer multiplications, and their input is transformed (4 values per input value)
-//! instead of unfolded (9 per value).
+//! gradient is [`kernel_gradient`]): each 2x2 block of output positions from its 4x4 input patch
+//! with 16 products per channel pair instead of 36, so these convolutions, over a third of the
+//! ResNet50's work, take 2.25 times fewer multiplications, and their input is transformed (4
+//! values per input value) instead of unfolded (9 per value).
 //!
 //! In matrix form, for one channel pair, kernel `g` (3x3) and input patch `d` (4x4):
 //! `Y = Aᵀ [(G g Gᵀ) ⊙ (Bᵀ d B)] A`. The kernel's transform `U = G g Gᵀ` is taken once, when the
-//! engine is built (in training, once per call); the 16 values of the patches' transforms `V = Bᵀ d B` are 16 matrices
-//! `[d_input, tiles]`, and their sum over input channels is 16 matrix products
-//! `M_i [d_output, tiles] = U_i [d_output, d_input] @ V_i [d_input, tiles]`, run through `gemm`
-//! like the other products. Written by hand because no crate offers Winograd's transforms over
-//! host buffers; checked against a direct convolution here, and against Burn's outputs and
-//! gradients in the engine's and the convolution's tests.
+//! engine is built (in training, once per call); the 16 values of the patches' transforms
+//! `V = Bᵀ d B` are 16 matrices `[d_input, tiles]`, and their sum over input channels is 16
+//! matrix products `M_i [d_output, tiles] = U_i [d_output, d_input] @ V_i [d_input, tiles]`,
+//! run through `gemm` like the other products. Written by hand because no crate offers
+//! Winograd's transforms over host buffers; checked against a direct convolution here, and
+//! against Burn's outputs and gradients in the engine's and the convolution's tests.
 
 use std::cell::RefCell;
 
@@ -660,7 +660,8 @@ mod tests {
                     .sum();
                 assert!(
                     (forward - backward).abs() <= 1e-4 * (1.0 + forward.abs()),
-                    "{dims:?} {order:?}: <conv x, y> = {forward}, <x, conv_transposed y> = {backward}"
+                    "{dims:?} {order:?}: <conv x, y> = {forward}, <x, conv_transposed y> = \
+                     {backward}"
                 );
                 // The kernel's gradient: dW[o][i][k] = sum over samples and positions of
                 // dY[o](y, x) * X[i](y + ky - 1, x + kx - 1).
