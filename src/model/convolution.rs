@@ -296,14 +296,10 @@ impl Unfolding {
         Self::new(input, d_output, window, PlaneOrder::SampleMajor)
     }
 
-    /// Whether the kernel is 3x3 of stride 1 and padding 1, which Winograd's F(2x2, 3x3) takes
-    /// with 2.25 times fewer products ([`super::winograd`]).
+    /// Whether the kernel is 3x3 of stride 1 and padding 1 ([`ConvWindow::SAME_SIZE_3X3`]),
+    /// which Winograd's F(2x2, 3x3) takes with 2.25 times fewer products.
     fn same_size_3x3(&self) -> bool {
-        self.kernel == [3, 3]
-            && self.stride == [1, 1]
-            && self.padding == [1, 1]
-            && self.padding_end == [1, 1]
-            && self.dilation == [1, 1]
+        self.window() == ConvWindow::SAME_SIZE_3X3
     }
 
     /// What a 3x3 kernel of stride 1 and padding 1 ([`Self::same_size_3x3`]) gives through

@@ -153,15 +153,10 @@ impl FusedConv {
             None => vec![0.0; d_output],
         };
         let weight = host_values(conv.weight.val());
-        let same_size_3x3 = ConvWindow {
-            kernel: [3, 3],
-            stride: [1, 1],
-            padding: [[1, 1], [1, 1]],
-            dilation: [1, 1],
-        };
         // The Winograd kernel reads and writes planes in one order; the stem reads sample-major
         // images and writes channel-major maps.
-        let kernel = match window == same_size_3x3 && reads == PlaneOrder::ChannelMajor {
+        let kernel = match window == ConvWindow::SAME_SIZE_3X3 && reads == PlaneOrder::ChannelMajor
+        {
             true => Kernel::Winograd(Winograd::new(&weight, d_output, d_input)),
             false => Kernel::Unfolded(weight),
         };

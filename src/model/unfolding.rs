@@ -46,6 +46,15 @@ pub(super) struct ConvWindow {
 }
 
 impl ConvWindow {
+    /// A 3x3 kernel of stride 1 and padding 1, whose output has its input's size: the one
+    /// Winograd's F(2x2, 3x3) takes ([`super::winograd`]).
+    pub(super) const SAME_SIZE_3X3: Self = Self {
+        kernel: [3, 3],
+        stride: [1, 1],
+        padding: [[1, 1], [1, 1]],
+        dilation: [1, 1],
+    };
+
     /// The geometry of `options` for a kernel of `kernel` positions.
     pub(super) fn of(kernel: [usize; 2], options: &ConvOptions<2>) -> Self {
         Self {
@@ -58,6 +67,16 @@ impl ConvWindow {
 }
 
 impl Unfolding {
+    /// How this convolution's kernel slides over its input.
+    pub(super) fn window(&self) -> ConvWindow {
+        ConvWindow {
+            kernel: self.kernel,
+            stride: self.stride,
+            padding: [self.padding, self.padding_end],
+            dilation: self.dilation,
+        }
+    }
+
     /// The convolution of `input` `[batch, d_input, height, width]` (planes in `input_order`)
     /// into `d_output` channels; `None` for an empty batch or output.
     pub(super) fn new(
