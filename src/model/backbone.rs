@@ -12,7 +12,6 @@ use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::{BatchNorm, PaddingConfig2d};
 use burn::prelude::*;
-use burn::tensor::activation::relu;
 
 use super::dense::{Dense, DenseConfig};
 use super::fused::FusedResNet;
@@ -361,18 +360,28 @@ impl Block {
 /// A convolution and what normalises its output: the training network's convolution and batch
 /// norm, or one convolution whose weights and bias absorbed the norm ([`fold`]).
 trait ConvUnit {
-    fn apply(&self, x: Tensor<4>) -> Tensor<4>;
+    /// The unit applied to `x`, then `residual` added if given and a ReLU if `relu`.
+    fn apply(&self, x: Tensor<4>, residual: Option<Tensor<4>>, relu: bool) -> Tensor<4>;
 }
 
 impl ConvUnit for (&Conv2d, &BatchNorm) {
-    fn apply(&self, x: Tensor<4>) -> Tensor<4> {
-        norm::batch_norm(self.1, convolve(self.0, x))
+    fn apply(&self, x: Tensor<4>, residual: Option<Tensor<4>>, relu: bool) -> Tensor<4> {
+        norm::batch_norm_then(self.1, convolve(self.0, x), residual, relu)
     }
 }
 
 impl ConvUnit for Conv2d {
-    fn apply(&self, x: Tensor<4>) -> Tensor<4> {
-        convolve(self, x)
+    fn apply(&self, x: Tensor<4>, residual: Option<Tensor<4>>, relu: bool) -> Tensor<4> {
+        let y = convolve(self, x);
+        let y = match residual {
+            Some(residual) => y + residual,
+            None => y,
+        };
+        if relu {
+            burn::tensor::activation::relu(y)
+        } else {
+            y
+        }
     }
 }
 
@@ -414,23 +423,20 @@ fn convolve(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
 /// A residual block: `units` in turn with a ReLU between them, plus the input (through
 /// `shortcut` if the block changes its shape), then a ReLU.
 fn residual<U: ConvUnit>(units: &[U], shortcut: Option<&U>, input: Tensor<4>) -> Tensor<4> {
-    let mut x = input.clone();
-    for (index, unit) in units.iter().enumerate() {
-        if index > 0 {
-            x = relu(x);
-        }
-        x = unit.apply(x);
-    }
     let shortcut = match shortcut {
-        Some(unit) => unit.apply(input),
-        None => input,
+        Some(unit) => unit.apply(input.clone(), None, false),
+        None => input.clone(),
     };
-    relu(x + shortcut)
+    let (last, inner) = units.split_last().expect("a block has units");
+    let x = inner
+        .iter()
+        .fold(input, |x, unit| unit.apply(x, None, true));
+    last.apply(x, Some(shortcut), true)
 }
 
 /// The stem: the first convolution, ReLU, then the max-pool if any.
 fn stem<U: ConvUnit>(unit: &U, max_pool: Option<&MaxPool2d>, images: Tensor<4>) -> Tensor<4> {
-    let x = relu(unit.apply(images));
+    let x = unit.apply(images, None, true);
     match max_pool {
         Some(pool) => pool.forward(x),
         None => x,

@@ -8,6 +8,11 @@
 //! reads the activation twice and writes it once in the training forward and backward, and reads
 //! and writes it once in inference. Written by hand because no crate runs kernels on Burn's tensors; the formulas are
 //! Burn's (biased batch variance, its running-statistics update), checked against it in the tests.
+//!
+//! In training, the ReLU after a norm and a residual block's shortcut added before its last ReLU
+//! ([`batch_norm_then`]) are part of the norm's pass on flex, forward and backward: Burn's ReLU,
+//! its backward and the add were each a pass of their own, on one thread, while the other core
+//! waited (about 4 % of the paper's training step at batch 8).
 
 use std::mem::MaybeUninit;
 
@@ -15,9 +20,9 @@ use burn::backend::autodiff::NodeId;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
-use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::autodiff::ops::{Backward, NodeGuard, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
-use burn::backend::ops::ModuleOps;
+use burn::backend::ops::{ActivationOps, ModuleOps};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{
     Autodiff, AutodiffBackend, Backend, Dispatch, ExtensionType, Flex, TensorMetadata,
@@ -48,6 +53,28 @@ pub struct NormGradients<B: Backend> {
     pub gamma: FloatTensor<B>,
     /// `[channels]`
     pub beta: FloatTensor<B>,
+    /// As the input: the gradient before the ReLU, which is the residual's.
+    pub residual: FloatTensor<B>,
+}
+
+/// A tensor or none, across the backend-extension boundary, which takes no `Option` of a tensor.
+#[derive(ExtensionType)]
+pub enum MaybeTensor<B: Backend> {
+    Absent,
+    Present(FloatTensor<B>),
+}
+
+impl<B: Backend> MaybeTensor<B> {
+    fn of(tensor: Option<FloatTensor<B>>) -> Self {
+        tensor.map_or(Self::Absent, Self::Present)
+    }
+
+    fn into_option(self) -> Option<FloatTensor<B>> {
+        match self {
+            Self::Absent => None,
+            Self::Present(tensor) => Some(tensor),
+        }
+    }
 }
 
 /// Batch normalisation as one operation per direction. Shapes: `x` and `output_grad`
@@ -60,17 +87,21 @@ pub struct NormGradients<B: Backend> {
     LibTorch: cfg(feature = "libtorch")
 )]
 pub trait NormBackend: Backend {
-    /// `x` normalised with its own per-channel statistics, and those statistics.
+    /// `x` normalised with its own per-channel statistics, plus `residual` if given, then
+    /// through a ReLU if `relu`; and the statistics.
     fn norm_train(
         x: FloatTensor<Self>,
         gamma: FloatTensor<Self>,
         beta: FloatTensor<Self>,
         epsilon: f64,
+        #[extension_type] residual: MaybeTensor<Self>,
+        relu: bool,
     ) -> Normalized<Self> {
-        burn_norm_train::<Self>(x, gamma, beta, epsilon)
+        burn_norm_train::<Self>(x, gamma, beta, epsilon, residual.into_option(), relu)
     }
 
-    /// The gradients of [`NormBackend::norm_train`]'s inputs, given its output's.
+    /// The gradients of [`NormBackend::norm_train`]'s inputs, given its output's;
+    /// `relu_output` is that output where a ReLU ended it.
     fn norm_train_backward(
         x: FloatTensor<Self>,
         gamma: FloatTensor<Self>,
@@ -78,7 +109,12 @@ pub trait NormBackend: Backend {
         variance: FloatTensor<Self>,
         epsilon: f64,
         output_grad: FloatTensor<Self>,
+        #[extension_type] relu_output: MaybeTensor<Self>,
     ) -> NormGradients<Self> {
+        let output_grad = match relu_output.into_option() {
+            Some(output) => Self::relu_backward(output, output_grad),
+            None => output_grad,
+        };
         burn_norm_train_backward::<Self>(x, gamma, mean, variance, epsilon, output_grad)
     }
 
@@ -100,10 +136,16 @@ fn burn_norm_train<B: Backend>(
     gamma: FloatTensor<B>,
     beta: FloatTensor<B>,
     epsilon: f64,
+    residual: Option<FloatTensor<B>>,
+    relu: bool,
 ) -> Normalized<B> {
     let result = B::batch_norm_train(x, gamma, beta, epsilon);
+    let output = match residual {
+        Some(residual) => B::float_add(result.output, residual),
+        None => result.output,
+    };
     Normalized {
-        output: result.output,
+        output: if relu { B::relu(output) } else { output },
         mean: result.mean,
         variance: result.variance,
     }
@@ -117,11 +159,13 @@ fn burn_norm_train_backward<B: Backend>(
     epsilon: f64,
     output_grad: FloatTensor<B>,
 ) -> NormGradients<B> {
-    let result = B::batch_norm_train_backward(x, gamma, mean, variance, epsilon, output_grad);
+    let result =
+        B::batch_norm_train_backward(x, gamma, mean, variance, epsilon, output_grad.clone());
     NormGradients {
         x: result.x_grad,
         gamma: result.gamma_grad,
         beta: result.beta_grad,
+        residual: output_grad,
     }
 }
 
@@ -134,6 +178,20 @@ burn_backends_keep_burns_operations!(NormBackend);
 /// # Shapes
 /// - `x`, output: `[batch, channels, height, width]`
 pub fn batch_norm(norm: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
+    batch_norm_then(norm, x, None, false)
+}
+
+/// [`batch_norm`], then `residual` added if given and a ReLU if `relu`: in training, in the
+/// norm's own pass over the values, forward and backward.
+///
+/// # Shapes
+/// - `x`, `residual`, output: `[batch, channels, height, width]`
+pub fn batch_norm_then(
+    norm: &BatchNorm,
+    x: Tensor<4>,
+    residual: Option<Tensor<4>>,
+    relu: bool,
+) -> Tensor<4> {
     let device = x.device();
     if !(device.is_autodiff() && norm.training.is_enabled()) {
         let output = <Dispatch as NormBackend>::norm_inference(
@@ -144,13 +202,24 @@ pub fn batch_norm(norm: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
             norm.running_var.value().to_device(&device).into_dispatch(),
             norm.epsilon,
         );
-        return Tensor::from_dispatch(output);
+        let output = Tensor::from_dispatch(output);
+        let output = match residual {
+            Some(residual) => output + residual,
+            None => output,
+        };
+        return if relu {
+            burn::tensor::activation::relu(output)
+        } else {
+            output
+        };
     }
     let result = <Dispatch as NormBackend>::norm_train(
         x.into_dispatch(),
         norm.gamma.val().into_dispatch(),
         norm.beta.val().into_dispatch(),
         norm.epsilon,
+        MaybeTensor::of(residual.map(Tensor::into_dispatch)),
+        relu,
     );
     let update = |running: Tensor<1>, batch: FloatTensor<Dispatch>| {
         running
@@ -170,35 +239,97 @@ pub fn batch_norm(norm: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
     Tensor::from_dispatch(result.output)
 }
 
-/// The autodiff step of [`NormBackend::norm_train`]: the input and gamma are checkpointed, the
-/// batch statistics kept as the forward computed them (Burn's own batch norm does the same).
+/// The autodiff step of [`NormBackend::norm_train`], over `N` parents: x, gamma, beta and, where
+/// one was added, the residual. The input and gamma are checkpointed, the batch statistics kept
+/// as the forward computed them (Burn's own batch norm does the same), and the output where a
+/// ReLU ended it (Burn's ReLU keeps its output too).
 #[derive(Debug)]
 struct NormTrainStep;
 
-impl<B: NormBackend> Backward<B, 3> for NormTrainStep {
-    type State = (NodeId, NodeId, FloatTensor<B>, FloatTensor<B>, f64);
+type NormTrainState<B> = (
+    NodeId,
+    NodeId,
+    FloatTensor<B>,
+    FloatTensor<B>,
+    f64,
+    Option<FloatTensor<B>>,
+);
+
+impl<B: NormBackend, const N: usize> Backward<B, N> for NormTrainStep {
+    type State = NormTrainState<B>;
 
     fn backward(
         self,
-        ops: Ops<Self::State, 3>,
+        ops: Ops<Self::State, N>,
         grads: &mut Gradients,
         checkpointer: &mut Checkpointer,
     ) {
-        let [node_x, node_gamma, node_beta] = ops.parents;
         let output_grad = grads.consume::<B>(&ops.node);
-        let (x_state, gamma_state, mean, variance, epsilon) = ops.state;
+        let (x_state, gamma_state, mean, variance, epsilon, relu_output) = ops.state;
         let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
         let gamma = checkpointer.retrieve_node_output::<FloatTensor<B>>(gamma_state);
-        let gradients = B::norm_train_backward(x, gamma, mean, variance, epsilon, output_grad);
-        for (node, grad) in [
-            (node_x, gradients.x),
-            (node_gamma, gradients.gamma),
-            (node_beta, gradients.beta),
-        ] {
+        let relu_output = MaybeTensor::of(relu_output);
+        let gradients =
+            B::norm_train_backward(x, gamma, mean, variance, epsilon, output_grad, relu_output);
+        let parent_grads = [
+            gradients.x,
+            gradients.gamma,
+            gradients.beta,
+            gradients.residual,
+        ];
+        for (node, grad) in ops.parents.into_iter().zip(parent_grads) {
             if let Some(node) = node {
                 grads.register::<B>(node.id, grad);
             }
         }
+    }
+}
+
+/// [`NormBackend::norm_train`] on an autodiff backend, its step over the parents of `nodes`
+/// (see [`NormTrainStep`]).
+fn tracked_norm_train<B: NormBackend, C: CheckpointStrategy, const N: usize>(
+    nodes: [NodeGuard; N],
+    [x, gamma, beta]: [FloatTensor<Autodiff<B, C>>; 3],
+    epsilon: f64,
+    residual: Option<FloatTensor<Autodiff<B, C>>>,
+    relu: bool,
+) -> Normalized<Autodiff<B, C>> {
+    let prepared = NormTrainStep.prepare::<C>(nodes).compute_bound().stateful();
+    let inner = |x: FloatTensor<Autodiff<B, C>>, gamma: FloatTensor<Autodiff<B, C>>| {
+        B::norm_train(
+            x.into_primitive(),
+            gamma.into_primitive(),
+            beta.into_primitive(),
+            epsilon,
+            MaybeTensor::of(residual.map(|residual| residual.into_primitive())),
+            relu,
+        )
+    };
+    let (output, mean, variance) = match prepared {
+        OpsKind::Tracked(mut prep) => {
+            let x_state = prep.checkpoint(&x);
+            let gamma_state = prep.checkpoint(&gamma);
+            let inner = inner(x, gamma);
+            let relu_output = relu.then(|| inner.output.clone());
+            let state = (
+                x_state,
+                gamma_state,
+                inner.mean.clone(),
+                inner.variance.clone(),
+                epsilon,
+                relu_output,
+            );
+            (prep.finish(state, inner.output), inner.mean, inner.variance)
+        }
+        OpsKind::UnTracked(prep) => {
+            let inner = inner(x, gamma);
+            (prep.finish(inner.output), inner.mean, inner.variance)
+        }
+    };
+    Normalized {
+        output,
+        mean: Autodiff::<B, C>::from_inner(mean),
+        variance: Autodiff::<B, C>::from_inner(variance),
     }
 }
 
@@ -208,44 +339,23 @@ impl<B: NormBackend, C: CheckpointStrategy> NormBackend for Autodiff<B, C> {
         gamma: FloatTensor<Self>,
         beta: FloatTensor<Self>,
         epsilon: f64,
+        residual: MaybeTensor<Self>,
+        relu: bool,
     ) -> Normalized<Self> {
-        let prepared = NormTrainStep
-            .prepare::<C>([x.node(), gamma.node(), beta.node()])
-            .compute_bound()
-            .stateful();
-        let (output, mean, variance) = match prepared {
-            OpsKind::Tracked(mut prep) => {
-                let x_state = prep.checkpoint(&x);
-                let gamma_state = prep.checkpoint(&gamma);
-                let inner = B::norm_train(
-                    x.into_primitive(),
-                    gamma.into_primitive(),
-                    beta.into_primitive(),
-                    epsilon,
-                );
-                let state = (
-                    x_state,
-                    gamma_state,
-                    inner.mean.clone(),
-                    inner.variance.clone(),
-                    epsilon,
-                );
-                (prep.finish(state, inner.output), inner.mean, inner.variance)
+        let residual = residual.into_option();
+        let (x_node, gamma_node, beta_node) = (x.node(), gamma.node(), beta.node());
+        let inputs = [x, gamma, beta];
+        match residual {
+            Some(residual) => tracked_norm_train(
+                [x_node, gamma_node, beta_node, residual.node()],
+                inputs,
+                epsilon,
+                Some(residual),
+                relu,
+            ),
+            None => {
+                tracked_norm_train([x_node, gamma_node, beta_node], inputs, epsilon, None, relu)
             }
-            OpsKind::UnTracked(prep) => {
-                let inner = B::norm_train(
-                    x.into_primitive(),
-                    gamma.into_primitive(),
-                    beta.into_primitive(),
-                    epsilon,
-                );
-                (prep.finish(inner.output), inner.mean, inner.variance)
-            }
-        };
-        Normalized {
-            output,
-            mean: Self::from_inner(mean),
-            variance: Self::from_inner(variance),
         }
     }
 }
@@ -256,9 +366,17 @@ impl NormBackend for Flex {
         gamma: FlexTensor,
         beta: FlexTensor,
         epsilon: f64,
+        residual: MaybeTensor<Self>,
+        relu: bool,
     ) -> Normalized<Self> {
-        let Some(planes) = Planes::of(&x) else {
-            return burn_norm_train::<Self>(x, gamma, beta, epsilon);
+        let residual = residual.into_option();
+        // `None` for a residual that planes cannot hold, which Burn's operations take then.
+        let residual_planes = match &residual {
+            Some(residual) => Planes::of(residual).map(Some),
+            None => Some(None),
+        };
+        let (Some(planes), Some(residual_planes)) = (Planes::of(&x), residual_planes) else {
+            return burn_norm_train::<Self>(x, gamma, beta, epsilon, residual, relu);
         };
         let (gamma, beta) = (values(&gamma), values(&beta));
         let statistics = planes.statistics();
@@ -269,7 +387,7 @@ impl NormBackend for Flex {
             .map(|&(mean, variance)| (mean as f32, variance as f32))
             .unzip();
         Normalized {
-            output: planes.map(&affine),
+            output: planes.map(&affine, residual_planes.as_ref(), relu),
             mean: flex_tensor(mean, &channels),
             variance: flex_tensor(variance, &channels),
         }
@@ -282,7 +400,15 @@ impl NormBackend for Flex {
         variance: FlexTensor,
         epsilon: f64,
         output_grad: FlexTensor,
+        relu_output: MaybeTensor<Self>,
     ) -> NormGradients<Self> {
+        let output_grad = match relu_output.into_option() {
+            Some(output) => match (Planes::of(&output), Planes::of(&output_grad)) {
+                (Some(output), Some(grads)) => grads.where_positive(&output),
+                _ => Self::relu_backward(output, output_grad),
+            },
+            None => output_grad,
+        };
         let (Some(planes), Some(grad_planes)) = (Planes::of(&x), Planes::of(&output_grad)) else {
             return burn_norm_train_backward::<Self>(
                 x,
@@ -321,6 +447,7 @@ impl NormBackend for Flex {
             x: grad_planes.combine(&planes, &coefficients),
             gamma: flex_tensor(gamma_grad, &channels),
             beta: flex_tensor(beta_grad, &channels),
+            residual: output_grad,
         }
     }
 
@@ -339,7 +466,7 @@ impl NormBackend for Flex {
         let statistics = mean.iter().zip(&variance);
         let statistics = statistics.map(|(&mean, &variance)| (mean as f64, variance as f64));
         let affine = affine(&values(&gamma), &values(&beta), statistics, epsilon);
-        planes.map(&affine)
+        planes.map(&affine, None, false)
     }
 }
 
@@ -449,25 +576,66 @@ impl Planes {
     }
 
     /// A new tensor of this shape holding `scale * x + shift` with each channel's
-    /// `(scale, shift)`.
-    fn map(&self, affine: &[(f32, f32)]) -> FlexTensor {
-        let min_len = VALUES_PER_TASK.div_ceil(self.plane);
+    /// `(scale, shift)`, plus `residual` (of this shape) if given, through a ReLU if `relu`.
+    fn map(&self, affine: &[(f32, f32)], residual: Option<&Planes>, relu: bool) -> FlexTensor {
+        let plane = self.plane;
+        let min_len = VALUES_PER_TASK.div_ceil(plane);
+        let activate = |value: f32| if relu { value.max(0.0) } else { value };
         let fill = |output: &mut [MaybeUninit<f32>]| {
             output
-                .par_chunks_mut(self.plane)
-                .zip(self.values().par_chunks(self.plane))
+                .par_chunks_mut(plane)
+                .zip(self.values().par_chunks(plane))
                 .enumerate()
                 .with_min_len(min_len)
                 .for_each(|(index, (output, x))| {
                     let (scale, shift) = affine[index % self.channels];
-                    for (output, &x) in output.iter_mut().zip(x) {
-                        output.write(scale * x + shift);
+                    match residual {
+                        Some(residual) => {
+                            let residual = &residual.values()[index * plane..(index + 1) * plane];
+                            for ((output, &x), &r) in output.iter_mut().zip(x).zip(residual) {
+                                output.write(activate(scale * x + shift + r));
+                            }
+                        }
+                        None => {
+                            for (output, &x) in output.iter_mut().zip(x) {
+                                output.write(activate(scale * x + shift));
+                            }
+                        }
                     }
                 });
         };
+        if let Some(residual) = residual {
+            assert_eq!(
+                self.shape, residual.shape,
+                "the residual has the norm's shape"
+            );
+        }
         // SAFETY: the planes of the output and of `x` pair up one to one, value for value.
         let output = unsafe { written(self.values().len(), fill) };
         flex_tensor(output, &self.shape)
+    }
+
+    /// A new tensor of this shape holding `self` where `output` (of this shape) is positive and
+    /// zero elsewhere: a ReLU's input gradient, `self` being its output's.
+    fn where_positive(&self, output: &Planes) -> FlexTensor {
+        assert_eq!(
+            self.shape, output.shape,
+            "the mask has the gradient's shape"
+        );
+        let fill = |masked: &mut [MaybeUninit<f32>]| {
+            masked
+                .par_chunks_mut(VALUES_PER_TASK)
+                .zip(self.values().par_chunks(VALUES_PER_TASK))
+                .zip(output.values().par_chunks(VALUES_PER_TASK))
+                .for_each(|((masked, grads), output)| {
+                    for ((masked, &grad), &output) in masked.iter_mut().zip(grads).zip(output) {
+                        masked.write(if output > 0.0 { grad } else { 0.0 });
+                    }
+                });
+        };
+        // SAFETY: the chunks of the mask, the gradient and the output pair up one to one.
+        let masked = unsafe { written(self.values().len(), fill) };
+        flex_tensor(masked, &self.shape)
     }
 
     /// A new tensor of this shape holding `p * self + q * other + r` with each channel's
@@ -585,11 +753,18 @@ mod tests {
 
     /// On flex's autodiff device the fused norm gives Burn's output, input and parameter
     /// gradients and running statistics, for an input far from zero mean and unit variance, in
-    /// planes of odd and even sizes (the lanes' remainders included), and over two steps.
+    /// planes of odd and even sizes (the lanes' remainders included), and over two steps; with a
+    /// ReLU after it and with a residual added before the ReLU, as Burn's add and ReLU give
+    /// them, the residual's gradient included.
     #[test]
     fn training_norm_equals_burns_batch_norm() {
         let device = Device::flex().autodiff();
-        for dims in [[4, 3, 5, 7], [2, 3, 16, 16], [3, 3, 1, 1]] {
+        let shapes = [[4, 3, 5, 7], [2, 3, 16, 16], [3, 3, 1, 1]];
+        let epilogues = [(false, false), (false, true), (true, true), (true, false)];
+        for (dims, (with_residual, relu)) in shapes
+            .into_iter()
+            .flat_map(|dims| epilogues.into_iter().map(move |epilogue| (dims, epilogue)))
+        {
             let (ours, burns) = (norm(&device), norm(&device));
             for step in 0..2 {
                 // Drawn from a generator of the test's own: Burn's is shared by the tests that
@@ -604,29 +779,47 @@ mod tests {
                 let x = draw(35.0, 45.0).require_grad();
                 // A weighted sum, so that every output value carries its own gradient.
                 let weights = draw(-1.5, 1.5);
+                let residual = draw(-1.0, 1.0).require_grad();
                 let results = |module: &BatchNorm, output: Tensor<4>| {
                     let grads = (output.clone() * weights.clone()).sum().backward();
                     let flat = |tensor: Tensor<4>| tensor.flatten::<1>(0, 3);
-                    [
+                    let residual_grad = residual.grad(&grads).map(flat);
+                    let mut results = vec![
                         flat(output.inner()),
                         flat(x.grad(&grads).unwrap()),
                         module.gamma.val().grad(&grads).unwrap(),
                         module.beta.val().grad(&grads).unwrap(),
-                    ]
+                    ];
+                    results.extend(residual_grad);
+                    results
                 };
-                let actual = results(&ours, batch_norm(&ours, x.clone()));
-                let expected = results(&burns, burns.forward(x.clone()));
+                let added = with_residual.then(|| residual.clone());
+                let actual = results(&ours, batch_norm_then(&ours, x.clone(), added, relu));
+                let burns_output = burns.forward(x.clone());
+                let burns_output = match with_residual {
+                    true => burns_output + residual.clone(),
+                    false => burns_output,
+                };
+                let burns_output = match relu {
+                    true => burn::tensor::activation::relu(burns_output),
+                    false => burns_output,
+                };
+                let expected = results(&burns, burns_output);
+                assert_eq!(actual.len(), 4 + with_residual as usize);
+                assert_eq!(expected.len(), actual.len());
                 let names = [
                     "output",
                     "input gradient",
                     "gamma gradient",
                     "beta gradient",
+                    "residual gradient",
                 ];
                 for ((name, actual), expected) in names.iter().zip(actual).zip(expected) {
                     let difference = relative_difference(actual, expected);
                     assert!(
                         difference < 2e-5,
-                        "{dims:?} step {step}: {name} differs by {difference}"
+                        "{dims:?} residual {with_residual} relu {relu} step {step}: {name} \
+                         differs by {difference}"
                     );
                 }
                 for (name, actual, expected) in [
