@@ -46,7 +46,7 @@ pub use backbone::{
     Block, BlockConfig, BlockKind, Downsample, FeaturePooling, FoldedResNet, ResNet, ResNetConfig,
     Stage, Stem, StemConfig,
 };
-pub use convolution::conv2d;
+pub use convolution::{conv2d, on_flex};
 pub use decoder::{ModeDense, ModeLinear, MultiModalDecoder, MultiModalDecoderConfig};
 pub use dense::{Dense, DenseConfig};
 pub use device::{

@@ -19,6 +19,11 @@
 //! ReCoAt paper trained with TensorFlow (PyTorch's default is 1e-8). Gradient clipping, when
 //! configured, is applied to each parameter's gradient before the update.
 //!
+//! On flex the update is one parallel pass over θ, g, m and v in place ([`Nadam::flex_update`]):
+//! the same f32 operations in the same order as the sixteen tensor operations it replaces
+//! ([`Nadam::tensor_update`], which every other backend runs), each of which was a pass of its
+//! own on one thread, together 5 % of the paper's training step at batch 8.
+//!
 //! The per-parameter state (t, Π_t, m_t, v_t) is part of the optimiser record
 //! ([`ModuleOptimizer::to_record`], [`ModuleOptimizer::save`]), so a resumed run continues exactly.
 
@@ -27,7 +32,10 @@ use burn::grad_clipping::GradientClippingConfig;
 use burn::optim::decay::{WeightDecay, WeightDecayConfig};
 use burn::optim::{LearningRate, ModuleOptimizer, Optimizer, RecordState, StateSink, StateSource};
 use burn::store::burn_pack::Scalar;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{DType, Device, Tensor, TensorData};
+use rayon::prelude::*;
+
+use crate::model::on_flex;
 
 /// Configuration of [`Nadam`]; hyper-parameters are `f64`, like PyTorch's (Burn's Adam uses `f32`).
 #[derive(Config, Debug)]
@@ -60,6 +68,7 @@ impl NadamConfig {
             epsilon: self.epsilon,
             momentum_decay: self.momentum_decay,
             weight_decay: self.weight_decay.as_ref().map(WeightDecay::new),
+            penalty: self.weight_decay.as_ref().map(|decay| decay.penalty),
         }
     }
 
@@ -81,12 +90,121 @@ pub struct Nadam {
     epsilon: f64,
     momentum_decay: f64,
     weight_decay: Option<WeightDecay>,
+    /// λ of `weight_decay`, for [`Nadam::flex_update`].
+    penalty: Option<f32>,
 }
+
+/// The scalars of one parameter's update at step t.
+struct Update {
+    step: usize,
+    mu_product: f64,
+    /// 1 - β2^t, which divides v_t into v̂_t.
+    second_moment_correction: f64,
+    /// γ (1 - μ_t) / (1 - Π_t)
+    gradient_weight: f64,
+    /// γ μ_{t+1} / (1 - Π_t μ_{t+1})
+    momentum_weight: f64,
+}
+
+/// Values per rayon task of the fused update at least.
+const VALUES_PER_TASK: usize = 1 << 15;
 
 impl Nadam {
     /// μ_t, the momentum coefficient of step `step`.
     fn momentum_coefficient(&self, step: usize) -> f64 {
         self.beta_1 * (1.0 - 0.5 * 0.96_f64.powf(step as f64 * self.momentum_decay))
+    }
+
+    /// The update that follows `state`'s step t - 1 (a fresh state's step is 0).
+    fn update(&self, lr: LearningRate, step: usize, mu_product: f64) -> Update {
+        let step = step + 1;
+        let mu = self.momentum_coefficient(step);
+        let mu_next = self.momentum_coefficient(step + 1);
+        let mu_product = mu_product * mu;
+        Update {
+            step,
+            mu_product,
+            second_moment_correction: 1.0 - self.beta_2.powf(step as f64),
+            gradient_weight: lr * (1.0 - mu) / (1.0 - mu_product),
+            momentum_weight: lr * mu_next / (1.0 - mu_product * mu_next),
+        }
+    }
+
+    /// θ_t, m_t and v_t through Burn's tensor operations.
+    fn tensor_update<const D: usize>(
+        &self,
+        update: &Update,
+        tensor: Tensor<D>,
+        mut grad: Tensor<D>,
+        [first_moment, second_moment]: [Tensor<D>; 2],
+    ) -> [Tensor<D>; 3] {
+        if let Some(weight_decay) = &self.weight_decay {
+            grad = weight_decay.transform(grad, tensor.clone());
+        }
+        let first_moment = first_moment
+            .mul_scalar(self.beta_1)
+            .add(grad.clone().mul_scalar(1.0 - self.beta_1));
+        let second_moment = second_moment
+            .mul_scalar(self.beta_2)
+            .add(grad.clone().square().mul_scalar(1.0 - self.beta_2));
+        let denominator = second_moment
+            .clone()
+            .div_scalar(update.second_moment_correction)
+            .sqrt()
+            .add_scalar(self.epsilon);
+        let step = grad
+            .mul_scalar(update.gradient_weight)
+            .add(first_moment.clone().mul_scalar(update.momentum_weight))
+            .div(denominator);
+        [tensor - step, first_moment, second_moment]
+    }
+
+    /// [`Nadam::tensor_update`] of `[θ, g, m, v]` as one pass over the values, in place where
+    /// the tensors hold their buffers alone (flex's `into_data` copies only a shared one); the
+    /// tensors handed back untouched unless all four are f32.
+    fn flex_update<const D: usize>(
+        &self,
+        update: &Update,
+        tensors: [Tensor<D>; 4],
+    ) -> Result<[Tensor<D>; 3], [Tensor<D>; 4]> {
+        if tensors.iter().any(|tensor| tensor.dtype() != DType::F32) {
+            return Err(tensors);
+        }
+        let [tensor, grad, first_moment, second_moment] = tensors;
+        let (device, shape) = (tensor.device(), tensor.shape());
+        let values = |tensor: Tensor<D>| {
+            (tensor.into_data().try_into_vec::<f32>()).expect("an f32 tensor's values")
+        };
+        let (mut theta, grad) = (values(tensor), values(grad));
+        let (mut m, mut v) = (values(first_moment), values(second_moment));
+        let (beta_1, beta_2, epsilon) =
+            (self.beta_1 as f32, self.beta_2 as f32, self.epsilon as f32);
+        let (one_minus_beta_1, one_minus_beta_2) =
+            ((1.0 - self.beta_1) as f32, (1.0 - self.beta_2) as f32);
+        let correction = update.second_moment_correction as f32;
+        let gradient_weight = update.gradient_weight as f32;
+        let momentum_weight = update.momentum_weight as f32;
+        let penalty = self.penalty;
+        theta
+            .par_chunks_mut(VALUES_PER_TASK)
+            .zip(grad.par_chunks(VALUES_PER_TASK))
+            .zip(m.par_chunks_mut(VALUES_PER_TASK))
+            .zip(v.par_chunks_mut(VALUES_PER_TASK))
+            .for_each(|(((theta, grad), m), v)| {
+                for (((theta, &grad), m), v) in theta.iter_mut().zip(grad).zip(m).zip(v) {
+                    let grad = match penalty {
+                        Some(penalty) => *theta * penalty + grad,
+                        None => grad,
+                    };
+                    *m = *m * beta_1 + grad * one_minus_beta_1;
+                    *v = *v * beta_2 + grad * grad * one_minus_beta_2;
+                    let denominator = (*v / correction).sqrt() + epsilon;
+                    *theta -= (grad * gradient_weight + *m * momentum_weight) / denominator;
+                }
+            });
+        let tensor =
+            |values: Vec<f32>| Tensor::from_data(TensorData::new(values, shape.clone()), &device);
+        Ok([tensor(theta), tensor(m), tensor(v)])
     }
 }
 
@@ -110,53 +228,32 @@ impl Optimizer for Nadam {
         &self,
         lr: LearningRate,
         tensor: Tensor<D>,
-        mut grad: Tensor<D>,
+        grad: Tensor<D>,
         state: Option<Self::State<D>>,
     ) -> (Tensor<D>, Option<Self::State<D>>) {
-        if let Some(weight_decay) = &self.weight_decay {
-            grad = weight_decay.transform(grad, tensor.clone());
-        }
         let state = state.unwrap_or_else(|| NadamState {
             step: 0,
             mu_product: 1.0,
             first_moment: grad.zeros_like(),
             second_moment: grad.zeros_like(),
         });
-
-        let step = state.step + 1;
-        let mu = self.momentum_coefficient(step);
-        let mu_next = self.momentum_coefficient(step + 1);
-        let mu_product = state.mu_product * mu;
-
-        let first_moment = state
-            .first_moment
-            .mul_scalar(self.beta_1)
-            .add(grad.clone().mul_scalar(1.0 - self.beta_1));
-        let second_moment = state
-            .second_moment
-            .mul_scalar(self.beta_2)
-            .add(grad.clone().square().mul_scalar(1.0 - self.beta_2));
-
-        let second_moment_correction = 1.0 - self.beta_2.powf(step as f64);
-        let denominator = second_moment
-            .clone()
-            .div_scalar(second_moment_correction)
-            .sqrt()
-            .add_scalar(self.epsilon);
-        let gradient_weight = lr * (1.0 - mu) / (1.0 - mu_product);
-        let momentum_weight = lr * mu_next / (1.0 - mu_product * mu_next);
-        let update = grad
-            .mul_scalar(gradient_weight)
-            .add(first_moment.clone().mul_scalar(momentum_weight))
-            .div(denominator);
-
+        let update = self.update(lr, state.step, state.mu_product);
+        let tensors = [tensor, grad, state.first_moment, state.second_moment];
+        let updated = match on_flex(&tensors[0].device()) {
+            true => self.flex_update(&update, tensors),
+            false => Err(tensors),
+        };
+        let [tensor, first_moment, second_moment] =
+            updated.unwrap_or_else(|[tensor, grad, first_moment, second_moment]| {
+                self.tensor_update(&update, tensor, grad, [first_moment, second_moment])
+            });
         let state = NadamState {
-            step,
-            mu_product,
+            step: update.step,
+            mu_product: update.mu_product,
             first_moment,
             second_moment,
         };
-        (tensor - update, Some(state))
+        (tensor, Some(state))
     }
 
     fn to_device<const D: usize>(state: Self::State<D>, device: &Device) -> Self::State<D> {
@@ -287,6 +384,55 @@ mod tests {
                 (actual - expected).abs() < tolerance,
                 "{actual} != {expected}"
             );
+        }
+    }
+
+    /// The fused update on flex gives the tensor operations' θ, m and v, with and without
+    /// weight decay, over several steps of a tensor that spans several rayon tasks.
+    #[test]
+    fn flex_update_equals_tensor_update() {
+        use rand::{Rng, SeedableRng};
+        let device = Device::flex();
+        let shape = [3, VALUES_PER_TASK + 17];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut draw = |scale: f32| {
+            let values: Vec<f32> = (0..shape.iter().product::<usize>())
+                .map(|_| rng.random_range(-scale..scale))
+                .collect();
+            Tensor::<2>::from_data(TensorData::new(values, shape), &device)
+        };
+        for weight_decay in [None, Some(WeightDecayConfig::new(0.05))] {
+            let nadam = NadamConfig::new().with_weight_decay(weight_decay).build();
+            let zeros = || Tensor::<2>::zeros(shape, &device);
+            let mut fused = [draw(2.0), zeros(), zeros()];
+            let mut reference = fused.clone();
+            let mut mu_product = 1.0;
+            for step in 0..4 {
+                let grad = draw(0.5);
+                let update = nadam.update(0.01, step, mu_product);
+                mu_product = update.mu_product;
+                let [theta, m, v] = fused;
+                fused = nadam
+                    .flex_update(&update, [theta, grad.clone(), m, v])
+                    .unwrap_or_else(|_| panic!("f32 tensors update on flex"));
+                let [theta, m, v] = reference;
+                reference = nadam.tensor_update(&update, theta, grad, [m, v]);
+                for (name, fused, reference) in [
+                    ("theta", &fused[0], &reference[0]),
+                    ("m", &fused[1], &reference[1]),
+                    ("v", &fused[2], &reference[2]),
+                ] {
+                    let scale = reference.clone().abs().max().into_scalar::<f32>();
+                    let difference = (fused.clone() - reference.clone())
+                        .abs()
+                        .max()
+                        .into_scalar::<f32>();
+                    assert!(
+                        difference <= 1e-6 * scale,
+                        "step {step}, {name}: differs by {difference} of {scale}"
+                    );
+                }
+            }
         }
     }
 
