@@ -37,6 +37,10 @@ const CHUNK_VALUES: usize = 1 << 18;
 /// Chunks per thread a convolution aims for, so that the threads finish together.
 const CHUNKS_PER_THREAD: usize = 4;
 
+/// Channel pairs per rayon task of the kernels' transforms: enough that a task outweighs its
+/// scheduling (a pair is 9 values in, 16 out).
+const PAIRS_PER_TASK: usize = 4096;
+
 thread_local! {
     /// Each thread's transformed patches `[16, d_input, tiles]` and products
     /// `[16, d_output, tiles]`, kept across chunks, layers and calls.
@@ -69,13 +73,28 @@ fn kernel_transform(g: &[f32]) -> [f32; TILE_VALUES] {
 impl Winograd {
     /// The transform of `weight` `[d_output, d_input, 3, 3]`.
     pub(super) fn new(weight: &[f32], d_output: usize, d_input: usize) -> Self {
-        assert_eq!(weight.len(), d_output * d_input * 9, "a 3x3 kernel");
-        let mut transformed = vec![0.0; TILE_VALUES * d_output * d_input];
-        for (pair, kernel) in weight.chunks_exact(9).enumerate() {
-            for (index, value) in kernel_transform(kernel).into_iter().enumerate() {
-                transformed[index * d_output * d_input + pair] = value;
-            }
-        }
+        let pairs = d_output * d_input;
+        assert_eq!(weight.len(), pairs * 9, "a 3x3 kernel");
+        let mut transformed = Vec::with_capacity(TILE_VALUES * pairs);
+        // The tasks write disjoint runs of pairs in each of the 16 planes, which no safe split
+        // expresses.
+        let address = transformed.spare_capacity_mut().as_mut_ptr() as usize;
+        weight
+            .par_chunks(9 * PAIRS_PER_TASK)
+            .enumerate()
+            .for_each(|(task, kernels)| {
+                let transformed = address as *mut MaybeUninit<f32>;
+                for (offset, kernel) in kernels.chunks_exact(9).enumerate() {
+                    let pair = task * PAIRS_PER_TASK + offset;
+                    for (index, value) in kernel_transform(kernel).into_iter().enumerate() {
+                        // SAFETY: `index * pairs + pair` < 16 * pairs, the capacity; each
+                        // value is written by the one task that holds its pair.
+                        unsafe { (*transformed.add(index * pairs + pair)).write(value) };
+                    }
+                }
+            });
+        // SAFETY: the tasks wrote the 16 transformed values of every pair.
+        unsafe { transformed.set_len(TILE_VALUES * pairs) };
         Self {
             transformed,
             d_output,
@@ -203,7 +222,8 @@ pub(super) fn kernel_gradient(
     let lines_per_chunk = grid.lines_per_chunk(d_input.max(d_output));
     let threads = rayon::current_num_threads().min(lines).max(1);
     let pairs = d_output * d_input;
-    let transformed = (0..threads)
+    // dU as each thread's partial sum, added up in the kernel transform's pass.
+    let partial_sums: Vec<Vec<f32>> = (0..threads)
         .into_par_iter()
         .map(|thread| {
             let mut sum = vec![0.0f32; TILE_VALUES * pairs];
@@ -238,20 +258,23 @@ pub(super) fn kernel_gradient(
             });
             sum
         })
-        .reduce_with(|mut total, part| {
-            total
-                .iter_mut()
-                .zip(part)
-                .for_each(|(value, add)| *value += add);
-            total
-        })
-        .expect("at least one thread");
+        .collect();
     let mut gradient = vec![0.0f32; pairs * 9];
-    for (pair, kernel) in gradient.chunks_exact_mut(9).enumerate() {
-        let values: [f32; TILE_VALUES] =
-            std::array::from_fn(|index| transformed[index * pairs + pair]);
-        kernel.copy_from_slice(&kernel_gradient_transform(&values));
-    }
+    gradient
+        .par_chunks_mut(9 * PAIRS_PER_TASK)
+        .enumerate()
+        .for_each(|(task, kernels)| {
+            for (offset, kernel) in kernels.chunks_exact_mut(9).enumerate() {
+                let pair = task * PAIRS_PER_TASK + offset;
+                let values: [f32; TILE_VALUES] = std::array::from_fn(|index| {
+                    partial_sums
+                        .iter()
+                        .map(|sum| sum[index * pairs + pair])
+                        .sum()
+                });
+                kernel.copy_from_slice(&kernel_gradient_transform(&values));
+            }
+        });
     gradient
 }
 
@@ -587,6 +610,8 @@ mod tests {
             [5, 7, 2, 5, 7],
             [4, 3, 3, 1, 1],
             [8, 16, 2, 9, 6],
+            // More channel pairs than a task of the kernels' transforms holds.
+            [72, 64, 1, 3, 5],
         ] {
             let dims = [d_output, d_input, batch, height, width];
             let channel_major =
