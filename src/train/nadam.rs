@@ -159,18 +159,14 @@ impl Nadam {
         [tensor - step, first_moment, second_moment]
     }
 
-    /// [`Nadam::tensor_update`] of `[θ, g, m, v]` as one pass over the values, in place where
-    /// the tensors hold their buffers alone (flex's `into_data` copies only a shared one); the
-    /// tensors handed back untouched unless all four are f32.
+    /// [`Nadam::tensor_update`] of f32 tensors `[θ, g, m, v]` as one pass over the values, in
+    /// place where the tensors hold their buffers alone (flex's `into_data` copies only a shared
+    /// one).
     fn flex_update<const D: usize>(
         &self,
         update: &Update,
-        tensors: [Tensor<D>; 4],
-    ) -> Result<[Tensor<D>; 3], [Tensor<D>; 4]> {
-        if tensors.iter().any(|tensor| tensor.dtype() != DType::F32) {
-            return Err(tensors);
-        }
-        let [tensor, grad, first_moment, second_moment] = tensors;
+        [tensor, grad, first_moment, second_moment]: [Tensor<D>; 4],
+    ) -> [Tensor<D>; 3] {
         let (device, shape) = (tensor.device(), tensor.shape());
         let values = |tensor: Tensor<D>| {
             (tensor.into_data().try_into_vec::<f32>()).expect("an f32 tensor's values")
@@ -204,7 +200,7 @@ impl Nadam {
             });
         let tensor =
             |values: Vec<f32>| Tensor::from_data(TensorData::new(values, shape.clone()), &device);
-        Ok([tensor(theta), tensor(m), tensor(v)])
+        [tensor(theta), tensor(m), tensor(v)]
     }
 }
 
@@ -239,14 +235,14 @@ impl Optimizer for Nadam {
         });
         let update = self.update(lr, state.step, state.mu_product);
         let tensors = [tensor, grad, state.first_moment, state.second_moment];
-        let updated = match on_flex(&tensors[0].device()) {
-            true => self.flex_update(&update, tensors),
-            false => Err(tensors),
-        };
-        let [tensor, first_moment, second_moment] =
-            updated.unwrap_or_else(|[tensor, grad, first_moment, second_moment]| {
+        let f32_values = tensors.iter().all(|tensor| tensor.dtype() == DType::F32);
+        let [tensor, first_moment, second_moment] = match on_flex(&tensors[0].device()) {
+            true if f32_values => self.flex_update(&update, tensors),
+            _ => {
+                let [tensor, grad, first_moment, second_moment] = tensors;
                 self.tensor_update(&update, tensor, grad, [first_moment, second_moment])
-            });
+            }
+        };
         let state = NadamState {
             step: update.step,
             mu_product: update.mu_product,
@@ -412,9 +408,7 @@ mod tests {
                 let update = nadam.update(0.01, step, mu_product);
                 mu_product = update.mu_product;
                 let [theta, m, v] = fused;
-                fused = nadam
-                    .flex_update(&update, [theta, grad.clone(), m, v])
-                    .unwrap_or_else(|_| panic!("f32 tensors update on flex"));
+                fused = nadam.flex_update(&update, [theta, grad.clone(), m, v]);
                 let [theta, m, v] = reference;
                 reference = nadam.tensor_update(&update, theta, grad, [m, v]);
                 for (name, fused, reference) in [
