@@ -29,7 +29,7 @@
 
 use burn::config::Config;
 use burn::grad_clipping::GradientClippingConfig;
-use burn::optim::decay::{WeightDecay, WeightDecayConfig};
+use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{LearningRate, ModuleOptimizer, Optimizer, RecordState, StateSink, StateSource};
 use burn::store::burn_pack::Scalar;
 use burn::tensor::{DType, Device, Tensor, TensorData};
@@ -67,7 +67,6 @@ impl NadamConfig {
             beta_2: self.beta_2,
             epsilon: self.epsilon,
             momentum_decay: self.momentum_decay,
-            weight_decay: self.weight_decay.as_ref().map(WeightDecay::new),
             penalty: self.weight_decay.as_ref().map(|decay| decay.penalty),
         }
     }
@@ -89,8 +88,7 @@ pub struct Nadam {
     beta_2: f64,
     epsilon: f64,
     momentum_decay: f64,
-    weight_decay: Option<WeightDecay>,
-    /// λ of `weight_decay`, for [`Nadam::flex_update`].
+    /// λ, the L2 penalty, if any.
     penalty: Option<f32>,
 }
 
@@ -138,8 +136,9 @@ impl Nadam {
         mut grad: Tensor<D>,
         [first_moment, second_moment]: [Tensor<D>; 2],
     ) -> [Tensor<D>; 3] {
-        if let Some(weight_decay) = &self.weight_decay {
-            grad = weight_decay.transform(grad, tensor.clone());
+        // Burn's `WeightDecay::transform`, whose λ it keeps private.
+        if let Some(penalty) = self.penalty {
+            grad = tensor.clone().mul_scalar(penalty).add(grad);
         }
         let first_moment = first_moment
             .mul_scalar(self.beta_1)
