@@ -372,16 +372,7 @@ impl ConvUnit for (&Conv2d, &BatchNorm) {
 
 impl ConvUnit for Conv2d {
     fn apply(&self, x: Tensor<4>, residual: Option<Tensor<4>>, relu: bool) -> Tensor<4> {
-        let y = convolve(self, x);
-        let y = match residual {
-            Some(residual) => y + residual,
-            None => y,
-        };
-        if relu {
-            burn::tensor::activation::relu(y)
-        } else {
-            y
-        }
+        norm::add_and_activate(convolve(self, x), residual, relu)
     }
 }
 

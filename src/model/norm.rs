@@ -202,16 +202,7 @@ pub fn batch_norm_then(
             norm.running_var.value().to_device(&device).into_dispatch(),
             norm.epsilon,
         );
-        let output = Tensor::from_dispatch(output);
-        let output = match residual {
-            Some(residual) => output + residual,
-            None => output,
-        };
-        return if relu {
-            burn::tensor::activation::relu(output)
-        } else {
-            output
-        };
+        return add_and_activate(Tensor::from_dispatch(output), residual, relu);
     }
     let result = <Dispatch as NormBackend>::norm_train(
         x.into_dispatch(),
@@ -237,6 +228,23 @@ pub fn batch_norm_then(
     norm.running_var
         .update(update(norm.running_var.value_sync(), result.variance));
     Tensor::from_dispatch(result.output)
+}
+
+/// `x` plus `residual` if given, through a ReLU if `relu`, as Burn's operations: what
+/// [`batch_norm_then`] adds to a norm's output outside training, and to a folded convolution's.
+///
+/// # Shapes
+/// - `x`, `residual`, output: `[batch, channels, height, width]`
+pub(super) fn add_and_activate(x: Tensor<4>, residual: Option<Tensor<4>>, relu: bool) -> Tensor<4> {
+    let x = match residual {
+        Some(residual) => x + residual,
+        None => x,
+    };
+    if relu {
+        burn::tensor::activation::relu(x)
+    } else {
+        x
+    }
 }
 
 /// The autodiff step of [`NormBackend::norm_train`], over `N` parents: x, gamma, beta and, where
