@@ -113,7 +113,8 @@ impl Nadam {
         self.beta_1 * (1.0 - 0.5 * 0.96_f64.powf(step as f64 * self.momentum_decay))
     }
 
-    /// The update that follows `state`'s step t - 1 (a fresh state's step is 0).
+    /// The scalars of update t = `step` + 1, after `step` updates whose momentum coefficients
+    /// multiply to `mu_product` (0 and 1 for a fresh state).
     fn update(&self, lr: LearningRate, step: usize, mu_product: f64) -> Update {
         let step = step + 1;
         let mu = self.momentum_coefficient(step);
