@@ -33,6 +33,7 @@ use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{LearningRate, ModuleOptimizer, Optimizer, RecordState, StateSink, StateSource};
 use burn::store::burn_pack::Scalar;
 use burn::tensor::{DType, Device, Tensor, TensorData};
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 use crate::model::on_flex;
@@ -173,13 +174,16 @@ impl Nadam {
         };
         let (mut theta, grad) = (values(tensor), values(grad));
         let (mut m, mut v) = (values(first_moment), values(second_moment));
-        let (beta_1, beta_2, epsilon) =
-            (self.beta_1 as f32, self.beta_2 as f32, self.epsilon as f32);
-        let (one_minus_beta_1, one_minus_beta_2) =
-            ((1.0 - self.beta_1) as f32, (1.0 - self.beta_2) as f32);
-        let correction = update.second_moment_correction as f32;
-        let gradient_weight = update.gradient_weight as f32;
-        let momentum_weight = update.momentum_weight as f32;
+        let coefficients = Coefficients {
+            beta_1: self.beta_1 as f32,
+            beta_2: self.beta_2 as f32,
+            one_minus_beta_1: (1.0 - self.beta_1) as f32,
+            one_minus_beta_2: (1.0 - self.beta_2) as f32,
+            epsilon: self.epsilon as f32,
+            correction: update.second_moment_correction as f32,
+            gradient_weight: update.gradient_weight as f32,
+            momentum_weight: update.momentum_weight as f32,
+        };
         let penalty = self.penalty;
         theta
             .par_chunks_mut(VALUES_PER_TASK)
@@ -187,20 +191,59 @@ impl Nadam {
             .zip(m.par_chunks_mut(VALUES_PER_TASK))
             .zip(v.par_chunks_mut(VALUES_PER_TASK))
             .for_each(|(((theta, grad), m), v)| {
-                for (((theta, &grad), m), v) in theta.iter_mut().zip(grad).zip(m).zip(v) {
-                    let grad = match penalty {
-                        Some(penalty) => *theta * penalty + grad,
-                        None => grad,
-                    };
-                    *m = *m * beta_1 + grad * one_minus_beta_1;
-                    *v = *v * beta_2 + grad * grad * one_minus_beta_2;
-                    let denominator = (*v / correction).sqrt() + epsilon;
-                    *theta -= (grad * gradient_weight + *m * momentum_weight) / denominator;
-                }
+                nadam_pass(&coefficients, penalty, theta, grad, m, v)
             });
         let tensor =
             |values: Vec<f32>| Tensor::from_data(TensorData::new(values, shape.clone()), &device);
         [tensor(theta), tensor(m), tensor(v)]
+    }
+}
+
+/// The f32 constants of one update in [`Nadam::flex_update`].
+struct Coefficients {
+    beta_1: f32,
+    beta_2: f32,
+    one_minus_beta_1: f32,
+    one_minus_beta_2: f32,
+    epsilon: f32,
+    correction: f32,
+    gradient_weight: f32,
+    momentum_weight: f32,
+}
+
+/// One task's values of [`Nadam::flex_update`], in place. The penalty's branch is taken once,
+/// outside the loop, so that the loop is vectorised (with AVX2 where the CPU has it: eight
+/// square roots and divisions at a time instead of one); Rust fuses no multiply-add on its own,
+/// so every target computes the same f32 values.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn nadam_pass(
+    c: &Coefficients,
+    penalty: Option<f32>,
+    theta: &mut [f32],
+    grad: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+) {
+    #[inline(always)]
+    fn run(
+        c: &Coefficients,
+        penalised: impl Fn(f32, f32) -> f32,
+        theta: &mut [f32],
+        grad: &[f32],
+        m: &mut [f32],
+        v: &mut [f32],
+    ) {
+        for (((theta, &grad), m), v) in theta.iter_mut().zip(grad).zip(m).zip(v) {
+            let grad = penalised(*theta, grad);
+            *m = *m * c.beta_1 + grad * c.one_minus_beta_1;
+            *v = *v * c.beta_2 + grad * grad * c.one_minus_beta_2;
+            let denominator = (*v / c.correction).sqrt() + c.epsilon;
+            *theta -= (grad * c.gradient_weight + *m * c.momentum_weight) / denominator;
+        }
+    }
+    match penalty {
+        Some(penalty) => run(c, |theta, grad| theta * penalty + grad, theta, grad, m, v),
+        None => run(c, |_, grad| grad, theta, grad, m, v),
     }
 }
 
