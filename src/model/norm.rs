@@ -31,6 +31,7 @@ use burn::backend::{
 use burn::nn::BatchNorm;
 use burn::prelude::*;
 use burn::tensor::{DType, TensorData};
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// A training batch norm's output and the batch statistics it used.
@@ -588,7 +589,6 @@ impl Planes {
     fn map(&self, affine: &[(f32, f32)], residual: Option<&Planes>, relu: bool) -> FlexTensor {
         let plane = self.plane;
         let min_len = VALUES_PER_TASK.div_ceil(plane);
-        let activate = |value: f32| if relu { value.max(0.0) } else { value };
         let fill = |output: &mut [MaybeUninit<f32>]| {
             output
                 .par_chunks_mut(plane)
@@ -596,20 +596,9 @@ impl Planes {
                 .enumerate()
                 .with_min_len(min_len)
                 .for_each(|(index, (output, x))| {
-                    let (scale, shift) = affine[index % self.channels];
-                    match residual {
-                        Some(residual) => {
-                            let residual = &residual.values()[index * plane..(index + 1) * plane];
-                            for ((output, &x), &r) in output.iter_mut().zip(x).zip(residual) {
-                                output.write(activate(scale * x + shift + r));
-                            }
-                        }
-                        None => {
-                            for (output, &x) in output.iter_mut().zip(x) {
-                                output.write(activate(scale * x + shift));
-                            }
-                        }
-                    }
+                    let residual =
+                        residual.map(|residual| &residual.values()[index * plane..][..plane]);
+                    affine_plane(output, x, residual, affine[index % self.channels], relu);
                 });
         };
         if let Some(residual) = residual {
@@ -669,6 +658,38 @@ impl Planes {
         // up one to one, value for value.
         let output = unsafe { written(self.values().len(), fill) };
         flex_tensor(output, &self.shape)
+    }
+}
+
+/// `output = scale * x + shift (+ residual)`, through a ReLU if `relu`, for one plane. The
+/// branches are taken outside the loops, so that each loop is vectorised (with AVX2 where the CPU
+/// has it); Rust fuses no multiply-add on its own, so every target computes the same values.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn affine_plane(
+    output: &mut [MaybeUninit<f32>],
+    x: &[f32],
+    residual: Option<&[f32]>,
+    (scale, shift): (f32, f32),
+    relu: bool,
+) {
+    let affine = |x: f32| scale * x + shift;
+    match residual {
+        Some(residual) => {
+            let values = output.iter_mut().zip(x.iter().zip(residual));
+            if relu {
+                values.for_each(|(output, (&x, &r))| _ = output.write((affine(x) + r).max(0.0)));
+            } else {
+                values.for_each(|(output, (&x, &r))| _ = output.write(affine(x) + r));
+            }
+        }
+        None => {
+            let values = output.iter_mut().zip(x);
+            if relu {
+                values.for_each(|(output, &x)| _ = output.write(affine(x).max(0.0)));
+            } else {
+                values.for_each(|(output, &x)| _ = output.write(affine(x)));
+            }
+        }
     }
 }
 
