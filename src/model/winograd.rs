@@ -12,11 +12,14 @@
 //! engine is built (in training, once per call); the 16 values of the patches' transforms
 //! `V = Bᵀ d B` are 16 matrices `[d_input, tiles]`, and their sum over input channels is 16
 //! matrix products `M_i [d_output, tiles] = U_i [d_output, d_input] @ V_i [d_input, tiles]`,
-//! run through `gemm` like the other products. Written by hand because no crate offers
+//! run through `gemm` like the other products, shared out between the threads by chunks of
+//! tiles or, where the kernels outweigh the tiles (the last stages' small maps), by index
+//! ([`Sharing`]). Written by hand because no crate offers
 //! Winograd's transforms over host buffers; checked against a direct convolution here, and
 //! against Burn's outputs and gradients in the engine's and the convolution's tests.
 
 use std::cell::RefCell;
+use std::sync::{Mutex, PoisonError};
 
 use multiversion::multiversion;
 use rayon::prelude::*;
@@ -25,6 +28,9 @@ use std::mem::MaybeUninit;
 
 use super::product::{Destination, finish_row, multiply};
 use super::unfolding::PlaneOrder;
+use kernels::{LANES, Lanes, back_transform, transform_kernels};
+
+mod kernels;
 
 /// Values per transformed tile: the 4x4 patch.
 const TILE_VALUES: usize = 16;
@@ -56,40 +62,70 @@ pub(super) struct Winograd {
     d_input: usize,
 }
 
-/// `G g Gᵀ` of a 3x3 kernel, row-major: `G = [[1, 0, 0], [½, ½, ½], [½, -½, ½], [0, 0, 1]]`.
-fn kernel_transform(g: &[f32]) -> [f32; TILE_VALUES] {
-    let column = |a: f32, b: f32, c: f32| [a, 0.5 * (a + b + c), 0.5 * (a - b + c), c];
-    // G g: each of g's three columns through G.
-    let rows: [[f32; 4]; 3] = std::array::from_fn(|x| column(g[x], g[3 + x], g[6 + x]));
-    // (G g) Gᵀ: each row of G g through G.
-    let mut transformed = [0.0; TILE_VALUES];
-    for y in 0..4 {
-        let row = column(rows[0][y], rows[1][y], rows[2][y]);
-        transformed[y * 4..][..4].copy_from_slice(&row);
-    }
-    transformed
-}
-
 impl Winograd {
     /// The transform of `weight` `[d_output, d_input, 3, 3]`.
     pub(super) fn new(weight: &[f32], d_output: usize, d_input: usize) -> Self {
+        assert_eq!(weight.len(), d_output * d_input * 9, "a 3x3 kernel");
+        Self::from_kernels(d_output, d_input, |pair| {
+            weight[pair * 9..][..9].try_into().expect("nine values")
+        })
+    }
+
+    /// The transform of the kernel that takes the output's gradient of `weight`'s convolution
+    /// (`weight` `[d_output, d_input, 3, 3]`) to its input's gradient: the kernel turned by half a
+    /// turn, its channels swapped, `[d_input, d_output, 3, 3]`.
+    pub(super) fn of_input_gradient(weight: &[f32], d_output: usize, d_input: usize) -> Self {
+        assert_eq!(weight.len(), d_output * d_input * 9, "a 3x3 kernel");
+        Self::from_kernels(d_input, d_output, |pair| {
+            let (input_channel, output_channel) = (pair / d_output, pair % d_output);
+            let mut kernel: [f32; 9] = weight[(output_channel * d_input + input_channel) * 9..]
+                [..9]
+                .try_into()
+                .expect("nine values");
+            kernel.reverse();
+            kernel
+        })
+    }
+
+    /// The transform of the kernels `kernel(pair)` of the channel pairs `[d_output, d_input]`,
+    /// taken in parallel, [`PAIRS_PER_TASK`] pairs per task: each task transforms its pairs
+    /// [`LANES`] at a time, then copies them plane by plane, so that its writes run along the
+    /// planes instead of striding across all 16.
+    fn from_kernels(
+        d_output: usize,
+        d_input: usize,
+        kernel: impl Fn(usize) -> [f32; 9] + Sync,
+    ) -> Self {
         let pairs = d_output * d_input;
-        assert_eq!(weight.len(), pairs * 9, "a 3x3 kernel");
         let mut transformed = Vec::with_capacity(TILE_VALUES * pairs);
         // The tasks write disjoint runs of pairs in each of the 16 planes, which no safe split
         // expresses.
         let address = transformed.spare_capacity_mut().as_mut_ptr() as usize;
-        weight
-            .par_chunks(9 * PAIRS_PER_TASK)
-            .enumerate()
-            .for_each(|(task, kernels)| {
-                let transformed = address as *mut MaybeUninit<f32>;
-                for (offset, kernel) in kernels.chunks_exact(9).enumerate() {
-                    let pair = task * PAIRS_PER_TASK + offset;
-                    for (index, value) in kernel_transform(kernel).into_iter().enumerate() {
-                        // SAFETY: `index * pairs + pair` < 16 * pairs, the capacity; each
-                        // value is written by the one task that holds its pair.
-                        unsafe { (*transformed.add(index * pairs + pair)).write(value) };
+        (0..pairs.div_ceil(PAIRS_PER_TASK))
+            .into_par_iter()
+            .for_each(|task| {
+                let first = task * PAIRS_PER_TASK;
+                let count = PAIRS_PER_TASK.min(pairs - first);
+                let kernels: Vec<[f32; 9]> = (first..first + count).map(&kernel).collect();
+                let groups = transform_kernels(&kernels);
+                let transformed = address as *mut f32;
+                for index in 0..TILE_VALUES {
+                    for (group, values) in groups.iter().enumerate() {
+                        let (start, lanes) = (group * LANES, LANES.min(count - group * LANES));
+                        // SAFETY: pairs `first + start..` (`lanes` of them, within this task's)
+                        // of plane `index`, inside the capacity of 16 planes of `pairs` values;
+                        // no other task writes them.
+                        unsafe {
+                            let destination = transformed.add(index * pairs + first + start);
+                            match lanes {
+                                LANES => destination.cast::<Lanes>().write_unaligned(values[index]),
+                                _ => std::ptr::copy_nonoverlapping(
+                                    values[index].0.as_ptr(),
+                                    destination,
+                                    lanes,
+                                ),
+                            }
+                        }
                     }
                 }
             });
@@ -100,22 +136,6 @@ impl Winograd {
             d_output,
             d_input,
         }
-    }
-
-    /// The transform of the kernel that takes the output's gradient of `weight`'s convolution
-    /// (`weight` `[d_output, d_input, 3, 3]`) to its input's gradient: the kernel turned by half a
-    /// turn, its channels swapped, `[d_input, d_output, 3, 3]`.
-    pub(super) fn of_input_gradient(weight: &[f32], d_output: usize, d_input: usize) -> Self {
-        assert_eq!(weight.len(), d_output * d_input * 9, "a 3x3 kernel");
-        let mut turned = vec![0.0; weight.len()];
-        for (pair, kernel) in weight.chunks_exact(9).enumerate() {
-            let (output_channel, input_channel) = (pair / d_input, pair % d_input);
-            let turned_kernel = &mut turned[(input_channel * d_output + output_channel) * 9..];
-            for (value, &original) in turned_kernel[..9].iter_mut().zip(kernel.iter().rev()) {
-                *value = original;
-            }
-        }
-        Self::new(&turned, d_input, d_output)
     }
 
     /// Writes every value of `output` `[d_output, batch, height, width]` (planes in `order`, as
@@ -129,9 +149,23 @@ impl Winograd {
         [batch, height, width]: [usize; 3],
         order: PlaneOrder,
         output: &mut [MaybeUninit<f32>],
+        finish: (&[f32], Option<&[f32]>, bool),
+    ) {
+        let grid = TileGrid::new(order, [batch, height, width]);
+        let sharing = Sharing::choose(&grid, [self.d_output, self.d_input]);
+        self.apply_shared(sharing, input, grid, output, finish);
+    }
+
+    /// [`Self::apply`], its products shared out as `sharing` says.
+    fn apply_shared(
+        &self,
+        sharing: Sharing,
+        input: &[f32],
+        grid: TileGrid,
+        output: &mut [MaybeUninit<f32>],
         (bias, residual, relu): (&[f32], Option<&[f32]>, bool),
     ) {
-        let positions = batch * height * width;
+        let positions = grid.batch * grid.height * grid.width;
         assert_eq!(input.len(), self.d_input * positions, "the input's shape");
         assert_eq!(
             output.len(),
@@ -146,54 +180,167 @@ impl Winograd {
                 "the residual has the output's shape"
             );
         }
-        let grid = TileGrid::new(order, [batch, height, width]);
-        let lines = batch * grid.tile_rows;
-        let lines_per_chunk = grid.lines_per_chunk(self.d_input.max(self.d_output));
         // The chunks write disjoint output lines, which no safe split of `output` expresses.
         let output_address = output.as_mut_ptr() as usize;
-        (0..lines)
-            .step_by(lines_per_chunk)
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .for_each(|first| {
-                let chunk = first..(first + lines_per_chunk).min(lines);
-                CHUNK.with_borrow_mut(|(patches, products)| {
-                    let tiles = chunk.len() * grid.tile_columns;
-                    patches.resize(TILE_VALUES * self.d_input * tiles, 0.0);
-                    products.resize(TILE_VALUES * self.d_output * tiles, 0.0);
-                    transform_input(&grid, input, self.d_input, chunk.clone(), patches);
-                    self.multiply_tiles(patches, products, tiles);
-                    let output = output_address as *mut f32;
-                    // SAFETY: this chunk writes only its own tile lines' output rows, inside
-                    // `output`, which outlives the loop.
-                    unsafe {
-                        transform_output(&grid, products, chunk, output, (bias, residual, relu))
-                    };
-                });
-            });
-    }
-
-    /// `M_i = U_i @ V_i` for the 16 values of a chunk of `tiles` tiles.
-    fn multiply_tiles(&self, patches: &[f32], products: &mut [f32], tiles: usize) {
-        let (d_output, d_input) = (self.d_output, self.d_input);
-        for index in 0..TILE_VALUES {
-            let kernel = &self.transformed[index * d_output * d_input..][..d_output * d_input];
-            let patches = &patches[index * d_input * tiles..][..d_input * tiles];
-            let products = &mut products[index * d_output * tiles..][..d_output * tiles];
-            // SAFETY: `[d_output, tiles]`, `[d_output, d_input]` and `[d_input, tiles]`,
-            // row-major, are the three slices' lengths; the destination is this thread's own.
-            unsafe {
-                multiply(
-                    [d_output, tiles, d_input],
-                    (products.as_mut_ptr(), tiles, 1),
-                    (kernel.as_ptr(), d_input, 1),
-                    (patches.as_ptr(), tiles, 1),
-                    Destination::Overwrite,
-                    gemm::Parallelism::None,
-                );
+        let finish = |products: &[f32], lines: std::ops::Range<usize>| {
+            let output = output_address as *mut f32;
+            // SAFETY: each chunk or share writes only its own tile lines' output rows, inside
+            // `output`, which outlives the loops.
+            unsafe { transform_output(&grid, products, lines, output, (bias, residual, relu)) };
+        };
+        match sharing {
+            Sharing::ByTiles => {
+                let lines_per_chunk = grid.lines_per_chunk(self.d_input.max(self.d_output));
+                (0..grid.lines())
+                    .step_by(lines_per_chunk)
+                    .collect::<Vec<_>>()
+                    .into_par_iter()
+                    .for_each(|first| {
+                        let chunk = first..(first + lines_per_chunk).min(grid.lines());
+                        CHUNK.with_borrow_mut(|(patches, products)| {
+                            let tiles = chunk.len() * grid.tile_columns;
+                            patches.resize(TILE_VALUES * self.d_input * tiles, 0.0);
+                            products.resize(TILE_VALUES * self.d_output * tiles, 0.0);
+                            transform_input(&grid, input, self.d_input, chunk.clone(), patches);
+                            let blocks = patches.chunks_exact(self.d_input * tiles);
+                            let destinations = products.chunks_exact_mut(self.d_output * tiles);
+                            for (index, (patches, products)) in blocks.zip(destinations).enumerate()
+                            {
+                                self.multiply(index, patches, products);
+                            }
+                            finish(products, chunk);
+                        });
+                    });
+            }
+            Sharing::ByIndex => {
+                let shares = grid.shares();
+                let patches: Vec<Vec<f32>> = shares
+                    .par_iter()
+                    .map(|share| {
+                        let tiles = share.len() * grid.tile_columns;
+                        let mut patches = pooled(TILE_VALUES * self.d_input * tiles);
+                        transform_input(&grid, input, self.d_input, share.clone(), &mut patches);
+                        patches
+                    })
+                    .collect();
+                let mut products: Vec<Vec<f32>> = shares
+                    .iter()
+                    .map(|share| {
+                        pooled(TILE_VALUES * self.d_output * share.len() * grid.tile_columns)
+                    })
+                    .collect();
+                by_index(&mut products)
+                    .into_par_iter()
+                    .enumerate()
+                    .for_each(|(index, destinations)| {
+                        for (patches, products) in patches.iter().zip(destinations) {
+                            self.multiply(index, index_block(patches, index), products);
+                        }
+                    });
+                shares
+                    .into_par_iter()
+                    .zip(&products)
+                    .for_each(|(share, products)| finish(products, share));
+                give_back(patches.into_iter().chain(products));
             }
         }
     }
+
+    /// `M_i = U_i @ V_i` of transform index `index`: `products` `[d_output, tiles]` from
+    /// `patches` `[d_input, tiles]`, on the calling thread.
+    fn multiply(&self, index: usize, patches: &[f32], products: &mut [f32]) {
+        let (d_output, d_input) = (self.d_output, self.d_input);
+        let tiles = patches.len() / d_input;
+        assert_eq!(products.len(), d_output * tiles, "the products' shape");
+        let kernel = &self.transformed[index * d_output * d_input..][..d_output * d_input];
+        // SAFETY: `[d_output, tiles]`, `[d_output, d_input]` and `[d_input, tiles]`, row-major,
+        // are the three slices' lengths; the destination is the caller's own.
+        unsafe {
+            multiply(
+                [d_output, tiles, d_input],
+                (products.as_mut_ptr(), tiles, 1),
+                (kernel.as_ptr(), d_input, 1),
+                (patches.as_ptr(), tiles, 1),
+                Destination::Overwrite,
+                gemm::Parallelism::None,
+            );
+        }
+    }
+}
+
+/// How a convolution's 16 products are shared out between the threads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Sharing {
+    /// Each task takes a chunk of tile lines through all 16 products, its transforms kept in
+    /// the core's cache; the kernel's transform `U` is read once per chunk. For the large maps
+    /// of the first stages.
+    ByTiles,
+    /// Each thread's share of the tile lines is transformed whole, then each task takes one of
+    /// the 16 products over all the shares, reading its sixteenth of `U` once. For the last
+    /// stages' small maps, where reading `U` per chunk costs more than writing and reading the
+    /// whole transforms once.
+    ByIndex,
+}
+
+impl Sharing {
+    /// The sharing that moves fewer values for a convolution of `[d_output, d_input]` channel
+    /// pairs over `grid`: by tiles, `U` once per chunk; by index, `U` once and the transforms
+    /// of the input and of the products written and read once each.
+    fn choose(grid: &TileGrid, [d_output, d_input]: [usize; 2]) -> Self {
+        let chunks = grid
+            .lines()
+            .div_ceil(grid.lines_per_chunk(d_input.max(d_output)));
+        let pairs = d_output * d_input;
+        let tiles = grid.lines() * grid.tile_columns;
+        if chunks * pairs > 2 * (d_input + d_output) * tiles + pairs {
+            Self::ByIndex
+        } else {
+            Self::ByTiles
+        }
+    }
+}
+
+/// The by-index sharing's buffers, kept from call to call: a call writes every value of a buffer
+/// before it reads it, so a buffer from here saves the zeroing and the page faults of a fresh
+/// allocation of megabytes.
+static POOL: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
+
+/// A buffer of `len` values from [`POOL`], holding whatever its last user left.
+fn pooled(len: usize) -> Vec<f32> {
+    let mut buffer = POOL
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .pop()
+        .unwrap_or_default();
+    buffer.resize(len, 0.0);
+    buffer
+}
+
+/// `buffers` back to [`POOL`].
+fn give_back(buffers: impl IntoIterator<Item = Vec<f32>>) {
+    POOL.lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .extend(buffers);
+}
+
+/// Block `index` `[rows, tiles]` of a buffer `[16, rows, tiles]`.
+fn index_block(values: &[f32], index: usize) -> &[f32] {
+    let block = values.len() / TILE_VALUES;
+    &values[index * block..][..block]
+}
+
+/// The blocks `[rows, tiles]` of each share's buffer `[16, rows, tiles]`, gathered by index:
+/// entry `i` holds block `i` of every share, so that the task of index `i` writes its products
+/// into every share's buffer without touching another index's.
+fn by_index(buffers: &mut [Vec<f32>]) -> Vec<Vec<&mut [f32]>> {
+    let mut indices: Vec<Vec<&mut [f32]>> = (0..TILE_VALUES).map(|_| Vec::new()).collect();
+    for buffer in buffers {
+        let block = buffer.len() / TILE_VALUES;
+        for (index, values) in buffer.chunks_exact_mut(block.max(1)).enumerate() {
+            indices[index].push(values);
+        }
+    }
+    indices
 }
 
 /// `[d_output, d_input, 3, 3]`: the kernel's gradient of a 3x3 convolution of stride 1 and padding
@@ -201,8 +348,7 @@ impl Winograd {
 /// `[d_output, batch, height, width]` (planes in `order`, dimensions named as for
 /// [`PlaneOrder::ChannelMajor`]), through F(2x2, 3x3): with `M = U ⊙ V` and `Y = Aᵀ M A`, the
 /// gradient of `U` is the sum over tiles of `(A dY Aᵀ) ⊙ V`, 16 products `[d_output, tiles] @
-/// [tiles, d_input]`, and the kernel's is `Gᵀ dU G`. Each thread sums its share of the tile lines
-/// into a `dU` of its own.
+/// [tiles, d_input]`, and the kernel's is `Gᵀ dU G`.
 pub(super) fn kernel_gradient(
     input: &[f32],
     output_grad: &[f32],
@@ -210,90 +356,123 @@ pub(super) fn kernel_gradient(
     [batch, height, width]: [usize; 3],
     order: PlaneOrder,
 ) -> Vec<f32> {
-    let positions = batch * height * width;
+    let grid = TileGrid::new(order, [batch, height, width]);
+    let sharing = Sharing::choose(&grid, [d_output, d_input]);
+    kernel_gradient_shared(sharing, input, output_grad, [d_output, d_input], grid)
+}
+
+/// [`kernel_gradient`], its products shared out as `sharing` says: by tiles, each thread sums
+/// its share of the tile lines into a `dU` of its own, chunk by chunk; by index, each task sums
+/// one of dU's 16 planes over all the tiles.
+fn kernel_gradient_shared(
+    sharing: Sharing,
+    input: &[f32],
+    output_grad: &[f32],
+    [d_output, d_input]: [usize; 2],
+    grid: TileGrid,
+) -> Vec<f32> {
+    let positions = grid.batch * grid.height * grid.width;
     assert_eq!(input.len(), d_input * positions, "the input's shape");
     assert_eq!(
         output_grad.len(),
         d_output * positions,
         "the gradient's shape"
     );
-    let grid = TileGrid::new(order, [batch, height, width]);
-    let lines = batch * grid.tile_rows;
-    let lines_per_chunk = grid.lines_per_chunk(d_input.max(d_output));
-    let threads = rayon::current_num_threads().min(lines).max(1);
     let pairs = d_output * d_input;
-    // dU as each thread's partial sum, added up in the kernel transform's pass.
-    let partial_sums: Vec<Vec<f32>> = (0..threads)
-        .into_par_iter()
-        .map(|thread| {
-            let mut sum = vec![0.0f32; TILE_VALUES * pairs];
-            let share = lines * thread / threads..lines * (thread + 1) / threads;
-            CHUNK.with_borrow_mut(|(patches, gradients)| {
-                for first in share.clone().step_by(lines_per_chunk) {
-                    let chunk = first..(first + lines_per_chunk).min(share.end);
-                    let tiles = chunk.len() * grid.tile_columns;
-                    patches.resize(TILE_VALUES * d_input * tiles, 0.0);
-                    gradients.resize(TILE_VALUES * d_output * tiles, 0.0);
-                    transform_input(&grid, input, d_input, chunk.clone(), patches);
-                    transform_gradient(&grid, output_grad, d_output, chunk, gradients);
-                    for index in 0..TILE_VALUES {
-                        let gradient = &gradients[index * d_output * tiles..][..d_output * tiles];
-                        let patches = &patches[index * d_input * tiles..][..d_input * tiles];
-                        let sum = &mut sum[index * pairs..][..pairs];
-                        // SAFETY: `[d_output, d_input]`, `[d_output, tiles]` and the transpose
-                        // of `[d_input, tiles]`, row-major, are the three slices' lengths; the
-                        // destination is this thread's own.
-                        unsafe {
-                            multiply(
-                                [d_output, d_input, tiles],
-                                (sum.as_mut_ptr(), d_input, 1),
-                                (gradient.as_ptr(), tiles, 1),
-                                (patches.as_ptr(), 1, tiles),
-                                Destination::Accumulate,
-                                gemm::Parallelism::None,
-                            );
+    // `dU` `[16, d_output, d_input]` as one or more sums to add up.
+    let sums: Vec<Vec<f32>> = match sharing {
+        Sharing::ByTiles => {
+            let lines_per_chunk = grid.lines_per_chunk(d_input.max(d_output));
+            grid.shares()
+                .into_par_iter()
+                .map(|share| {
+                    let mut sum = vec![0.0f32; TILE_VALUES * pairs];
+                    CHUNK.with_borrow_mut(|(patches, gradients)| {
+                        for first in share.clone().step_by(lines_per_chunk) {
+                            let chunk = first..(first + lines_per_chunk).min(share.end);
+                            let tiles = chunk.len() * grid.tile_columns;
+                            patches.resize(TILE_VALUES * d_input * tiles, 0.0);
+                            gradients.resize(TILE_VALUES * d_output * tiles, 0.0);
+                            transform_input(&grid, input, d_input, chunk.clone(), patches);
+                            transform_gradient(&grid, output_grad, d_output, chunk, gradients);
+                            for (index, sum) in sum.chunks_exact_mut(pairs).enumerate() {
+                                let [gradient, patches] = [&gradients[..], &patches[..]]
+                                    .map(|values| index_block(values, index));
+                                let mode = Destination::Accumulate;
+                                add_kernel_gradient(sum, gradient, patches, d_output, mode);
+                            }
                         }
+                    });
+                    sum
+                })
+                .collect()
+        }
+        Sharing::ByIndex => {
+            let transformed: Vec<(Vec<f32>, Vec<f32>)> = grid
+                .shares()
+                .into_par_iter()
+                .map(|share| {
+                    let tiles = share.len() * grid.tile_columns;
+                    let mut patches = pooled(TILE_VALUES * d_input * tiles);
+                    let mut gradients = pooled(TILE_VALUES * d_output * tiles);
+                    transform_input(&grid, input, d_input, share.clone(), &mut patches);
+                    transform_gradient(&grid, output_grad, d_output, share, &mut gradients);
+                    (patches, gradients)
+                })
+                .collect();
+            let mut sum = pooled(TILE_VALUES * pairs);
+            sum.par_chunks_mut(pairs)
+                .enumerate()
+                .for_each(|(index, sum)| {
+                    for (share, (patches, gradients)) in transformed.iter().enumerate() {
+                        let [gradient, patches] =
+                            [gradients, patches].map(|values| index_block(values, index));
+                        let mode = match share {
+                            0 => Destination::Overwrite,
+                            _ => Destination::Accumulate,
+                        };
+                        add_kernel_gradient(sum, gradient, patches, d_output, mode);
                     }
-                }
-            });
-            sum
-        })
-        .collect();
-    let mut gradient = vec![0.0f32; pairs * 9];
-    gradient
-        .par_chunks_mut(9 * PAIRS_PER_TASK)
-        .enumerate()
-        .for_each(|(task, kernels)| {
-            for (offset, kernel) in kernels.chunks_exact_mut(9).enumerate() {
-                let pair = task * PAIRS_PER_TASK + offset;
-                let values: [f32; TILE_VALUES] = std::array::from_fn(|index| {
-                    partial_sums
-                        .iter()
-                        .map(|sum| sum[index * pairs + pair])
-                        .sum()
                 });
-                kernel.copy_from_slice(&kernel_gradient_transform(&values));
-            }
-        });
+            give_back(
+                transformed
+                    .into_iter()
+                    .flat_map(|(patches, gradients)| [patches, gradients]),
+            );
+            vec![sum]
+        }
+    };
+    let gradient = back_transform(&sums, pairs);
+    if sharing == Sharing::ByIndex {
+        give_back(sums);
+    }
     gradient
 }
 
-/// `Gᵀ dU G` of a 4x4 gradient, row-major: the transpose of [`kernel_transform`].
-fn kernel_gradient_transform(u: &[f32; TILE_VALUES]) -> [f32; 9] {
-    let combine =
-        |a: f32, b: f32, c: f32, d: f32| [a + 0.5 * (b + c), 0.5 * (b - c), 0.5 * (b + c) + d];
-    // dU G: each of dU's four rows through G's columns.
-    let rows: [[f32; 3]; 4] =
-        std::array::from_fn(|y| combine(u[y * 4], u[y * 4 + 1], u[y * 4 + 2], u[y * 4 + 3]));
-    // Gᵀ (dU G): each column of dU G through G's columns.
-    let mut gradient = [0.0; 9];
-    for x in 0..3 {
-        let column = combine(rows[0][x], rows[1][x], rows[2][x], rows[3][x]);
-        for (y, value) in column.into_iter().enumerate() {
-            gradient[y * 3 + x] = value;
-        }
+/// `sum [d_output, d_input] (+)= gradient [d_output, tiles] @ patchesᵀ` (`patches` `[d_input,
+/// tiles]`), on the calling thread.
+fn add_kernel_gradient(
+    sum: &mut [f32],
+    gradient: &[f32],
+    patches: &[f32],
+    d_output: usize,
+    mode: Destination,
+) {
+    let d_input = sum.len() / d_output;
+    let tiles = gradient.len() / d_output;
+    assert_eq!(patches.len(), d_input * tiles, "the patches' shape");
+    // SAFETY: `[d_output, d_input]`, `[d_output, tiles]` and the transpose of `[d_input,
+    // tiles]`, row-major, are the three slices' lengths; the destination is the caller's own.
+    unsafe {
+        multiply(
+            [d_output, d_input, tiles],
+            (sum.as_mut_ptr(), d_input, 1),
+            (gradient.as_ptr(), tiles, 1),
+            (patches.as_ptr(), 1, tiles),
+            mode,
+            gemm::Parallelism::None,
+        );
     }
-    gradient
 }
 
 /// Writes `gradients` `[16, channels, tiles]`: `A dY Aᵀ` of each tile's 2x2 output gradient `dY`
@@ -372,11 +551,26 @@ impl TileGrid {
         }
     }
 
+    /// The tile lines, each one sample's row of tiles.
+    fn lines(&self) -> usize {
+        self.batch * self.tile_rows
+    }
+
+    /// The tile lines shared out between the threads: one run each, none empty (fewer runs
+    /// where there are fewer lines than threads).
+    fn shares(&self) -> Vec<std::ops::Range<usize>> {
+        let lines = self.lines();
+        let threads = rayon::current_num_threads().min(lines).max(1);
+        (0..threads)
+            .map(|thread| lines * thread / threads..lines * (thread + 1) / threads)
+            .collect()
+    }
+
     /// Tile lines per chunk for maps of at most `channels` channels: as many as
     /// [`CHUNK_VALUES`] allows, but [`CHUNKS_PER_THREAD`] chunks per thread where there are lines
     /// enough.
     fn lines_per_chunk(&self, channels: usize) -> usize {
-        let lines = self.batch * self.tile_rows;
+        let lines = self.lines();
         let by_cache = CHUNK_VALUES / (TILE_VALUES * channels);
         let by_threads = lines.div_ceil(CHUNKS_PER_THREAD * rayon::current_num_threads());
         (by_cache / self.tile_columns).clamp(1, by_threads.max(1))
@@ -550,170 +744,4 @@ fn four_rows_mut(values: &mut [f32]) -> [&mut [f32]; 4] {
 }
 
 #[cfg(test)]
-mod tests {
-    use rand::{Rng, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
-
-    use super::*;
-
-    /// Where value `(channel, sample, y, x)` of maps with `channels` channels lies.
-    type Layout = dyn Fn(usize, usize, usize, usize, usize) -> usize;
-
-    /// The direct 3x3 convolution (padding 1), in f64, of `input` with `weight`
-    /// `[d_output, d_input, 3, 3]`, both maps laid out as `at` says.
-    fn direct(
-        input: &[f32],
-        weight: &[f32],
-        [d_output, d_input, batch, height, width]: [usize; 5],
-        at: &Layout,
-    ) -> Vec<f64> {
-        let mut output = vec![0.0; d_output * batch * height * width];
-        for o in 0..d_output {
-            for n in 0..batch {
-                for y in 0..height {
-                    for x in 0..width {
-                        let mut sum = 0.0f64;
-                        for i in 0..d_input {
-                            for (k, &kernel) in
-                                weight[(o * d_input + i) * 9..][..9].iter().enumerate()
-                            {
-                                let (iy, ix) =
-                                    ((y + k / 3).wrapping_sub(1), (x + k % 3).wrapping_sub(1));
-                                if iy < height && ix < width {
-                                    sum += input[at(i, d_input, n, iy, ix)] as f64 * kernel as f64;
-                                }
-                            }
-                        }
-                        output[at(o, d_output, n, y, x)] = sum;
-                    }
-                }
-            }
-        }
-        output
-    }
-
-    /// Deterministic values in [-1, 1).
-    fn values(len: usize, seed: u64) -> Vec<f32> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        (0..len).map(|_| rng.random_range(-1.0..1.0)).collect()
-    }
-
-    /// F(2x2, 3x3) gives the direct convolution, plus bias, residual and ReLU, in both plane
-    /// orders, on even and odd sides (tiles that overhang the map), for one sample and several,
-    /// writing every output value; the input gradient's kernel is the direct convolution's
-    /// transpose, `<conv(x), y> = <x, conv_transposed(y)>`; the kernel's gradient is the direct
-    /// one's.
-    #[test]
-    fn winograd_convolution_equals_the_direct_one() {
-        for [d_output, d_input, batch, height, width] in [
-            [3, 2, 1, 4, 4],
-            [5, 7, 2, 5, 7],
-            [4, 3, 3, 1, 1],
-            [8, 16, 2, 9, 6],
-            // More channel pairs than a task of the kernels' transforms holds.
-            [72, 64, 1, 3, 5],
-        ] {
-            let dims = [d_output, d_input, batch, height, width];
-            let channel_major =
-                move |c, _: usize, n, y, x| ((c * batch + n) * height + y) * width + x;
-            let sample_major =
-                move |c, channels, n, y, x| ((n * channels + c) * height + y) * width + x;
-            let orders: [(PlaneOrder, &Layout); 2] = [
-                (PlaneOrder::ChannelMajor, &channel_major),
-                (PlaneOrder::SampleMajor, &sample_major),
-            ];
-            let input = values(d_input * batch * height * width, 1);
-            let weight = values(d_output * d_input * 9, 2);
-            let bias = values(d_output, 3);
-            let residual = values(d_output * batch * height * width, 4);
-            let winograd = Winograd::new(&weight, d_output, d_input);
-            let zero_bias = vec![0.0; d_input];
-            let transposed = Winograd::of_input_gradient(&weight, d_output, d_input);
-            for (order, at) in orders {
-                let direct = direct(&input, &weight, dims, at);
-                let run = |kernel: &Winograd, input: &[f32], len, finish| {
-                    let mut output = vec![MaybeUninit::new(f32::NAN); len];
-                    kernel.apply(input, [batch, height, width], order, &mut output, finish);
-                    // SAFETY: initialised above.
-                    output
-                        .into_iter()
-                        .map(|value| unsafe { value.assume_init() })
-                        .collect::<Vec<_>>()
-                };
-                for (with_residual, relu) in [(false, false), (true, true), (false, true)] {
-                    let residual = with_residual.then_some(&residual[..]);
-                    let output = run(&winograd, &input, direct.len(), (&bias, residual, relu));
-                    let positions = height * width;
-                    for (index, (&actual, &sum)) in output.iter().zip(&direct).enumerate() {
-                        let channel = match order {
-                            PlaneOrder::ChannelMajor => index / (batch * positions),
-                            PlaneOrder::SampleMajor => index / positions % d_output,
-                        };
-                        let mut expected = sum + bias[channel] as f64;
-                        expected += residual.map_or(0.0, |values| values[index] as f64);
-                        if relu {
-                            expected = expected.max(0.0);
-                        }
-                        assert!(
-                            (actual as f64 - expected).abs() <= 1e-5 * (1.0 + expected.abs()),
-                            "{dims:?} {order:?} residual {with_residual} relu {relu}, value \
-                             {index}: {actual} against {expected}"
-                        );
-                    }
-                }
-                // The adjoint: <conv(x), y> = <x, conv_transposed(y)>.
-                let gradient = values(direct.len(), 5);
-                let back = run(
-                    &transposed,
-                    &gradient,
-                    input.len(),
-                    (&zero_bias, None, false),
-                );
-                let forward: f64 = direct
-                    .iter()
-                    .zip(&gradient)
-                    .map(|(&a, &b)| a * b as f64)
-                    .sum();
-                let backward: f64 = input
-                    .iter()
-                    .zip(&back)
-                    .map(|(&a, &b)| a as f64 * b as f64)
-                    .sum();
-                assert!(
-                    (forward - backward).abs() <= 1e-4 * (1.0 + forward.abs()),
-                    "{dims:?} {order:?}: <conv x, y> = {forward}, <x, conv_transposed y> = \
-                     {backward}"
-                );
-                // The kernel's gradient: dW[o][i][k] = sum over samples and positions of
-                // dY[o](y, x) * X[i](y + ky - 1, x + kx - 1).
-                let kernel_gradient = kernel_gradient(
-                    &input,
-                    &gradient,
-                    [d_output, d_input],
-                    [batch, height, width],
-                    order,
-                );
-                for (index, &actual) in kernel_gradient.iter().enumerate() {
-                    let (o, i, k) = (index / (9 * d_input), index / 9 % d_input, index % 9);
-                    let mut expected = 0.0f64;
-                    for n in 0..batch {
-                        for y in 0..height {
-                            for x in 0..width {
-                                let (iy, ix) =
-                                    ((y + k / 3).wrapping_sub(1), (x + k % 3).wrapping_sub(1));
-                                if iy < height && ix < width {
-                                    expected += gradient[at(o, d_output, n, y, x)] as f64
-                                        * input[at(i, d_input, n, iy, ix)] as f64;
-                                }
-                            }
-                        }
-                    }
-                    assert!(
-                        (actual as f64 - expected).abs() <= 1e-4 * (1.0 + expected.abs()),
-                        "{dims:?} {order:?}: kernel gradient {index}: {actual} against {expected}"
-                    );
-                }
-            }
-        }
-    }
-}
+mod tests;
