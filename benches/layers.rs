@@ -70,11 +70,13 @@ fn bench_norm(c: &mut Criterion) {
 }
 
 /// The stem's 7x7 at stride 2, stage 1's 3x3 (64 at 60 x 60), stage 2's strided 3x3 (128 from
-/// 60 x 60 to 30 x 30) and stage 4's (512 at 8 x 8): `(d_input, d_output, kernel, stride, side)`.
-const CONVOLUTIONS: [(usize, usize, usize, usize, usize); 4] = [
+/// 60 x 60 to 30 x 30), stage 3's (256 at 15 x 15) and stage 4's (512 at 8 x 8): `(d_input,
+/// d_output, kernel, stride, side)`.
+const CONVOLUTIONS: [(usize, usize, usize, usize, usize); 5] = [
     (3, 64, 7, 2, 240),
     (64, 64, 3, 1, 60),
     (128, 128, 3, 2, 60),
+    (256, 256, 3, 1, 15),
     (512, 512, 3, 1, 8),
 ];
 

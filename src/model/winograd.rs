@@ -152,7 +152,7 @@ impl Winograd {
         finish: (&[f32], Option<&[f32]>, bool),
     ) {
         let grid = TileGrid::new(order, [batch, height, width]);
-        let sharing = Sharing::choose(&grid, [self.d_output, self.d_input]);
+        let sharing = Sharing::for_convolution(&grid, [self.d_output, self.d_input]);
         self.apply_shared(sharing, input, grid, output, finish);
     }
 
@@ -286,13 +286,28 @@ impl Sharing {
     /// The sharing that moves fewer values for a convolution of `[d_output, d_input]` channel
     /// pairs over `grid`: by tiles, `U` once per chunk; by index, `U` once and the transforms
     /// of the input and of the products written and read once each.
-    fn choose(grid: &TileGrid, [d_output, d_input]: [usize; 2]) -> Self {
-        let chunks = grid
-            .lines()
-            .div_ceil(grid.lines_per_chunk(d_input.max(d_output)));
+    fn for_convolution(grid: &TileGrid, [d_output, d_input]: [usize; 2]) -> Self {
         let pairs = d_output * d_input;
-        let tiles = grid.lines() * grid.tile_columns;
-        if chunks * pairs > 2 * (d_input + d_output) * tiles + pairs {
+        let by_tiles = grid.chunks(d_input.max(d_output)) * pairs;
+        let by_index = 2 * (d_input + d_output) * grid.tiles() + pairs;
+        Self::fewer(by_tiles, by_index)
+    }
+
+    /// The sharing that moves fewer values for the kernel gradient of such a convolution: by
+    /// tiles, each thread's `dU` zeroed, read and written per chunk, and read once more to be
+    /// added up; by index, the transforms of the input and of the gradient written and read
+    /// once each, and `dU` written and read once.
+    fn for_kernel_gradient(grid: &TileGrid, [d_output, d_input]: [usize; 2]) -> Self {
+        let pairs = d_output * d_input;
+        let (shares, chunks) = (grid.shares().len(), grid.chunks(d_input.max(d_output)));
+        let by_tiles = (2 * shares + 2 * chunks) * pairs;
+        let by_index = 2 * (d_input + d_output) * grid.tiles() + 2 * pairs;
+        Self::fewer(by_tiles, by_index)
+    }
+
+    /// By index if it moves fewer values than by tiles.
+    fn fewer(by_tiles: usize, by_index: usize) -> Self {
+        if by_index < by_tiles {
             Self::ByIndex
         } else {
             Self::ByTiles
@@ -357,7 +372,7 @@ pub(super) fn kernel_gradient(
     order: PlaneOrder,
 ) -> Vec<f32> {
     let grid = TileGrid::new(order, [batch, height, width]);
-    let sharing = Sharing::choose(&grid, [d_output, d_input]);
+    let sharing = Sharing::for_kernel_gradient(&grid, [d_output, d_input]);
     kernel_gradient_shared(sharing, input, output_grad, [d_output, d_input], grid)
 }
 
@@ -554,6 +569,16 @@ impl TileGrid {
     /// The tile lines, each one sample's row of tiles.
     fn lines(&self) -> usize {
         self.batch * self.tile_rows
+    }
+
+    /// The tiles of all the lines.
+    fn tiles(&self) -> usize {
+        self.lines() * self.tile_columns
+    }
+
+    /// The chunks of [`Self::lines_per_chunk`] lines for maps of at most `channels` channels.
+    fn chunks(&self, channels: usize) -> usize {
+        self.lines().div_ceil(self.lines_per_chunk(channels))
     }
 
     /// The tile lines shared out between the threads: one run each, none empty (fewer runs

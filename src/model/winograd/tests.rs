@@ -163,21 +163,43 @@ fn winograd_convolution_equals_the_direct_one() {
     }
 }
 
-/// The last stage's 3x3 (512 channels at 8 x 8) shares its products by index at batches 1 to
-/// 32, where reading its 16 MiB kernel transform per chunk would outweigh the tiles; the first
-/// stage's (64 at 60 x 60) shares them by tiles.
+/// The stages' 3x3s at batch 8 (`[channels, side]`) share their products as the values they
+/// move say: the convolution by index only at the last stage, whose 16 MiB kernel transform
+/// read once per chunk outweighs its 128 tiles; the kernel gradient from the third stage on,
+/// where each thread's `dU` outgrows the tiles' transforms. The last stage's choice holds at
+/// batches 1 to 32.
 #[test]
 fn small_maps_of_many_channels_share_by_index() {
-    for batch in [1, 8, 32] {
-        let grid = |side| TileGrid::new(PlaneOrder::ChannelMajor, [batch, side, side]);
+    use Sharing::{ByIndex, ByTiles};
+    let grid = |batch, side| TileGrid::new(PlaneOrder::ChannelMajor, [batch, side, side]);
+    for ([channels, side], convolution, kernel_gradient) in [
+        ([64, 60], ByTiles, ByTiles),
+        ([128, 30], ByTiles, ByTiles),
+        ([256, 15], ByTiles, ByIndex),
+        ([512, 8], ByIndex, ByIndex),
+    ] {
+        let (grid, pairs) = (grid(8, side), [channels, channels]);
         assert_eq!(
-            Sharing::choose(&grid(8), [512, 512]),
-            Sharing::ByIndex,
+            Sharing::for_convolution(&grid, pairs),
+            convolution,
+            "{channels}"
+        );
+        assert_eq!(
+            Sharing::for_kernel_gradient(&grid, pairs),
+            kernel_gradient,
+            "{channels}"
+        );
+    }
+    for batch in [1, 32] {
+        let grid = grid(batch, 8);
+        assert_eq!(
+            Sharing::for_convolution(&grid, [512, 512]),
+            ByIndex,
             "batch {batch}"
         );
         assert_eq!(
-            Sharing::choose(&grid(60), [64, 64]),
-            Sharing::ByTiles,
+            Sharing::for_kernel_gradient(&grid, [512, 512]),
+            ByIndex,
             "batch {batch}"
         );
     }
