@@ -206,7 +206,7 @@ impl Winograd {
                             let destinations = products.chunks_exact_mut(self.d_output * tiles);
                             for (index, (patches, products)) in blocks.zip(destinations).enumerate()
                             {
-                                self.multiply(index, patches, products);
+                                self.multiply_index(index, patches, products);
                             }
                             finish(products, chunk);
                         });
@@ -234,7 +234,7 @@ impl Winograd {
                     .enumerate()
                     .for_each(|(index, destinations)| {
                         for (patches, products) in patches.iter().zip(destinations) {
-                            self.multiply(index, index_block(patches, index), products);
+                            self.multiply_index(index, index_block(patches, index), products);
                         }
                     });
                 shares
@@ -248,7 +248,7 @@ impl Winograd {
 
     /// `M_i = U_i @ V_i` of transform index `index`: `products` `[d_output, tiles]` from
     /// `patches` `[d_input, tiles]`, on the calling thread.
-    fn multiply(&self, index: usize, patches: &[f32], products: &mut [f32]) {
+    fn multiply_index(&self, index: usize, patches: &[f32], products: &mut [f32]) {
         let (d_output, d_input) = (self.d_output, self.d_input);
         let tiles = patches.len() / d_input;
         assert_eq!(products.len(), d_output * tiles, "the products' shape");

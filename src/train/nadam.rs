@@ -183,16 +183,14 @@ impl Nadam {
             correction: update.second_moment_correction as f32,
             gradient_weight: update.gradient_weight as f32,
             momentum_weight: update.momentum_weight as f32,
+            penalty: self.penalty,
         };
-        let penalty = self.penalty;
         theta
             .par_chunks_mut(VALUES_PER_TASK)
             .zip(grad.par_chunks(VALUES_PER_TASK))
             .zip(m.par_chunks_mut(VALUES_PER_TASK))
             .zip(v.par_chunks_mut(VALUES_PER_TASK))
-            .for_each(|(((theta, grad), m), v)| {
-                nadam_pass(&coefficients, penalty, theta, grad, m, v)
-            });
+            .for_each(|(((theta, grad), m), v)| nadam_pass(&coefficients, theta, grad, m, v));
         let tensor =
             |values: Vec<f32>| Tensor::from_data(TensorData::new(values, shape.clone()), &device);
         [tensor(theta), tensor(m), tensor(v)]
@@ -209,6 +207,8 @@ struct Coefficients {
     correction: f32,
     gradient_weight: f32,
     momentum_weight: f32,
+    /// λ, where weight decay is on.
+    penalty: Option<f32>,
 }
 
 /// One task's values of [`Nadam::flex_update`], in place. The penalty's branch is taken once,
@@ -216,14 +216,7 @@ struct Coefficients {
 /// square roots and divisions at a time instead of one); Rust fuses no multiply-add on its own,
 /// so every target computes the same f32 values.
 #[multiversion(targets("x86_64+avx2+fma"))]
-fn nadam_pass(
-    c: &Coefficients,
-    penalty: Option<f32>,
-    theta: &mut [f32],
-    grad: &[f32],
-    m: &mut [f32],
-    v: &mut [f32],
-) {
+fn nadam_pass(c: &Coefficients, theta: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32]) {
     #[inline(always)]
     fn run(
         c: &Coefficients,
@@ -241,7 +234,7 @@ fn nadam_pass(
             *theta -= (grad * c.gradient_weight + *m * c.momentum_weight) / denominator;
         }
     }
-    match penalty {
+    match c.penalty {
         Some(penalty) => run(c, |theta, grad| theta * penalty + grad, theta, grad, m, v),
         None => run(c, |_, grad| grad, theta, grad, m, v),
     }
